@@ -1,0 +1,38 @@
+"""The one root error class of COSMOS, and the run-time faults.
+
+It lives in ``runtime`` (not ``cosmos_lang``) because ``runtime`` never imports
+the language, while the language's own errors derive from it too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from runtime.instructions import Source
+
+
+class CosmosError(Exception):
+    """Root of every error COSMOS raises on purpose (user mistakes, run-time faults)."""
+
+
+@dataclass
+class Fault(CosmosError):
+    """A run-time fault: the arm was stopped safely.
+
+    ``kind`` is a short machine-readable tag (``no_contact``, ``force_limit``,
+    ``contact_lost``, ``joint_limit``, ``singularity``, ``saturation``,
+    ``diverged``, ``timeout``, ``interrupted``); ``message`` says what happened in
+    words; ``source`` is the script line that was running; ``t_s`` the simulated
+    time at which it was detected.
+    """
+
+    kind: str
+    message: str
+    source: Source | None = None
+    t_s: float | None = None
+
+    def __str__(self) -> str:
+        where = f"{self.source}: " if self.source is not None and self.source.line > 0 else ""
+        when = f" (t = {self.t_s:.3f} s)" if self.t_s is not None else ""
+        line = f"\n    {self.source.text.strip()}" if self.source and self.source.text else ""
+        return f"{where}fault: {self.message}{when}{line}"
