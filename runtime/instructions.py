@@ -38,6 +38,9 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 IDENTITY3: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 ZERO6: Vec6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
+HOME_Q_RAD: Vec6 = (0.0, math.pi / 4, math.pi, 0.0, -math.pi / 4, 0.0)
+"""The home pose (PUMA joint angles): tool pointing straight down over the table."""
+
 
 class InstructionError(ValueError):
     """An instruction that violates its own invariants (a compiler bug, or a bad API call)."""
@@ -306,7 +309,9 @@ class Termination:
     - ``on_settled``: ends when the force (force axes) or the pose (position
       axes) has settled.
     - ``until``: ends when any condition holds.
-    - ``timeout_s``: if none of the above ended it by then, a fault.
+    - ``timeout_s``: if none of the above ended it by then: a fault when
+      ``timeout_is_fault`` (an ``until`` that never came true), otherwise the
+      instruction just ends (e.g. a force that is still settling).
     """
 
     duration_s: float | None = None
@@ -315,6 +320,7 @@ class Termination:
     on_settled: bool = False
     until: tuple[Condition, ...] = ()
     timeout_s: float | None = None
+    timeout_is_fault: bool = True
 
 
 @dataclass(frozen=True)
@@ -363,8 +369,8 @@ class Instruction:
     source: Source = field(default_factory=lambda: Source(line=0))
 
     def __post_init__(self) -> None:
-        if len(self.force_desired) != 6:
-            raise InstructionError("force_desired needs 6 numbers")
+        # Normalise to floats so equal instructions compare (and serialise) equal.
+        object.__setattr__(self, "force_desired", as_vec(self.force_desired, 6))
         if self.phase is Phase.IMPACT and not self.spec.has_force_axes:
             raise InstructionError("an impact phase needs at least one force axis")
 

@@ -1,0 +1,674 @@
+"""Run-time program decoding: instructions → per-tick task specification and set-points.
+
+The ``Decoder`` is the Simulation's ``Driver``. Every servo tick the Simulation
+calls ``tick(sim)``; the decoder
+
+1. starts the next instruction when needed: resolves the HOLD pose (what only
+   run time knows: where the arm is), plans the motion, calls
+   ``servo.set_task`` with the specification, phase, F_d and gains;
+2. checks the running instruction's termination on this tick's measurements
+   (integer tick counts, so runs are deterministic);
+3. writes x_d, R_d, v_d, a_d into ``sim.setpoint`` (base frame; the servo keeps
+   only their Ω part).
+
+Decoder-level faults (no contact within the travel, contact lost, timeout) are
+raised as ``runtime.errors.Fault``; the Simulation performs the safe stop. The
+semantics, thresholds and defaults are in docs/decoder.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from runtime.errors import Fault
+from runtime.instructions import (
+    AXES,
+    Approach,
+    AxisMode,
+    Condition,
+    Hold,
+    Instruction,
+    MoveAbsolute,
+    MoveJoints,
+    MoveRelative,
+    Phase,
+    Quantity,
+    Source,
+    Spec,
+)
+from runtime.trajectory import (
+    DEFAULT_ACCEL_M_S2,
+    DEFAULT_ANGULAR_ACCEL_RAD_S2,
+    DEFAULT_ANGULAR_SPEED_RAD_S,
+    DEFAULT_SPEED_M_S,
+    ApproachProfile,
+    CartesianTrajectory,
+    ForceRamp,
+    JointTrajectory,
+    TrajectoryError,
+    matrix_to_rotvec,
+    rotvec_to_matrix,
+    rpy_to_matrix,
+)
+
+
+class Ending(str, Enum):
+    """How an instruction ended."""
+
+    REACHED = "reached"
+    DURATION = "duration"
+    CONTACT = "contact"
+    SETTLED = "settled"
+    UNTIL = "until"
+    TIMEOUT = "timeout"
+
+
+@dataclass(frozen=True)
+class DecoderSettings:
+    """The decoder's thresholds and defaults (all SI; see docs/decoder.md)."""
+
+    max_speed_m_s: float = 0.5
+    """Speed cap for moves given by duration when the instruction sets no speed limit."""
+    max_angular_speed_rad_s: float = 1.5
+    accel_m_s2: float = DEFAULT_ACCEL_M_S2
+    angular_accel_rad_s2: float = DEFAULT_ANGULAR_ACCEL_RAD_S2
+    # reached: after the trajectory ends, settle the pose error (bounded in time)
+    reach_tol_m: float = 1.0e-3
+    reach_tol_rad: float = 0.01
+    reach_speed_m_s: float = 5.0e-3
+    reach_angular_speed_rad_s: float = 0.05
+    reach_settle_s: float = 0.010
+    """The pose must stay within tolerance this long ..."""
+    reach_settle_max_s: float = 0.25
+    """... but the instruction ends this long after the trajectory at the latest."""
+    # settled: force axes flat and near F_d over a window, position axes still
+    settle_window_s: float = 0.050
+    settle_spread_N: float = 0.5
+    settle_spread_rel: float = 0.05
+    settle_error_N: float = 1.0
+    settle_error_rel: float = 0.10
+    # smooth takeover impact/approach → force control
+    force_ramp_s: float = 0.020
+    # contact lost while force-controlled
+    contact_lost_rel: float = 0.10
+    contact_lost_min_N: float = 0.25
+    contact_lost_window_s: float = 0.100
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What happened to one instruction (for the CLI's progress line and tests)."""
+
+    index: int
+    instruction: Instruction
+    ended: Ending
+    start_s: float
+    end_s: float
+    ticks: int
+    force_end_N: tuple[float, ...]
+    """Sensed force/torque at the end, base frame (N, N·m)."""
+    peak_force_N: float
+    """Largest |F_s| (translational, N) seen during the instruction."""
+    pose_error_m: float
+    """|Ω (x_d − x)| on the translations at the end (m)."""
+    contact_time_s: float | None = None
+    """Simulated time the contact was detected (approach) or the instruction began (impact)."""
+    travel_m: float | None = None
+    """Approach: measured travel along the approach direction (m)."""
+    stretched: bool = False
+    """A requested move duration was too short for the limits and was lengthened."""
+    ramp_from_N: tuple[float, ...] | None = None
+    """Smooth takeover: the desired force the ramp started from (base frame)."""
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.start_s
+
+
+OnInstruction = Callable[[Instruction, Outcome], None]
+
+
+# --- small helpers -------------------------------------------------------------------
+
+
+def _axis_words(direction: np.ndarray, quantity: str = "") -> str:
+    """'−z', 'rx' or '(0.00, 0.71, −0.71)' for a unit direction (3 or 6)."""
+    d = np.asarray(direction, dtype=float)
+    for i in range(d.size):
+        if abs(abs(d[i]) - 1.0) < 1e-9:
+            return ("" if d[i] > 0 else "−") + AXES[i]
+    return "(" + ", ".join(f"{v:.2f}" for v in d) + ")"
+
+
+def _condition_words(c: Condition) -> str:
+    q = "force" if c.quantity is Quantity.FORCE else "position"
+    d = np.asarray(c.direction)
+    rot = bool(np.any(np.abs(d[3:]) > 0.0)) and not bool(np.any(np.abs(d[:3]) > 0.0))
+    if c.quantity is Quantity.FORCE:
+        unit = "N·m" if rot else "N"
+        q = "torque" if rot else "force"
+        value = f"{c.value:.3g} {unit}"
+    else:
+        value = f"{c.value:.4g} rad" if rot else f"{c.value * 1e3:.4g} mm"
+    return f"{q} {_axis_words(d)} {c.op} {value}"
+
+
+def _task_axes(spec: Spec) -> tuple[list[np.ndarray], list[np.ndarray], list[int], list[int]]:
+    """Task-frame axes as base-frame 6-vectors: (position axes, force axes,
+    their indices)."""
+    Sf, St = np.asarray(spec.S_f), np.asarray(spec.S_tau)
+    pos: list[np.ndarray] = []
+    frc: list[np.ndarray] = []
+    ip: list[int] = []
+    jf: list[int] = []
+    for i, m in enumerate(spec.modes):
+        u = np.zeros(6)
+        if i < 3:
+            u[:3] = Sf[i]
+        else:
+            u[3:] = St[i - 3]
+        if m is AxisMode.POSITION:
+            pos.append(u)
+            ip.append(i)
+        else:
+            frc.append(u)
+            jf.append(i)
+    return pos, frc, ip, jf
+
+
+@dataclass
+class _Active:
+    """State of the running instruction."""
+
+    index: int
+    instr: Instruction
+    start_s: float
+    x0: np.ndarray
+    R0: np.ndarray
+    k: int = 0
+    motion_done: bool = False
+    motion_end_k: int | None = None
+    cart: CartesianTrajectory | None = None
+    joints: JointTrajectory | None = None
+    approach: ApproachProfile | None = None
+    approach_dir: np.ndarray | None = None
+    stretched: bool = False
+    n_duration: int | None = None
+    n_timeout: int | None = None
+    force_axes: list[np.ndarray] = field(default_factory=list)
+    force_axis_F_d: list[float] = field(default_factory=list)
+    F_d: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    ramp: ForceRamp | None = None
+    ramp_from: tuple[float, ...] | None = None
+    ramp_done_k: int = 0
+    settle_buf: np.ndarray | None = None
+    settle_since_k: int = 0
+    reach_ok_ticks: int = 0
+    lost_ticks: list[int] = field(default_factory=list)
+    peak_force_N: float = 0.0
+    contact_time_s: float | None = None
+    travel_m: float | None = None
+
+
+class Decoder:
+    """Drives the servo through ``instructions``, tick by tick (the Driver protocol).
+
+    ``on_instruction(instruction, outcome)`` is called as each instruction ends.
+    ``outcomes`` collects them. The commanded pose persists across instructions
+    (``commanded_pose``) so holds do not drift.
+    """
+
+    def __init__(
+        self,
+        instructions: Sequence[Instruction],
+        *,
+        on_instruction: OnInstruction | None = None,
+        settings: DecoderSettings | None = None,
+    ) -> None:
+        self.instructions: tuple[Instruction, ...] = tuple(instructions)
+        self.on_instruction = on_instruction
+        self.settings = settings or DecoderSettings()
+        self.current_source: Source | None = None
+        self.outcomes: list[Outcome] = []
+        self._next = 0
+        self._active: _Active | None = None
+        self._period_s = 0.0
+        self._x_cmd: np.ndarray | None = None
+        self._R_cmd: np.ndarray | None = None
+        self._prev_spec: Spec | None = None
+        self._prev_instr: Instruction | None = None
+        self._prev_ending: Ending | None = None
+        self._contact_made = False
+        self._sim: Any = None
+        self._gains: Any = None
+
+    # --- what the decoder reads from the Simulation (one place to adapt) ---------
+
+    @staticmethod
+    def _servo_period(sim: Any) -> float:
+        return float(sim.servo_period_s)
+
+    @staticmethod
+    def _measured_pose(sim: Any) -> tuple[np.ndarray, np.ndarray]:
+        x, R = sim.model.pose(np.asarray(sim.plant.q))
+        return np.array(x, dtype=float), np.array(R, dtype=float)
+
+    @staticmethod
+    def _estimate(sim: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The servo's operational estimates of the latest tick: x (3,), R (3,3), ẋ (6,)."""
+        return sim.servo.x, sim.servo.R, sim.servo.xdot
+
+    @staticmethod
+    def _sensed_force(sim: Any) -> np.ndarray:
+        return np.asarray(sim.F_s)
+
+    @staticmethod
+    def _resolve_gains(sim: Any, instr: Instruction) -> Any:
+        return sim.resolve_gains(instr.gains)
+
+    # --- Driver protocol -----------------------------------------------------------
+
+    def begin(self, sim: Any) -> None:
+        """Called once before the first tick of a run."""
+        self._sim = sim
+        self._period_s = self._servo_period(sim)
+        self._next = 0
+        self._active = None
+        self.outcomes = []
+        self.current_source = self.instructions[0].source if self.instructions else None
+        # A fresh decoder knows no commanded pose: the first instruction latches the
+        # measured one, unless the Simulation reports what it was holding.
+        held = getattr(sim, "held_pose", None)
+        if held is not None:
+            self._x_cmd = np.array(held[0], dtype=float)
+            self._R_cmd = np.array(held[1], dtype=float)
+            self._prev_spec = Spec.position_everywhere()
+
+    def tick(self, sim: Any) -> bool:
+        """One servo tick: termination, next instruction, set-point. False when done."""
+        a = self._active
+        if a is None:
+            if self._next >= len(self.instructions):
+                return False
+            a = self._start(sim)
+        else:
+            ending = self._check(sim, a)
+            if ending is not None:
+                self._finish(sim, a, ending)
+                if self._next >= len(self.instructions):
+                    self._active = None
+                    return False
+                a = self._start(sim)
+        self._setpoint(sim, a)
+        a.k += 1
+        return True
+
+    @property
+    def commanded_pose(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The pose the position-controlled axes were last commanded to (x (3,), R (3,3))."""
+        if self._x_cmd is None or self._R_cmd is None:
+            return None
+        return self._x_cmd.copy(), self._R_cmd.copy()
+
+    # --- instruction start ------------------------------------------------------------
+
+    def hold_pose(
+        self, spec: Spec, x_meas: np.ndarray, R_meas: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The HOLD pose for an instruction with ``spec``: axes position-controlled
+        before and now continue from the commanded pose; others take the measured one."""
+        if self._x_cmd is None or self._R_cmd is None or self._prev_spec is None:
+            return x_meas.copy(), R_meas.copy()
+        Om_prev = self._prev_spec.Omega
+        pos_axes, _, _, _ = _task_axes(spec)
+        P = np.zeros((6, 6))
+        for u in pos_axes:
+            if np.linalg.norm(Om_prev @ u - u) < 1e-9:  # u was in the old position subspace
+                P += np.outer(u, u)
+        x = x_meas + P[:3, :3] @ (self._x_cmd - x_meas)
+        e = matrix_to_rotvec(self._R_cmd @ R_meas.T)  # base-frame rotation meas → cmd
+        R = rotvec_to_matrix(P[3:, 3:] @ e) @ R_meas
+        return x, R
+
+    def _start(self, sim: Any) -> _Active:
+        s = self.settings
+        idx = self._next
+        instr = self.instructions[idx]
+        self._next += 1
+        self.current_source = instr.source
+        T = self._period_s
+        t0 = float(sim.t_s)
+        x_meas, R_meas = self._measured_pose(sim)
+        x0, R0 = self.hold_pose(instr.spec, x_meas, R_meas)
+        a = _Active(index=idx, instr=instr, start_s=t0, x0=x0, R0=R0)
+        m = instr.motion
+        cap = instr.limits.speed_m_s
+        try:
+            if isinstance(m, MoveRelative | MoveAbsolute):
+                if isinstance(m, MoveRelative):
+                    p1 = x0 + np.asarray(m.delta[:3])
+                    R1 = rotvec_to_matrix(np.asarray(m.delta[3:])) @ R0
+                else:
+                    p1 = np.asarray(m.position_m, dtype=float)
+                    R1 = R0 if m.orientation_rpy_rad is None else rpy_to_matrix(
+                        m.orientation_rpy_rad)
+                if m.duration_s is not None and m.speed_m_s is None:
+                    v_max, w_max = s.max_speed_m_s, s.max_angular_speed_rad_s
+                else:
+                    v_max = m.speed_m_s if m.speed_m_s is not None else DEFAULT_SPEED_M_S
+                    w_max = DEFAULT_ANGULAR_SPEED_RAD_S
+                if cap is not None:
+                    v_max = min(v_max, cap)
+                a.cart = CartesianTrajectory(
+                    x0, R0, p1, R1, speed_m_s=v_max, accel_m_s2=s.accel_m_s2,
+                    angular_speed_rad_s=w_max, angular_accel_rad_s2=s.angular_accel_rad_s2,
+                    duration_s=m.duration_s,
+                )
+                a.stretched = a.cart.profile.stretched
+            elif isinstance(m, MoveJoints):
+                q_meas = np.array(sim.plant.q, dtype=float)
+                a.joints = self._plan_joints(sim, q_meas, np.asarray(m.q_rad), m.duration_s, cap)
+                if m.duration_s is not None and a.joints.duration_s > m.duration_s + 1e-12:
+                    a.stretched = True
+            elif isinstance(m, Approach):
+                v = np.asarray(m.velocity_m_s, dtype=float)
+                speed = float(np.linalg.norm(v))
+                if cap is not None:
+                    speed = min(speed, cap)
+                a.approach_dir = v / np.linalg.norm(v) if speed > 0.0 else np.zeros(3)
+                a.approach = ApproachProfile(speed, s.accel_m_s2)
+            elif not isinstance(m, Hold):  # pragma: no cover - exhaustive over Motion
+                raise TrajectoryError(f"unknown motion {m!r}")
+        except TrajectoryError as e:
+            raise Fault("trajectory", str(e), instr.source, t0) from e
+        term = instr.termination
+        if term.duration_s is not None:
+            a.n_duration = max(1, round(term.duration_s / T))
+        if term.timeout_s is not None:
+            a.n_timeout = max(1, round(term.timeout_s / T))
+        # Force axes and desired force, with the smooth takeover after impact/contact.
+        _, frc, _, _ = _task_axes(instr.spec)
+        a.force_axes = frc
+        a.force_axis_F_d = [float(u @ instr.F_d) for u in frc]
+        a.F_d[:] = instr.F_d
+        gains = self._resolve_gains(sim, instr)
+        if self._takeover(instr):
+            F_s = self._sensed_force(sim)
+            F0 = np.array(instr.F_d, dtype=float)
+            for u, fd in zip(frc, a.force_axis_F_d, strict=True):
+                if fd != 0.0:
+                    f0 = self._takeover_force(sim, gains, u, F_s)
+                    F0 += (f0 - fd) * u
+            a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), s.force_ramp_s)
+            a.ramp_from = tuple(float(f) for f in F0)
+            a.ramp.sample(0.0, a.F_d)
+        if a.ramp is not None:
+            a.ramp_done_k = max(1, round(s.force_ramp_s / T))
+        if instr.phase is Phase.FREE:
+            self._contact_made = False
+        if instr.phase is Phase.IMPACT or (
+            self._prev_ending is Ending.CONTACT and instr.phase is Phase.FORCE
+        ):
+            self._contact_made = True
+        if instr.phase is Phase.IMPACT:
+            a.contact_time_s = t0
+        n_win = max(2, round(s.settle_window_s / T))
+        a.settle_buf = np.zeros((n_win, max(1, len(frc))))
+        a.lost_ticks = [0] * len(frc)
+        self._gains = gains
+        sim.servo.set_task(instr.spec, instr.phase, a.F_d.copy(), gains)
+        self._active = a
+        return a
+
+    def _takeover(self, instr: Instruction) -> bool:
+        """A force instruction right after an impact, or right after contact was made."""
+        prev = self._prev_instr
+        if instr.phase is not Phase.FORCE or prev is None:
+            return False
+        return prev.phase is Phase.IMPACT or self._prev_ending is Ending.CONTACT
+
+    def _takeover_force(self, sim: Any, gains: Any, u: np.ndarray, F_s: np.ndarray) -> float:
+        """The desired force along u whose force-law output equals the previous law's
+        output at the switch (see docs/decoder.md)."""
+        kf = float(gains.kf)
+        return kf * float(u @ F_s) / (1.0 + kf)
+
+    def _plan_joints(
+        self, sim: Any, q0: np.ndarray, q1: np.ndarray, duration_s: float | None,
+        cap_m_s: float | None,
+    ) -> JointTrajectory:
+        traj = JointTrajectory(q0, q1, duration_s=duration_s)
+        if cap_m_s is None or traj.duration_s <= 0.0:
+            return traj
+        # Lengthen the move until the tool's speed, sampled along it, is within the cap.
+        peak = 0.0
+        for t in np.linspace(0.0, traj.duration_s, 21)[1:-1]:
+            q, qd, _, _ = traj.sample(float(t))
+            peak = max(peak, float(np.linalg.norm((sim.model.jacobian(q) @ qd)[:3])))
+        if peak > cap_m_s:
+            traj = JointTrajectory(q0, q1, duration_s=traj.duration_s * peak / cap_m_s)
+        return traj
+
+    # --- per tick -----------------------------------------------------------------------
+
+    def _setpoint(self, sim: Any, a: _Active) -> None:
+        sp = sim.setpoint
+        t = a.k * self._period_s
+        if a.ramp is not None and a.k > 0 and a.k <= a.ramp_done_k:
+            a.ramp.sample(t, a.F_d)
+            sim.servo.set_task(a.instr.spec, a.instr.phase, a.F_d.copy(), self._gains)
+        if a.cart is not None:
+            done = a.cart.sample(t, sp.x_d, sp.R_d, sp.v_d, sp.a_d)
+        elif a.joints is not None:
+            q, qd, qdd, done = a.joints.sample(t)
+            x, R = sim.model.pose(q)
+            J = sim.model.jacobian(q)
+            sp.x_d[:] = x
+            sp.R_d[:] = R
+            sp.v_d[:] = J @ qd
+            sp.a_d[:] = J @ qdd + sim.model.jdot_qdot(q, qd)
+        elif a.approach is not None and a.approach_dir is not None:
+            d, v, acc = a.approach.sample(t)
+            sp.x_d[:] = a.x0 + d * a.approach_dir
+            sp.R_d[:] = a.R0
+            sp.v_d[:3] = v * a.approach_dir
+            sp.v_d[3:] = 0.0
+            sp.a_d[:3] = acc * a.approach_dir
+            sp.a_d[3:] = 0.0
+            done = False
+        else:
+            if a.k == 0:
+                sp.x_d[:] = a.x0
+                sp.R_d[:] = a.R0
+                sp.v_d[:] = 0.0
+                sp.a_d[:] = 0.0
+            done = True
+        if done and not a.motion_done:
+            a.motion_done = True
+            a.motion_end_k = a.k
+
+    def _check(self, sim: Any, a: _Active) -> Ending | None:
+        """Termination on this tick's measurements; the instruction has run a.k ticks."""
+        s = self.settings
+        term = a.instr.termination
+        k = a.k
+        T = self._period_s
+        F_s = self._sensed_force(sim)
+        f_mag = math.sqrt(float(F_s[0] ** 2 + F_s[1] ** 2 + F_s[2] ** 2))
+        a.peak_force_N = max(a.peak_force_N, f_mag)
+        x, R, xdot = self._estimate(sim)
+        nf = len(a.force_axes)
+        # Force-axis samples for 'settled' and 'contact lost'.
+        f_axes = [float(u @ F_s) for u in a.force_axes]
+        if a.settle_buf is not None and nf:
+            a.settle_buf[k % a.settle_buf.shape[0], :] = f_axes
+        # contact
+        if term.contact is not None:
+            g = term.contact
+            d = np.asarray(g.direction, dtype=float)
+            if float(F_s[:3] @ d) > g.threshold_N:
+                a.contact_time_s = float(sim.t_s)
+                a.travel_m = float(d @ (x - a.x0))
+                return Ending.CONTACT
+            a.travel_m = float(d @ (x - a.x0))
+            if a.travel_m >= g.travel_m:
+                raise Fault(
+                    "no_contact",
+                    f"no contact within {g.travel_m * 1e3:.1f} mm of travel along "
+                    f"{_axis_words(d)}",
+                    a.instr.source, float(sim.t_s),
+                )
+        # contact lost while force-controlled
+        if a.instr.phase is Phase.FORCE and self._contact_made:
+            for i, (fd, fs) in enumerate(zip(a.force_axis_F_d, f_axes, strict=True)):
+                if fd == 0.0:
+                    continue
+                if abs(fs) < max(s.contact_lost_min_N, s.contact_lost_rel * abs(fd)):
+                    a.lost_ticks[i] += 1
+                    if a.lost_ticks[i] * T >= s.contact_lost_window_s:
+                        raise Fault(
+                            "contact_lost",
+                            f"contact lost: force along {_axis_words(a.force_axes[i])} "
+                            f"{fs:.2f} N for {s.contact_lost_window_s * 1e3:.0f} ms "
+                            f"(desired {fd:.2f} N)",
+                            a.instr.source, float(sim.t_s),
+                        )
+                else:
+                    a.lost_ticks[i] = 0
+        # until
+        for c in term.until:
+            if c.holds(self._condition_value(c, F_s, x, R)):
+                return Ending.UNTIL
+        # settled
+        if term.on_settled and self._settled(a, xdot, k):
+            return Ending.SETTLED
+        # reached
+        if term.on_reached and a.motion_done and self._reached(a, x, R, xdot, k):
+            return Ending.REACHED
+        # duration (for a move: at least the move's time)
+        if a.n_duration is not None and k >= a.n_duration and (
+            a.motion_done or a.approach is not None
+        ):
+            return Ending.DURATION
+        # nothing else asked for: end when the motion is complete
+        if (
+            a.n_duration is None and not term.on_reached and not term.on_settled
+            and not term.until and term.contact is None and term.timeout_s is None
+            and a.motion_done
+        ):
+            return Ending.REACHED
+        # timeout
+        if a.n_timeout is not None and k >= a.n_timeout:
+            if term.timeout_is_fault:
+                raise Fault(
+                    "timeout", self._timeout_words(a), a.instr.source, float(sim.t_s)
+                )
+            return Ending.TIMEOUT
+        return None
+
+    @staticmethod
+    def _condition_value(
+        c: Condition, F_s: np.ndarray, x: np.ndarray, R: np.ndarray
+    ) -> float:
+        d = np.asarray(c.direction, dtype=float)
+        if c.quantity is Quantity.FORCE:
+            return float(d @ F_s)
+        v = float(d[:3] @ x)
+        if np.any(d[3:] != 0.0):
+            v += float(d[3:] @ matrix_to_rotvec(R))
+        return v
+
+    def _timeout_words(self, a: _Active) -> str:
+        term = a.instr.termination
+        t = f"{term.timeout_s:.3g} s"
+        if term.until:
+            conds = " or ".join(_condition_words(c) for c in term.until)
+            return f"timeout: {conds} did not happen within {t}"
+        if term.contact is not None:
+            return f"timeout: no contact within {t}"
+        if term.on_settled:
+            return f"timeout: not settled within {t}"
+        return f"timeout after {t}"
+
+    def _settled(self, a: _Active, xdot: np.ndarray, k: int) -> bool:
+        s = self.settings
+        if not a.motion_done:
+            return False
+        buf = a.settle_buf
+        assert buf is not None
+        n = buf.shape[0]
+        start = a.ramp_done_k if a.ramp is not None else 0
+        if a.motion_end_k is not None:
+            start = max(start, a.motion_end_k)
+        if k + 1 - start < n:
+            return False
+        if a.force_axes:
+            hi, lo, mean = buf.max(axis=0), buf.min(axis=0), buf.mean(axis=0)
+            for i, fd in enumerate(a.force_axis_F_d):
+                if hi[i] - lo[i] > max(s.settle_spread_N, s.settle_spread_rel * abs(fd)):
+                    return False
+                if abs(mean[i] - fd) > max(s.settle_error_N, s.settle_error_rel * abs(fd)):
+                    return False
+        Om = a.instr.spec.Omega
+        v = Om @ xdot
+        return bool(
+            np.linalg.norm(v[:3]) < s.reach_speed_m_s
+            and np.linalg.norm(v[3:]) < s.reach_angular_speed_rad_s
+        )
+
+    def _reached(
+        self, a: _Active, x: np.ndarray, R: np.ndarray, xdot: np.ndarray, k: int
+    ) -> bool:
+        s = self.settings
+        assert a.motion_end_k is not None
+        if (k - a.motion_end_k) * self._period_s >= s.reach_settle_max_s:
+            return True
+        Om = a.instr.spec.Omega
+        sp = self._sim.setpoint
+        e = np.zeros(6)
+        e[:3] = sp.x_d - x
+        e[3:] = matrix_to_rotvec(sp.R_d @ R.T)
+        e = Om @ e
+        v = Om @ xdot
+        ok = (
+            np.linalg.norm(e[:3]) < s.reach_tol_m
+            and np.linalg.norm(e[3:]) < s.reach_tol_rad
+            and np.linalg.norm(v[:3]) < s.reach_speed_m_s
+            and np.linalg.norm(v[3:]) < s.reach_angular_speed_rad_s
+        )
+        a.reach_ok_ticks = a.reach_ok_ticks + 1 if ok else 0
+        return a.reach_ok_ticks * self._period_s >= s.reach_settle_s
+
+    def _finish(self, sim: Any, a: _Active, ending: Ending) -> None:
+        sp = sim.setpoint
+        x, _, _ = self._estimate(sim)
+        Om = a.instr.spec.Omega
+        err = float(np.linalg.norm(Om[:3, :3] @ (np.asarray(sp.x_d) - x)))
+        F_s = self._sensed_force(sim)
+        # The commanded pose persists: the trajectory's end, or where it stopped.
+        if a.cart is not None and a.motion_done:
+            self._x_cmd, self._R_cmd = a.cart.p1.copy(), a.cart.R1.copy()
+        else:
+            self._x_cmd = np.array(sp.x_d, dtype=float)
+            self._R_cmd = np.array(sp.R_d, dtype=float)
+        self._prev_spec = a.instr.spec
+        self._prev_instr = a.instr
+        self._prev_ending = ending
+        if ending is Ending.CONTACT:
+            self._contact_made = True
+        out = Outcome(
+            index=a.index, instruction=a.instr, ended=ending, start_s=a.start_s,
+            end_s=float(sim.t_s), ticks=a.k, force_end_N=tuple(float(f) for f in F_s),
+            peak_force_N=a.peak_force_N, pose_error_m=err, contact_time_s=a.contact_time_s,
+            travel_m=a.travel_m, stretched=a.stretched, ramp_from_N=a.ramp_from,
+        )
+        self.outcomes.append(out)
+        self._active = None
+        if self.on_instruction is not None:
+            self.on_instruction(a.instr, out)

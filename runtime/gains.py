@@ -1,0 +1,121 @@
+"""Default servo gains from the servo period, the contact and the arm.
+
+The force loop along one force axis is the sampled mass–spring of eq. 19–22:
+
+    m_eff z̈ + k_e z = f,    f = (1 + k_f) f_d − k_f f_s − m_z k_v ż  (+ k_i ∫(f_d − f_s))
+
+sampled every T and held (plus ``latency_periods`` whole periods of computation
+delay). Its closed-loop natural frequency is ω_f = sqrt((1 + k_f) k_e / m_eff)
+and its damping ratio ζ_f = m_z k_v / (2 ω_f m_eff). Two margins bound it:
+
+- the loop gain: ω_f · T_eff ≤ ``FORCE_OMEGA_T`` with T_eff = T (1 + latency)
+  (the prototype diverged near ω_f T_eff ≈ 1.3 at 200 Hz with and without a
+  one-period delay; the default keeps a factor of 2 in ω_f, 4 in 1 + k_f), and
+  ω_f ≤ ``FORCE_OMEGA_MAX`` (a rate-independent ceiling: at 1 kHz the loop
+  diverged near ω_f ≈ 580 rad/s, k_f ≈ 48, well before ω_f T ≈ 1.3);
+- the sampled velocity feedback: k_v T m_z / m_eff ≤ ``DAMPING_KVT`` (a
+  discrete damper on a mass diverges at 2).
+
+The motion gains act on the decoupled unit mass: k_p = ω_m², k_v = 2 ζ_m ω_m with
+ω_m = 2π · min(``MOTION_HZ_MAX``, servo rate / ``MOTION_RATE_RATIO``) / (1 + latency).
+
+See docs/servo.md for the derivation and the simulations that checked it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+from runtime.instructions import Gains
+
+FORCE_OMEGA_T = 0.65
+"""Default ω_f · T_eff of the force loop (half the measured divergence point)."""
+FORCE_OMEGA_MAX = 380.0
+"""Ceiling on the force loop's natural frequency, rad/s (≈ 2/3 of where 1 kHz diverged)."""
+FORCE_ZETA = 0.6
+"""Target damping ratio of the force loop."""
+DAMPING_KVT = 1.0
+"""Bound on k_v · T · m_z / m_eff (the sampled damper diverges at 2)."""
+KF_MAX = 30.0
+INTEGRAL_FRACTION = 0.2
+"""The integral's zero sits at this fraction of ω_f: k_i = (1 + k_f) · fraction · ω_f."""
+MOTION_HZ_MAX = 10.0
+MOTION_RATE_RATIO = 40.0
+MOTION_ZETA = 1.0
+
+
+@dataclass(frozen=True)
+class ResolvedGains:
+    """Every servo gain as a float (see ``runtime.instructions.Gains`` for the units).
+
+    kp_* in 1/s², kv_* in 1/s (decoupled unit mass); kf dimensionless (eq. 22);
+    kv_force, kv_impact in 1/s (multiplied by Λ, eq. 22–24); ki_force in 1/s
+    (0 = the paper's law).
+    """
+
+    kp_pos: float
+    kv_pos: float
+    kp_ori: float
+    kv_ori: float
+    kf: float
+    kv_force: float
+    ki_force: float
+    kv_impact: float
+
+    def merged(self, overrides: Gains) -> ResolvedGains:
+        """These gains with every non-None field of ``overrides`` taking precedence."""
+        changes = {
+            f.name: float(getattr(overrides, f.name))
+            for f in fields(overrides)
+            if getattr(overrides, f.name) is not None
+        }
+        return replace(self, **changes)
+
+
+def default_gains(
+    servo_period_s: float,
+    k_e_N_m: float,
+    m_eff_kg: float,
+    latency_periods: int = 0,
+    *,
+    m_z_kg: float | None = None,
+    overrides: Gains | None = None,
+) -> ResolvedGains:
+    """The default gains for servo period T, contact stiffness k_e (N/m), effective
+    mass m_eff = 1/(uᵀΛ⁻¹u) (kg) along the force axis, and a computation delay of
+    ``latency_periods`` whole periods. ``m_z_kg`` = uᵀΛu (the mass eq. 22 multiplies
+    k_v by; defaults to m_eff). ``overrides``: user gains that take precedence.
+    """
+    if servo_period_s <= 0 or k_e_N_m <= 0 or m_eff_kg <= 0 or latency_periods < 0:
+        raise ValueError("default_gains needs T > 0, k_e > 0, m_eff > 0, latency >= 0")
+    T = servo_period_s
+    m_z = m_eff_kg if m_z_kg is None else m_z_kg
+    T_eff = T * (1 + latency_periods)
+
+    # Force loop: the largest ω_f within both margins, then k_f from it.
+    omega_0 = math.sqrt(k_e_N_m / m_eff_kg)  # the bare contact (k_f = 0)
+    omega_f = min(FORCE_OMEGA_T / T_eff, FORCE_OMEGA_MAX)
+    kf = min(max(omega_f**2 / omega_0**2 - 1.0, 0.0), KF_MAX)
+    omega_f = omega_0 * math.sqrt(1.0 + kf)
+    kv_cap = DAMPING_KVT * m_eff_kg / (m_z * T_eff)
+    kv_force = min(2.0 * FORCE_ZETA * omega_f * m_eff_kg / m_z, kv_cap)
+    ki_force = (1.0 + kf) * INTEGRAL_FRACTION * omega_f
+    # Impact (eq. 24): critically damp the bare contact, within the same bound.
+    kv_impact = min(2.0 * omega_0 * m_eff_kg / m_z, kv_cap)
+
+    omega_m = 2.0 * math.pi * min(MOTION_HZ_MAX, 1.0 / (T * MOTION_RATE_RATIO))
+    omega_m /= 1 + latency_periods
+    kp = omega_m**2
+    kv = 2.0 * MOTION_ZETA * omega_m
+    g = ResolvedGains(
+        kp_pos=kp,
+        kv_pos=kv,
+        kp_ori=kp,
+        kv_ori=kv,
+        kf=kf,
+        kv_force=kv_force,
+        ki_force=ki_force,
+        kv_impact=kv_impact,
+    )
+    return g if overrides is None else g.merged(overrides)

@@ -1,0 +1,302 @@
+"""The two-level operational-space servo (the paper's Figure 1).
+
+Slow level (``update_dynamics``, the dynamics rate): the model's coefficients
+J, Λ, B, C, g and the pose at q_slow, and from them everything the fast level
+needs for the current task, folded into one 6×46 matrix ``W``.
+
+Fast level (``tick``, the servo rate): one product Γ = W z with
+
+    z = [ a_d + k_v∘v_d | e | q̇ | F_cmd | [q̇q̇] | [q̇²] | 1 ]          (6+6+6+6+15+6+1)
+    W = [ JᵀΛΩ | −JᵀΛΩ K_p | −(JᵀΛΩ K_v J + JᵀΩ̃ D J) | JᵀΩ̃ | B | C | g ]
+
+which is eq. 18, Γ = Jᵀ[Λ Ω F*_m + Ω̃ F*_a] + b̃ + g, with
+F*_m = a_d − K_p e − K_v (ẋ − v_d) (eq. 7, position and orientation),
+F*_a = Ω̃(F_d + k_f (F_d − F_s) + k_i ∫(F_d − F_s)) − D ẋ (eq. 22/23) or, in the
+impact phase, F*_a = −D ẋ (eq. 24), and b̃ = B[q̇q̇] + C[q̇²] (eq. 10). D is the
+damping on the force axes: k_v Ω̃ Λ Ω̃ ("projected", eq. 22's −m_z k_v ż) or the
+literal vector form k_v Λ ("full"; eq. 18's Ω̃ then projects Ω̃ Λ ẋ).
+
+Between slow updates the operational position is estimated from the latest
+Jacobian: x ≈ x_slow + J_v (q − q_slow), and the rotation error
+log(R R_dᵀ) ≈ log(R_slow R_dᵀ) + J_ω (q − q_slow).
+
+The fast level allocates nothing and calls no pinocchio.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from runtime.gains import ResolvedGains
+from runtime.instructions import Phase, Spec
+
+Damping = Literal["projected", "full"]
+
+# Index pairs of [q̇q̇] (i < j, lexicographic, eq. 11) then [q̇²], into q̇ q̇ᵀ raveled.
+_VEL_PRODUCTS = np.array(
+    [i * 6 + j for i in range(6) for j in range(i + 1, 6)] + [i * 7 for i in range(6)],
+    dtype=np.intp,
+)
+
+# Column blocks of W and z.
+_AD, _E, _QD, _FA, _B, _C, _ONE = 0, 6, 12, 18, 24, 39, 45
+_NZ = 46
+
+
+@dataclass(frozen=True)
+class ServoSettings:
+    """Options of the servo law.
+
+    damping: "projected" (default, the meaning of eq. 22) or "full" (the literal
+    −K_v Λ ẋ of eq. 23/24). integral_limit_N: anti-windup clamp on the integral
+    term's magnitude per base axis (N); the integral also stops while the torque
+    saturates and is reset at every phase change.
+    """
+
+    damping: Damping = "projected"
+    integral_limit_N: float = 30.0
+
+
+class Setpoint:
+    """The motion set-point, base frame: x_d (3,) m, R_d (3, 3), v_d (6,) m/s and
+    rad/s, a_d (6,) m/s² and rad/s². Mutated in place by the decoder each tick."""
+
+    __slots__ = ("R_d", "a_d", "v_d", "x_d")
+
+    def __init__(self, x_d: np.ndarray | None = None, R_d: np.ndarray | None = None) -> None:
+        self.x_d = np.zeros(3) if x_d is None else np.array(x_d, dtype=float)
+        self.R_d = np.eye(3) if R_d is None else np.array(R_d, dtype=float)
+        self.v_d = np.zeros(6)
+        self.a_d = np.zeros(6)
+
+    def hold(self, x: np.ndarray, R: np.ndarray) -> None:
+        """Set-point at rest at pose (x, R)."""
+        self.x_d[:] = x
+        self.R_d[:] = R
+        self.v_d[:] = 0.0
+        self.a_d[:] = 0.0
+
+
+def rotation_log(M: np.ndarray) -> tuple[float, float, float]:
+    """The rotation vector (axis · angle, rad) of a 3×3 rotation matrix."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M.tolist()
+    c = 0.5 * (m00 + m11 + m22 - 1.0)
+    vx, vy, vz = m21 - m12, m02 - m20, m10 - m01
+    if c > 0.9999999:  # θ < 5e-4: log ≈ vee(M − Mᵀ)/2
+        return 0.5 * vx, 0.5 * vy, 0.5 * vz
+    if c > -0.999:
+        th = math.acos(c)
+        k = 0.5 * th / math.sin(th)
+        return k * vx, k * vy, k * vz
+    # θ near π: the axis from the symmetric part, its sign from the skew part.
+    th = math.acos(max(c, -1.0))
+    d = np.array([m00, m11, m22])
+    i = int(np.argmax(d))
+    a = np.empty(3)
+    a[i] = math.sqrt(max((d[i] - c) / (1.0 - c), 0.0))
+    S = 0.5 * (M + M.T)
+    for j in range(3):
+        if j != i:
+            a[j] = S[i, j] / ((1.0 - c) * a[i])
+    a /= np.linalg.norm(a)
+    if a @ np.array([vx, vy, vz]) < 0:
+        a = -a
+    return th * float(a[0]), th * float(a[1]), th * float(a[2])
+
+
+def rotation_exp(w: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a rotation vector (Rodrigues)."""
+    th = float(np.linalg.norm(w))
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if th < 1e-12:
+        return np.eye(3) + K
+    return np.eye(3) + (math.sin(th) / th) * K + ((1.0 - math.cos(th)) / th**2) * (K @ K)
+
+
+class Servo:
+    """The servo: ``update_dynamics`` (slow), ``set_task`` (boundaries), ``tick`` (fast).
+
+    ``model`` is a ``runtime.model.RobotModel`` (anything with ``update(q, out)``
+    filling a ``Coefficients``-like object: J, Lambda, g, B, C, x, R, sigma_min).
+    """
+
+    def __init__(
+        self,
+        model: object,
+        torque_limits_Nm: np.ndarray,
+        settings: ServoSettings | None = None,
+        *,
+        servo_period_s: float = 1e-3,
+        coefficients: object | None = None,
+    ) -> None:
+        self.model = model
+        self.settings = settings or ServoSettings()
+        self.period_s = float(servo_period_s)
+        self.torque_limits_Nm = np.array(torque_limits_Nm, dtype=float)
+        if coefficients is None:
+            from runtime.model import Coefficients  # the model engineer's value holder
+
+            coefficients = Coefficients()  # type: ignore[call-arg]
+        self.coef: object = coefficients
+        self.q_slow = np.zeros(6)
+        self.x_slow = np.zeros(3)
+        self.R_slow = np.eye(3)
+        self.have_dynamics = False
+        # The task (set_task).
+        self.spec = Spec.position_everywhere()
+        self.phase = Phase.FREE
+        self.gains: ResolvedGains | None = None
+        self.F_d = np.zeros(6)
+        self._Fd_term = np.zeros(6)  # (1 + k_f) Ω̃ F_d
+        self._kf = 0.0
+        self._Omt_ki_T = np.zeros((6, 6))  # k_i T Ω̃
+        self._kv6 = np.zeros(6)
+        self._kp6 = np.zeros(6)
+        self._integrate = False
+        # Fast-level state, preallocated.
+        self.W = np.zeros((6, _NZ))
+        self.z = np.zeros(_NZ)
+        self.z[_ONE] = 1.0
+        self._z_ad = self.z[_AD:_E]
+        self._z_epos = self.z[_E : _E + 3]
+        self._z_qd = self.z[_QD:_FA]
+        self._z_fa = self.z[_FA:_B]
+        self._z_vel = self.z[_B:_ONE]
+        self._qq = np.zeros((6, 6))
+        self._qq_flat = self._qq.reshape(-1)
+        self._dq = np.zeros(6)
+        self._dx = np.zeros(6)
+        self._M = np.zeros((3, 3))
+        self._ferr = np.zeros(6)
+        self.integral_N = np.zeros(6)
+        self._tmp6 = np.zeros(6)
+        self._sat = np.zeros(6, dtype=bool)
+        self.x = np.zeros(3)
+        self.xdot = np.zeros(6)
+        self.rot_err = np.zeros(3)
+        self.tau = np.zeros(6)
+        self.saturated = False
+
+    # --- slow level -------------------------------------------------------------
+
+    def update_dynamics(self, q: np.ndarray) -> None:
+        """Slow level: the model's coefficients at q, then the fast level's matrices."""
+        c = self.coef
+        self.model.update(q, c)  # type: ignore[attr-defined]
+        self.q_slow[:] = q
+        self.x_slow[:] = c.x  # type: ignore[attr-defined]
+        self.R_slow[:] = c.R  # type: ignore[attr-defined]
+        self.have_dynamics = True
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        """W from the latest coefficients and the current task (slow rate, boundaries)."""
+        if not self.have_dynamics or self.gains is None:
+            return
+        c = self.coef
+        J: np.ndarray = c.J  # type: ignore[attr-defined]
+        Lam: np.ndarray = c.Lambda  # type: ignore[attr-defined]
+        Om, Omt = self.spec.Omega, self.spec.Omega_tilde
+        g = self.gains
+        JT = J.T
+        M1 = JT @ Lam @ Om  # eq. 18, motion part
+        M2 = JT @ Omt  # eq. 18, force part (F*_a is a force: no Λ)
+        kv_a = g.kv_impact if self.phase is Phase.IMPACT else g.kv_force
+        if self.settings.damping == "projected":
+            D = kv_a * (Omt @ Lam @ Omt)  # eq. 22: −m_z k_v ż, m_z = uᵀΛu
+        else:
+            D = kv_a * Lam  # eq. 23/24 literally: −K_v Λ ẋ
+        W = self.W
+        W[:, _AD:_E] = M1
+        W[:, _E:_QD] = -M1 * self._kp6
+        W[:, _QD:_FA] = -((M1 * self._kv6) @ J + M2 @ D @ J)
+        W[:, _FA:_B] = 0.0 if self.phase is Phase.IMPACT else M2  # eq. 24: damping only
+        W[:, _B:_C] = c.B  # type: ignore[attr-defined]
+        W[:, _C:_ONE] = c.C  # type: ignore[attr-defined]
+        W[:, _ONE] = c.g  # type: ignore[attr-defined]
+
+    # --- task boundaries ----------------------------------------------------------
+
+    def set_task(self, spec: Spec, phase: Phase, F_d: np.ndarray, gains: ResolvedGains) -> None:
+        """A new specification, phase, desired force (6,) base frame, and gains."""
+        new_phase = phase is not self.phase or spec != self.spec
+        self.spec, self.phase, self.gains = spec, phase, gains
+        Omt = spec.Omega_tilde
+        # FREE: force axes regulated to zero force.
+        self.F_d[:] = 0.0 if phase is Phase.FREE else Omt @ np.asarray(F_d, dtype=float)
+        self._kf = gains.kf
+        self._Fd_term[:] = (1.0 + gains.kf) * self.F_d
+        self._Omt_ki_T[:] = (gains.ki_force * self.period_s) * Omt
+        self._integrate = phase is Phase.FORCE and gains.ki_force > 0.0
+        self._kp6[:3], self._kp6[3:] = gains.kp_pos, gains.kp_ori
+        self._kv6[:3], self._kv6[3:] = gains.kv_pos, gains.kv_ori
+        if new_phase or not self._integrate:
+            self.integral_N[:] = 0.0  # anti-windup: no integral carried across phases
+        self._rebuild()
+
+    # --- fast level ---------------------------------------------------------------
+
+    def tick(self, q: np.ndarray, qd: np.ndarray, F_s: np.ndarray, sp: Setpoint) -> np.ndarray:
+        """Fast level: Γ (6,) N·m for joint state (q, q̇) and sensed force F_s (6,).
+
+        Returns the servo's own array (clipped to the torque limits); copy it to keep it.
+        """
+        z = self.z
+        dx = self._dx
+        # Operational position estimator between slow updates.
+        np.subtract(q, self.q_slow, out=self._dq)
+        np.dot(self.coef.J, self._dq, out=dx)  # type: ignore[attr-defined]
+        np.add(self.x_slow, dx[:3], out=self.x)
+        np.dot(self.coef.J, qd, out=self.xdot)  # type: ignore[attr-defined]
+        # e: position error and the rotation error log(R R_dᵀ) (base frame).
+        np.subtract(self.x, sp.x_d, out=self._z_epos)
+        np.dot(self.R_slow, sp.R_d.T, out=self._M)
+        ex, ey, ez = rotation_log(self._M)
+        wx, wy, wz = dx[3:].tolist()
+        z[9] = ex + wx
+        z[10] = ey + wy
+        z[11] = ez + wz
+        # a_d + K_v v_d (feed-forward of eq. 7).
+        np.multiply(self._kv6, sp.v_d, out=self._z_ad)
+        self._z_ad += sp.a_d
+        self._z_qd[:] = qd
+        # F_cmd = (1 + k_f) F_d − k_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
+        np.multiply(F_s, -self._kf, out=self._z_fa)
+        self._z_fa += self._Fd_term
+        if self._integrate:
+            if not self.saturated:  # anti-windup: hold the integral while saturated
+                np.subtract(self.F_d, F_s, out=self._tmp6)
+                np.dot(self._Omt_ki_T, self._tmp6, out=self._ferr)
+                self.integral_N += self._ferr
+                lim = self.settings.integral_limit_N
+                np.clip(self.integral_N, -lim, lim, out=self.integral_N)
+            self._z_fa += self.integral_N
+        # Velocity products of eq. 10.
+        np.multiply.outer(qd, qd, out=self._qq)
+        np.take(self._qq_flat, _VEL_PRODUCTS, out=self._z_vel)
+        # eq. 18 (everything folded into W at the slow rate).
+        tau = self.tau
+        np.dot(self.W, z, out=tau)
+        np.abs(tau, out=self._tmp6)
+        np.greater(self._tmp6, self.torque_limits_Nm, out=self._sat)
+        self.saturated = bool(self._sat.any())
+        if self.saturated:
+            np.clip(tau, -self.torque_limits_Nm, self.torque_limits_Nm, out=tau)
+        return tau
+
+    # --- estimates for the decoder and the trace --------------------------------
+
+    @property
+    def R(self) -> np.ndarray:
+        """The orientation estimate of this tick: exp(J_ω (q − q_slow)) R_slow (a new array)."""
+        return rotation_exp(self._dx[3:]) @ self.R_slow
+
+    def m_eff(self, u: np.ndarray) -> tuple[float, float]:
+        """(1/(uᵀΛ⁻¹u), uᵀΛu) in kg along unit 6-vector u, from the latest Λ."""
+        Lam: np.ndarray = self.coef.Lambda  # type: ignore[attr-defined]
+        u = np.asarray(u, dtype=float)
+        return float(1.0 / (u @ np.linalg.solve(Lam, u))), float(u @ Lam @ u)

@@ -1,0 +1,137 @@
+"""The per-servo-tick record of a run, in preallocated, chunk-grown numpy columns.
+
+Columns (SI, base frame; forces are those the tool exerts on the environment):
+
+    t                      s, simulated time of the tick
+    x y z                  tool tip position estimate, m
+    rx ry rz               tool orientation as roll, pitch, yaw about the base
+                           x, y, z axes (R = Rz(yaw) Ry(pitch) Rx(roll)), rad
+    vx vy vz               tool tip velocity, m/s
+    fx fy fz tx ty tz      sensed force (N) and torque (N·m)
+    fx_d … tz_d            desired force and torque (only the force-controlled part)
+    phase                  0 free, 1 impact, 2 force
+    line                   the script line that was running (0: none)
+    saturated              1 if a torque hit its actuator limit on this tick
+    q1 … q6                joint angles, rad
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from runtime.instructions import Phase
+
+COLUMNS: tuple[str, ...] = (
+    "t",
+    "x", "y", "z",
+    "rx", "ry", "rz",
+    "vx", "vy", "vz",
+    "fx", "fy", "fz", "tx", "ty", "tz",
+    "fx_d", "fy_d", "fz_d", "tx_d", "ty_d", "tz_d",
+    "phase", "line", "saturated",
+    "q1", "q2", "q3", "q4", "q5", "q6",
+)  # fmt: skip
+INDEX: dict[str, int] = {name: i for i, name in enumerate(COLUMNS)}
+PHASE_CODE: dict[Phase, int] = {Phase.FREE: 0, Phase.IMPACT: 1, Phase.FORCE: 2}
+UNITS: dict[str, str] = {
+    **{c: "s" for c in ("t",)},
+    **{c: "m" for c in ("x", "y", "z")},
+    **{c: "rad" for c in ("rx", "ry", "rz", "q1", "q2", "q3", "q4", "q5", "q6")},
+    **{c: "m/s" for c in ("vx", "vy", "vz")},
+    **{c: "N" for c in ("fx", "fy", "fz", "fx_d", "fy_d", "fz_d")},
+    **{c: "N*m" for c in ("tx", "ty", "tz", "tx_d", "ty_d", "tz_d")},
+    **{c: "" for c in ("phase", "line", "saturated")},
+}
+
+_NCOL = len(COLUMNS)
+
+
+class Trace:
+    """Rows appended by ``record`` (cheap: a handful of slice copies into a
+    preallocated block that doubles when full). Columns by name: ``trace["fz"]``."""
+
+    def __init__(self, capacity: int = 16384) -> None:
+        self._data = np.zeros((max(capacity, 16), _NCOL))
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def clear(self) -> None:
+        self._n = 0
+
+    def _grow(self) -> None:
+        new = np.zeros((2 * self._data.shape[0], _NCOL))
+        new[: self._n] = self._data[: self._n]
+        self._data = new
+
+    def record(
+        self,
+        t_s: float,
+        x_m: np.ndarray,
+        rpy_rad: tuple[float, float, float],
+        v_m_s: np.ndarray,
+        F_s: np.ndarray,
+        F_d: np.ndarray,
+        phase_code: int,
+        line: int,
+        saturated: bool,
+        q_rad: np.ndarray,
+    ) -> None:
+        """Append one tick (v_m_s: the first 3 entries are used; F_s, F_d: (6,))."""
+        if self._n == self._data.shape[0]:
+            self._grow()
+        row = self._data[self._n]
+        row[0] = t_s
+        row[1:4] = x_m
+        row[4:7] = rpy_rad
+        row[7:10] = v_m_s[:3]
+        row[10:16] = F_s
+        row[16:22] = F_d
+        row[22] = phase_code
+        row[23] = line
+        row[24] = saturated
+        row[25:31] = q_rad
+        self._n += 1
+
+    def array(self, start: int = 0) -> np.ndarray:
+        """The rows recorded so far from ``start`` (a view, n × len(COLUMNS))."""
+        return self._data[start : self._n]
+
+    def column(self, name: str, start: int = 0) -> np.ndarray:
+        """One column by name (a view)."""
+        try:
+            j = INDEX[name]
+        except KeyError:
+            raise KeyError(f"no trace column {name!r}; columns: {', '.join(COLUMNS)}") from None
+        return self._data[start : self._n, j]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.column(name)
+
+    def columns(self, *names: str, start: int = 0) -> dict[str, np.ndarray]:
+        return {n: self.column(n, start) for n in names}
+
+    def to_csv(self, path: str | Path, start: int = 0) -> None:
+        """Write the trace as CSV: a header of ``name[unit]`` (SI, base frame), one row a tick."""
+        header = [f"{c}[{UNITS[c]}]" if UNITS[c] else c for c in COLUMNS]
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            ints = {INDEX["phase"], INDEX["line"], INDEX["saturated"]}
+            for row in self.array(start):
+                w.writerow(
+                    [str(int(v)) if j in ints else repr(float(v)) for j, v in enumerate(row)]
+                )
+
+    @staticmethod
+    def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+        """Columns of a CSV written by ``to_csv``, by bare name."""
+        with open(path, newline="") as fh:
+            r = csv.reader(fh)
+            header = [h.split("[")[0] for h in next(r)]
+            rows = np.array([[float(v) for v in row] for row in r]).reshape(-1, len(header))
+        return {h: rows[:, j] for j, h in enumerate(header)}
