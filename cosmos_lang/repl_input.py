@@ -125,7 +125,7 @@ _TOKEN = re.compile(
     rf"""
     (?P<comment>\#.*)
   | (?P<quantity>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?(?:{_UNIT_RE})(?![A-Za-z0-9_]))
-  | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?(?![A-Za-z_]))
+  | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?(?![\w.]))
   | (?P<badnumber>(?:\d+\.?\d*|\.\d+)[A-Za-z_][\w*/]*)
   | (?P<word>[A-Za-z_]\w*)
   | (?P<op>[{{}}()\[\],;=<>+\-*/]+)

@@ -99,7 +99,8 @@ def describe(dim: Dim) -> str:
     """'a force (N, oz, lb)' — what a user reads in an error."""
     name = DIM_NAMES.get(dim)
     if name is None:
-        parts = [f"{n}^{e}" for n, e in zip(("length", "force", "time", "angle"), dim) if e]
+        names = ("length", "force", "time", "angle")
+        parts = [f"{n}^{e}" for n, e in zip(names, dim, strict=True) if e]
         return "a quantity of dimension " + " ".join(parts)
     us = units_of(dim)
     return f"{name} ({', '.join(us)})" if us else name
@@ -128,7 +129,7 @@ class Quantity:
 
 
 def _add(a: Dim, b: Dim, sign: int) -> Dim:
-    return tuple(x + sign * y for x, y in zip(a, b))  # type: ignore[return-value]
+    return tuple(x + sign * y for x, y in zip(a, b, strict=True))  # type: ignore[return-value]
 
 
 def _keep(a: Quantity, b: Quantity) -> str | None:

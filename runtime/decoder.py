@@ -34,6 +34,7 @@ from runtime.instructions import (
     Condition,
     Hold,
     Instruction,
+    Limits,
     MoveAbsolute,
     MoveJoints,
     MoveRelative,
@@ -79,8 +80,8 @@ class DecoderSettings:
     accel_m_s2: float = DEFAULT_ACCEL_M_S2
     angular_accel_rad_s2: float = DEFAULT_ANGULAR_ACCEL_RAD_S2
     # reached: after the trajectory ends, settle the pose error (bounded in time)
-    reach_tol_m: float = 1.0e-3
-    reach_tol_rad: float = 0.01
+    reach_tol_m: float = 2.0e-3
+    reach_tol_rad: float = 0.02
     reach_speed_m_s: float = 5.0e-3
     reach_angular_speed_rad_s: float = 0.05
     reach_settle_s: float = 0.010
@@ -94,6 +95,8 @@ class DecoderSettings:
     settle_error_N: float = 1.0
     settle_error_rel: float = 0.10
     # smooth takeover impact/approach → force control
+    smooth_takeover: bool = True
+    """False: F_d steps at the switch (for comparison)."""
     force_ramp_s: float = 0.020
     # contact lost while force-controlled
     contact_lost_rel: float = 0.10
@@ -159,27 +162,32 @@ def _condition_words(c: Condition) -> str:
     return f"{q} {_axis_words(d)} {c.op} {value}"
 
 
-def _task_axes(spec: Spec) -> tuple[list[np.ndarray], list[np.ndarray], list[int], list[int]]:
-    """Task-frame axes as base-frame 6-vectors: (position axes, force axes,
-    their indices)."""
+def _force_axes(spec: Spec) -> list[np.ndarray]:
+    """The task-frame axes that are force-controlled or free, as base-frame unit 6-vectors."""
     Sf, St = np.asarray(spec.S_f), np.asarray(spec.S_tau)
-    pos: list[np.ndarray] = []
-    frc: list[np.ndarray] = []
-    ip: list[int] = []
-    jf: list[int] = []
+    axes: list[np.ndarray] = []
     for i, m in enumerate(spec.modes):
+        if m is AxisMode.POSITION:
+            continue
         u = np.zeros(6)
         if i < 3:
             u[:3] = Sf[i]
         else:
             u[3:] = St[i - 3]
-        if m is AxisMode.POSITION:
-            pos.append(u)
-            ip.append(i)
-        else:
-            frc.append(u)
-            jf.append(i)
-    return pos, frc, ip, jf
+        axes.append(u)
+    return axes
+
+
+def _intersection(Om_a: np.ndarray, Om_b: np.ndarray) -> np.ndarray:
+    """Orthogonal projection (6×6, block-diagonal) onto the intersection of the
+    subspaces two Ω project onto: for projections, (P_a + P_b) u = 2u exactly when u
+    lies in both, so it is the eigenvalue-2 eigenspace of each 3×3 block's sum."""
+    P = np.zeros((6, 6))
+    for b in (slice(0, 3), slice(3, 6)):
+        w, V = np.linalg.eigh(Om_a[b, b] + Om_b[b, b])
+        U = V[:, w > 2.0 - 1e-9]
+        P[b, b] = U @ U.T
+    return P
 
 
 @dataclass
@@ -208,7 +216,6 @@ class _Active:
     ramp_from: tuple[float, ...] | None = None
     ramp_done_k: int = 0
     settle_buf: np.ndarray | None = None
-    settle_since_k: int = 0
     reach_ok_ticks: int = 0
     lost_ticks: list[int] = field(default_factory=list)
     peak_force_N: float = 0.0
@@ -242,11 +249,11 @@ class Decoder:
         self._x_cmd: np.ndarray | None = None
         self._R_cmd: np.ndarray | None = None
         self._prev_spec: Spec | None = None
-        self._prev_instr: Instruction | None = None
         self._prev_ending: Ending | None = None
         self._contact_made = False
         self._sim: Any = None
         self._gains: Any = None
+        self._prev_phase: Phase | None = None
 
     # --- what the decoder reads from the Simulation (one place to adapt) ---------
 
@@ -260,9 +267,24 @@ class Decoder:
         return np.array(x, dtype=float), np.array(R, dtype=float)
 
     @staticmethod
-    def _estimate(sim: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The servo's operational estimates of the latest tick: x (3,), R (3,3), ẋ (6,)."""
-        return sim.servo.x, sim.servo.R, sim.servo.xdot
+    def _estimate(sim: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The servo's operational estimates of the latest tick: x (3,), ẋ (6,)."""
+        return sim.servo.x, sim.servo.xdot
+
+    @staticmethod
+    def _xdot_now(sim: Any) -> np.ndarray:
+        """ẋ = J q̇ of this tick, as the servo's tick is about to form it (the estimate
+        ``servo.xdot`` is one tick old)."""
+        J = getattr(sim.servo.coef, "J", None)
+        qd = getattr(sim.plant, "qd", None)
+        if J is None or qd is None:
+            return np.asarray(sim.servo.xdot, dtype=float)
+        return np.asarray(J) @ np.asarray(qd)
+
+    @staticmethod
+    def _estimate_R(sim: Any) -> np.ndarray:
+        """The servo's orientation estimate (3,3); computed on demand, it costs a Rodrigues."""
+        return np.asarray(sim.servo.R)
 
     @staticmethod
     def _sensed_force(sim: Any) -> np.ndarray:
@@ -270,7 +292,9 @@ class Decoder:
 
     @staticmethod
     def _resolve_gains(sim: Any, instr: Instruction) -> Any:
-        return sim.resolve_gains(instr.gains)
+        """Simulation defaults (rates, contact stiffness, effective mass along the first
+        force axis) merged with the instruction's overrides."""
+        return sim.resolve_gains(instr.gains, instr.spec)
 
     # --- Driver protocol -----------------------------------------------------------
 
@@ -282,13 +306,17 @@ class Decoder:
         self._active = None
         self.outcomes = []
         self.current_source = self.instructions[0].source if self.instructions else None
-        # A fresh decoder knows no commanded pose: the first instruction latches the
-        # measured one, unless the Simulation reports what it was holding.
-        held = getattr(sim, "held_pose", None)
-        if held is not None:
-            self._x_cmd = np.array(held[0], dtype=float)
-            self._R_cmd = np.array(held[1], dtype=float)
-            self._prev_spec = Spec.position_everywhere()
+        # The Simulation persists across runs (the REPL): what its servo was last told
+        # is the previous commanded pose, specification, phase and gains, so a hold
+        # continues exactly and an impact ending one run hands over smoothly to the next.
+        servo = sim.servo
+        self._x_cmd = np.array(sim.setpoint.x_d, dtype=float)
+        self._R_cmd = np.array(sim.setpoint.R_d, dtype=float)
+        self._prev_spec = servo.spec
+        self._prev_phase = servo.phase
+        self._gains = servo.gains
+        self._prev_ending = None
+        self._contact_made = servo.phase is not Phase.FREE
 
     def tick(self, sim: Any) -> bool:
         """One servo tick: termination, next instruction, set-point. False when done."""
@@ -310,6 +338,11 @@ class Decoder:
         return True
 
     @property
+    def current_limits(self) -> Limits | None:
+        """The running instruction's limits (the Simulation checks ``force_N``)."""
+        return None if self._active is None else self._active.instr.limits
+
+    @property
     def commanded_pose(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The pose the position-controlled axes were last commanded to (x (3,), R (3,3))."""
         if self._x_cmd is None or self._R_cmd is None:
@@ -321,16 +354,12 @@ class Decoder:
     def hold_pose(
         self, spec: Spec, x_meas: np.ndarray, R_meas: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The HOLD pose for an instruction with ``spec``: axes position-controlled
-        before and now continue from the commanded pose; others take the measured one."""
+        """The HOLD pose for an instruction with ``spec``: on the subspace that was
+        position-controlled before and is now, the commanded pose; elsewhere the
+        measured one."""
         if self._x_cmd is None or self._R_cmd is None or self._prev_spec is None:
             return x_meas.copy(), R_meas.copy()
-        Om_prev = self._prev_spec.Omega
-        pos_axes, _, _, _ = _task_axes(spec)
-        P = np.zeros((6, 6))
-        for u in pos_axes:
-            if np.linalg.norm(Om_prev @ u - u) < 1e-9:  # u was in the old position subspace
-                P += np.outer(u, u)
+        P = _intersection(self._prev_spec.Omega, spec.Omega)
         x = x_meas + P[:3, :3] @ (self._x_cmd - x_meas)
         e = matrix_to_rotvec(self._R_cmd @ R_meas.T)  # base-frame rotation meas → cmd
         R = rotvec_to_matrix(P[3:, 3:] @ e) @ R_meas
@@ -393,18 +422,13 @@ class Decoder:
         if term.timeout_s is not None:
             a.n_timeout = max(1, round(term.timeout_s / T))
         # Force axes and desired force, with the smooth takeover after impact/contact.
-        _, frc, _, _ = _task_axes(instr.spec)
+        frc = _force_axes(instr.spec)
         a.force_axes = frc
         a.force_axis_F_d = [float(u @ instr.F_d) for u in frc]
         a.F_d[:] = instr.F_d
         gains = self._resolve_gains(sim, instr)
-        if self._takeover(instr):
-            F_s = self._sensed_force(sim)
-            F0 = np.array(instr.F_d, dtype=float)
-            for u, fd in zip(frc, a.force_axis_F_d, strict=True):
-                if fd != 0.0:
-                    f0 = self._takeover_force(sim, gains, u, F_s)
-                    F0 += (f0 - fd) * u
+        if s.smooth_takeover and self._takeover(instr):
+            F0 = self._takeover_force(sim, instr, gains)
             a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), s.force_ramp_s)
             a.ramp_from = tuple(float(f) for f in F0)
             a.ramp.sample(0.0, a.F_d)
@@ -428,16 +452,49 @@ class Decoder:
 
     def _takeover(self, instr: Instruction) -> bool:
         """A force instruction right after an impact, or right after contact was made."""
-        prev = self._prev_instr
-        if instr.phase is not Phase.FORCE or prev is None:
+        if instr.phase is not Phase.FORCE:
             return False
-        return prev.phase is Phase.IMPACT or self._prev_ending is Ending.CONTACT
+        return self._prev_phase is Phase.IMPACT or self._prev_ending is Ending.CONTACT
 
-    def _takeover_force(self, sim: Any, gains: Any, u: np.ndarray, F_s: np.ndarray) -> float:
-        """The desired force along u whose force-law output equals the previous law's
-        output at the switch (see docs/decoder.md)."""
+    def _takeover_force(self, sim: Any, instr: Instruction, gains: Any) -> np.ndarray:
+        """F_d0 (6,), base frame: on each force axis entering force control with F_d ≠ 0,
+        the desired force at which the servo's force law (eq. 22/23)
+
+            F*_a = Ω̃ ((1 + k_f) F_d − k_f F_s) − k_v,force Λ_D ẋ
+
+        gives what the previous law gave at this tick:
+
+        - after IMPACT (eq. 24, F*_a = −k_v,impact Λ_D ẋ):
+          F_d0 = (k_f F_s + (k_v,force − k_v,impact) Λ_D ẋ) / (1 + k_f);
+        - after a FREE approach where the axis was free (F_d = 0): F_d0 = 0;
+        - after a FREE approach where the axis was position-controlled: the
+          position law was holding the contact quasi-statically, F ≈ F_s, so F_d0 = F_s.
+
+        Λ_D ẋ is the damped velocity as the servo forms it (Ω̃ΛΩ̃ẋ "projected", Λẋ
+        "full"). The integral term starts at zero (the servo resets it on a phase change).
+        """
+        F_s = np.asarray(self._sensed_force(sim), dtype=float)
+        xdot = self._xdot_now(sim)
         kf = float(gains.kf)
-        return kf * float(u @ F_s) / (1.0 + kf)
+        Omt = instr.spec.Omega_tilde
+        if self._prev_phase is Phase.IMPACT:
+            prev_gains = self._gains if self._gains is not None else gains
+            Lam = np.asarray(sim.servo.coef.Lambda)
+            damping = getattr(getattr(sim.servo, "settings", None), "damping", "projected")
+            LD_xdot = Omt @ Lam @ Omt @ xdot if damping == "projected" else Lam @ xdot
+            dk = float(gains.kv_force) - float(prev_gains.kv_impact)
+            F0_axes = (kf * F_s + dk * LD_xdot) / (1.0 + kf)
+        else:
+            assert self._prev_spec is not None
+            Om_prev = self._prev_spec.Omega
+            F0_axes = Omt @ Om_prev @ F_s  # position-held axes: F_s; free axes: 0
+        F0 = np.array(instr.F_d, dtype=float)
+        frc = _force_axes(instr.spec)
+        for u in frc:
+            fd = float(u @ F0)
+            if fd != 0.0:
+                F0 += (float(u @ F0_axes) - fd) * u
+        return F0
 
     def _plan_joints(
         self, sim: Any, q0: np.ndarray, q1: np.ndarray, duration_s: float | None,
@@ -466,6 +523,8 @@ class Decoder:
         if a.cart is not None:
             done = a.cart.sample(t, sp.x_d, sp.R_d, sp.v_d, sp.a_d)
         elif a.joints is not None:
+            if a.motion_done:  # the set-point already is FK(q1), at rest
+                return
             q, qd, qdd, done = a.joints.sample(t)
             x, R = sim.model.pose(q)
             J = sim.model.jacobian(q)
@@ -502,7 +561,7 @@ class Decoder:
         F_s = self._sensed_force(sim)
         f_mag = math.sqrt(float(F_s[0] ** 2 + F_s[1] ** 2 + F_s[2] ** 2))
         a.peak_force_N = max(a.peak_force_N, f_mag)
-        x, R, xdot = self._estimate(sim)
+        x, xdot = self._estimate(sim)
         nf = len(a.force_axes)
         # Force-axis samples for 'settled' and 'contact lost'.
         f_axes = [float(u @ F_s) for u in a.force_axes]
@@ -524,7 +583,13 @@ class Decoder:
                     f"{_axis_words(d)}",
                     a.instr.source, float(sim.t_s),
                 )
-        # contact lost while force-controlled
+        # contact lost while force-controlled (once contact was made: an approach
+        # ended on it, an impact ran, or the force reached half its set-point here)
+        if a.instr.phase is Phase.FORCE and not self._contact_made:
+            self._contact_made = any(
+                fd != 0.0 and abs(fs) >= 0.5 * abs(fd)
+                for fd, fs in zip(a.force_axis_F_d, f_axes, strict=True)
+            )
         if a.instr.phase is Phase.FORCE and self._contact_made:
             for i, (fd, fs) in enumerate(zip(a.force_axis_F_d, f_axes, strict=True)):
                 if fd == 0.0:
@@ -543,13 +608,13 @@ class Decoder:
                     a.lost_ticks[i] = 0
         # until
         for c in term.until:
-            if c.holds(self._condition_value(c, F_s, x, R)):
+            if c.holds(self._condition_value(c, F_s, x, sim)):
                 return Ending.UNTIL
         # settled
         if term.on_settled and self._settled(a, xdot, k):
             return Ending.SETTLED
         # reached
-        if term.on_reached and a.motion_done and self._reached(a, x, R, xdot, k):
+        if term.on_reached and a.motion_done and self._reached(a, x, xdot, k):
             return Ending.REACHED
         # duration (for a move: at least the move's time)
         if a.n_duration is not None and k >= a.n_duration and (
@@ -572,16 +637,15 @@ class Decoder:
             return Ending.TIMEOUT
         return None
 
-    @staticmethod
     def _condition_value(
-        c: Condition, F_s: np.ndarray, x: np.ndarray, R: np.ndarray
+        self, c: Condition, F_s: np.ndarray, x: np.ndarray, sim: Any
     ) -> float:
         d = np.asarray(c.direction, dtype=float)
         if c.quantity is Quantity.FORCE:
             return float(d @ F_s)
         v = float(d[:3] @ x)
         if np.any(d[3:] != 0.0):
-            v += float(d[3:] @ matrix_to_rotvec(R))
+            v += float(d[3:] @ matrix_to_rotvec(self._estimate_R(sim)))
         return v
 
     def _timeout_words(self, a: _Active) -> str:
@@ -623,7 +687,7 @@ class Decoder:
         )
 
     def _reached(
-        self, a: _Active, x: np.ndarray, R: np.ndarray, xdot: np.ndarray, k: int
+        self, a: _Active, x: np.ndarray, xdot: np.ndarray, k: int
     ) -> bool:
         s = self.settings
         assert a.motion_end_k is not None
@@ -633,7 +697,7 @@ class Decoder:
         sp = self._sim.setpoint
         e = np.zeros(6)
         e[:3] = sp.x_d - x
-        e[3:] = matrix_to_rotvec(sp.R_d @ R.T)
+        e[3:] = matrix_to_rotvec(sp.R_d @ self._estimate_R(self._sim).T)
         e = Om @ e
         v = Om @ xdot
         ok = (
@@ -647,7 +711,7 @@ class Decoder:
 
     def _finish(self, sim: Any, a: _Active, ending: Ending) -> None:
         sp = sim.setpoint
-        x, _, _ = self._estimate(sim)
+        x, _ = self._estimate(sim)
         Om = a.instr.spec.Omega
         err = float(np.linalg.norm(Om[:3, :3] @ (np.asarray(sp.x_d) - x)))
         F_s = self._sensed_force(sim)
@@ -658,7 +722,7 @@ class Decoder:
             self._x_cmd = np.array(sp.x_d, dtype=float)
             self._R_cmd = np.array(sp.R_d, dtype=float)
         self._prev_spec = a.instr.spec
-        self._prev_instr = a.instr
+        self._prev_phase = a.instr.phase
         self._prev_ending = ending
         if ending is Ending.CONTACT:
             self._contact_made = True

@@ -10,7 +10,7 @@ and its damping ratio ζ_f = m_z k_v / (2 ω_f m_eff). Two margins bound it:
 
 - the loop gain: ω_f · T_eff ≤ ``FORCE_OMEGA_T`` with T_eff = T (1 + latency)
   (the prototype diverged near ω_f T_eff ≈ 1.3 at 200 Hz with and without a
-  one-period delay; the default keeps a factor of 2 in ω_f, 4 in 1 + k_f), and
+  one-period delay; the default keeps 20 % in ω_f, 50 % in 1 + k_f), and
   ω_f ≤ ``FORCE_OMEGA_MAX`` (a rate-independent ceiling: at 1 kHz the loop
   diverged near ω_f ≈ 580 rad/s, k_f ≈ 48, well before ω_f T ≈ 1.3);
 - the sampled velocity feedback: k_v T m_z / m_eff ≤ ``DAMPING_KVT`` (a
@@ -29,16 +29,17 @@ from dataclasses import dataclass, fields, replace
 
 from runtime.instructions import Gains
 
-FORCE_OMEGA_T = 0.65
-"""Default ω_f · T_eff of the force loop (half the measured divergence point)."""
-FORCE_OMEGA_MAX = 380.0
-"""Ceiling on the force loop's natural frequency, rad/s (≈ 2/3 of where 1 kHz diverged)."""
-FORCE_ZETA = 0.6
+FORCE_OMEGA_T = 1.05
+"""Default ω_f · T_eff of the force loop (the prototype diverged near 1.3; friction on
+the real arm needs the gain: (1 + k_f) ΔF_d must beat the ±20 N joint friction)."""
+FORCE_OMEGA_MAX = 450.0
+"""Ceiling on the force loop's natural frequency, rad/s (1 kHz diverged near 580)."""
+FORCE_ZETA = 0.45
 """Target damping ratio of the force loop."""
 DAMPING_KVT = 1.0
 """Bound on k_v · T · m_z / m_eff (the sampled damper diverges at 2)."""
 KF_MAX = 30.0
-INTEGRAL_FRACTION = 0.2
+INTEGRAL_FRACTION = 0.12
 """The integral's zero sits at this fraction of ω_f: k_i = (1 + k_f) · fraction · ω_f."""
 MOTION_HZ_MAX = 10.0
 MOTION_RATE_RATIO = 40.0

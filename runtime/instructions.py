@@ -38,8 +38,11 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 IDENTITY3: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 ZERO6: Vec6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
-HOME_Q_RAD: Vec6 = (0.0, math.pi / 4, math.pi, 0.0, -math.pi / 4, 0.0)
-"""The home pose (PUMA joint angles): tool pointing straight down over the table."""
+HOME_Q_RAD: Vec6 = (0.0, math.pi / 4, -math.pi, 0.0, -math.pi / 4, 0.0)
+"""The home pose (PUMA joint angles): tool pointing straight down over the table.
+
+The brief writes q3 = 180°; that is outside joint 3's range (−225°..45°), and
+−180° is the same pose inside it."""
 
 
 class InstructionError(ValueError):
@@ -102,7 +105,7 @@ class Spec:
 
     modes: tuple[AxisMode, AxisMode, AxisMode, AxisMode, AxisMode, AxisMode] = (
         AxisMode.POSITION,
-    ) * 6  # type: ignore[assignment]
+    ) * 6
     S_f: Mat3 = IDENTITY3
     S_tau: Mat3 = IDENTITY3
 
@@ -117,7 +120,7 @@ class Spec:
 
     @staticmethod
     def position_everywhere(S_f: Mat3 = IDENTITY3, S_tau: Mat3 = IDENTITY3) -> Spec:
-        return Spec(modes=(AxisMode.POSITION,) * 6, S_f=S_f, S_tau=S_tau)  # type: ignore[arg-type]
+        return Spec(modes=(AxisMode.POSITION,) * 6, S_f=S_f, S_tau=S_tau)
 
     def with_mode(self, axis: int, mode: AxisMode) -> Spec:
         modes = list(self.modes)

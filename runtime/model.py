@@ -37,12 +37,11 @@ N_PAIRS = NV * (NV - 1) // 2  # 15 products q̇_k q̇_l, k < l
 CHARACTERISTIC_LENGTH_M = 0.4318
 """a2 = d4 of the PUMA: scales rotational rows so that all six rows are in metres."""
 
-LAMBDA_INV_FLOOR_PER_KG = 1.0 / 1000.0
+LAMBDA_INV_FLOOR_PER_KG = 1.0e-4
 """s_min: floor on the eigenvalues of the length-scaled Λ⁻¹ (1/kg). It caps every
-effective mass of the regularised Λ at 1000 kg (inertia at 1000·L² = 186 kg m²),
-about 10× the largest effective mass of the tool-carrying arm away from singularities
-(about 100 kg: measured over random poses with σ_min > 0.05 m), so it only acts near
-a singularity."""
+effective mass of the regularised Λ at 10⁴ kg (inertia at 10⁴·L² = 1864 kg m²), about
+15× the largest effective mass seen over 3000 random poses with σ_min > 0.05 m
+(633 kg), so it only acts at or next to a singularity."""
 
 _MODEL_FILE = "puma560.xml"
 
@@ -137,9 +136,13 @@ class RobotModel:
         else:
             for part in (tool.sensor_body, tool.past_sensor):
                 I_part = np.diag([part.Ixx_kg_m2, part.Ixx_kg_m2, part.Izz_kg_m2])
-                inertia_flange = pin.Inertia(part.mass_kg, np.array([0.0, 0.0, part.com_z_m]), I_part)
-                model.appendBodyToJoint(6, flange.placement.act(inertia_flange), pin.SE3.Identity())
-            tip_in_joint = flange.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, tool.tip_z_m]))
+                com = np.array([0.0, 0.0, part.com_z_m])
+                inertia_flange = pin.Inertia(part.mass_kg, com, I_part)
+                model.appendBodyToJoint(
+                    6, flange.placement.act(inertia_flange), pin.SE3.Identity()
+                )
+            tip = np.array([0.0, 0.0, tool.tip_z_m])
+            tip_in_joint = flange.placement * pin.SE3(np.eye(3), tip)
         self.frame_id = model.addFrame(
             pin.Frame("tool_tip", flange.parentJoint, tip_in_joint, pin.OP_FRAME)
         )
@@ -151,6 +154,7 @@ class RobotModel:
         self._data_ng = self._model_ng.createData()
         self._zeros = np.zeros(NV)
         self._eye = np.eye(NV)
+        self._lower = np.tril_indices(NV, -1)
         self._D = np.array([1.0, 1.0, 1.0, *([CHARACTERISTIC_LENGTH_M] * 3)])
         self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         # Scratch for B_C.
@@ -179,8 +183,9 @@ class RobotModel:
     def singularity(self, q: np.ndarray) -> float:
         """Closeness to a singularity: the smallest singular value σ_min (m) of J with its
         rotational rows scaled by L = 0.4318 m (so all rows are velocities in m/s per
-        rad/s). About 0.2–0.4 m in the workspace, 0 at a singularity (q5 = 0: wrist;
-        o6 on the joint-1 axis: shoulder; q3 = atan2(a3, d4) − 90° …: elbow stretched)."""
+        rad/s). About 0.18 m at home; 0 at a singularity: q5 = 0 (wrist), q3 = −87.3°
+        (elbow stretched, q3 = atan2(a3, d4) − 90°), wrist centre at d3 = 0.15005 m from
+        the joint-1 axis (shoulder)."""
         J = self.jacobian(q)
         return float(np.linalg.svd(J * self._D[:, None], compute_uv=False)[-1])
 
@@ -188,8 +193,9 @@ class RobotModel:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """A(q) (6, 6), kg m², armature included."""
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, q).copy()  # upper triangle filled
+        M[self._lower] = M.T[self._lower]
+        return M
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """g(q) (6,), N m: the joint torques that hold the arm still."""
@@ -204,7 +210,7 @@ class RobotModel:
 
         With D = diag(1, 1, 1, L, L, L): D Λ⁻¹ D = V diag(s) Vᵀ (units 1/kg), s floored
         at ``LAMBDA_INV_FLOOR_PER_KG``, Λ = D V diag(1/s) Vᵀ D. Exact wherever every
-        effective mass is below 1000 kg; bounded (symmetric, positive definite) at and
+        effective mass is below 10⁴ kg; bounded (symmetric, positive definite) at and
         near singularities.
         """
         J = self.jacobian(q)
@@ -217,7 +223,7 @@ class RobotModel:
         s, V = np.linalg.eigh(Lambda_inv * D[:, None] * D[None, :])
         np.maximum(s, LAMBDA_INV_FLOOR_PER_KG, out=s)
         W = V * (1.0 / s)
-        return (W @ V.T) / D[:, None] / D[None, :]
+        return (W @ V.T) * D[:, None] * D[None, :]  # Λ = D (D Λ⁻¹ D)⁻¹ D
 
     def b_tilde(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """b̃(q, q̇) = b − Jᵀ Λ J̇q̇ (6,), N m (eq. 8), with the regularised Λ."""
@@ -290,8 +296,8 @@ class RobotModel:
         out.R[:] = oMf.rotation
         out.J[:] = pin.getFrameJacobian(model, data, self.frame_id, self._lwa)
         out.J_T[:] = out.J.T
-        M = data.M
-        out.A[:] = np.triu(M) + np.triu(M, 1).T
+        out.A[:] = data.M
+        out.A[self._lower] = out.A.T[self._lower]
         out.g[:] = data.nle
         out.Lambda[:] = self._regularised_lambda(out.J, out.A)
         out.sigma_min = float(np.linalg.svd(out.J * self._D[:, None], compute_uv=False)[-1])

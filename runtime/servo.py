@@ -33,6 +33,7 @@ import numpy as np
 
 from runtime.gains import ResolvedGains
 from runtime.instructions import Phase, Spec
+from runtime.model import Coefficients, RobotModel
 
 Damping = Literal["projected", "full"]
 
@@ -120,31 +121,28 @@ def rotation_exp(w: np.ndarray) -> np.ndarray:
 class Servo:
     """The servo: ``update_dynamics`` (slow), ``set_task`` (boundaries), ``tick`` (fast).
 
-    ``model`` is a ``runtime.model.RobotModel`` (anything with ``update(q, out)``
-    filling a ``Coefficients``-like object: J, Lambda, g, B, C, x, R, sigma_min).
+    ``model`` is a ``runtime.model.RobotModel``; its ``update(q, out)`` fills the
+    servo's ``Coefficients`` (J, Λ, g, B, C, x, R, σ_min) at the slow rate.
     """
 
     def __init__(
         self,
-        model: object,
+        model: RobotModel,
         torque_limits_Nm: np.ndarray,
         settings: ServoSettings | None = None,
         *,
         servo_period_s: float = 1e-3,
-        coefficients: object | None = None,
+        coefficients: Coefficients | None = None,
     ) -> None:
         self.model = model
         self.settings = settings or ServoSettings()
         self.period_s = float(servo_period_s)
         self.torque_limits_Nm = np.array(torque_limits_Nm, dtype=float)
-        if coefficients is None:
-            from runtime.model import Coefficients  # the model engineer's value holder
-
-            coefficients = Coefficients()  # type: ignore[call-arg]
-        self.coef: object = coefficients
+        self.coef = Coefficients() if coefficients is None else coefficients
         self.q_slow = np.zeros(6)
         self.x_slow = np.zeros(3)
         self.R_slow = np.eye(3)
+        self._R_slow_rows: list[list[float]] = self.R_slow.tolist()
         self.have_dynamics = False
         # The task (set_task).
         self.spec = Spec.position_everywhere()
@@ -180,16 +178,22 @@ class Servo:
         self.rot_err = np.zeros(3)
         self.tau = np.zeros(6)
         self.saturated = False
+        self._tick_no = 0
+        self._R_tick = -1
+        self._R_est = np.eye(3)
 
     # --- slow level -------------------------------------------------------------
 
     def update_dynamics(self, q: np.ndarray) -> None:
         """Slow level: the model's coefficients at q, then the fast level's matrices."""
         c = self.coef
-        self.model.update(q, c)  # type: ignore[attr-defined]
+        self.model.update(q, c)
         self.q_slow[:] = q
-        self.x_slow[:] = c.x  # type: ignore[attr-defined]
-        self.R_slow[:] = c.R  # type: ignore[attr-defined]
+        self.x_slow[:] = c.x
+        self.R_slow[:] = c.R
+        self._R_slow_rows = self.R_slow.tolist()
+        self._dx[:] = 0.0  # the estimate restarts from the new slow pose
+        self._tick_no += 1
         self.have_dynamics = True
         self._rebuild()
 
@@ -198,26 +202,24 @@ class Servo:
         if not self.have_dynamics or self.gains is None:
             return
         c = self.coef
-        J: np.ndarray = c.J  # type: ignore[attr-defined]
-        Lam: np.ndarray = c.Lambda  # type: ignore[attr-defined]
+        J: np.ndarray = c.J
+        Lam: np.ndarray = c.Lambda
         Om, Omt = self.spec.Omega, self.spec.Omega_tilde
         g = self.gains
         JT = J.T
         M1 = JT @ Lam @ Om  # eq. 18, motion part
         M2 = JT @ Omt  # eq. 18, force part (F*_a is a force: no Λ)
         kv_a = g.kv_impact if self.phase is Phase.IMPACT else g.kv_force
-        if self.settings.damping == "projected":
-            D = kv_a * (Omt @ Lam @ Omt)  # eq. 22: −m_z k_v ż, m_z = uᵀΛu
-        else:
-            D = kv_a * Lam  # eq. 23/24 literally: −K_v Λ ẋ
+        # eq. 22: −m_z k_v ż with m_z = uᵀΛu ("projected"), or eq. 23/24 literally: −K_v Λ ẋ.
+        D = kv_a * (Omt @ Lam @ Omt) if self.settings.damping == "projected" else kv_a * Lam
         W = self.W
         W[:, _AD:_E] = M1
         W[:, _E:_QD] = -M1 * self._kp6
         W[:, _QD:_FA] = -((M1 * self._kv6) @ J + M2 @ D @ J)
         W[:, _FA:_B] = 0.0 if self.phase is Phase.IMPACT else M2  # eq. 24: damping only
-        W[:, _B:_C] = c.B  # type: ignore[attr-defined]
-        W[:, _C:_ONE] = c.C  # type: ignore[attr-defined]
-        W[:, _ONE] = c.g  # type: ignore[attr-defined]
+        W[:, _B:_C] = c.B
+        W[:, _C:_ONE] = c.C
+        W[:, _ONE] = c.g
 
     # --- task boundaries ----------------------------------------------------------
 
@@ -247,11 +249,12 @@ class Servo:
         """
         z = self.z
         dx = self._dx
+        self._tick_no += 1
         # Operational position estimator between slow updates.
         np.subtract(q, self.q_slow, out=self._dq)
-        np.dot(self.coef.J, self._dq, out=dx)  # type: ignore[attr-defined]
+        np.dot(self.coef.J, self._dq, out=dx)
         np.add(self.x_slow, dx[:3], out=self.x)
-        np.dot(self.coef.J, qd, out=self.xdot)  # type: ignore[attr-defined]
+        np.dot(self.coef.J, qd, out=self.xdot)
         # e: position error and the rotation error log(R R_dᵀ) (base frame).
         np.subtract(self.x, sp.x_d, out=self._z_epos)
         np.dot(self.R_slow, sp.R_d.T, out=self._M)
@@ -292,11 +295,29 @@ class Servo:
 
     @property
     def R(self) -> np.ndarray:
-        """The orientation estimate of this tick: exp(J_ω (q − q_slow)) R_slow (a new array)."""
-        return rotation_exp(self._dx[3:]) @ self.R_slow
+        """The orientation estimate of this tick: exp(J_ω (q − q_slow)) R_slow (computed on
+        first use in a tick, then cached; do not modify)."""
+        if self._R_tick != self._tick_no:
+            self._R_est = rotation_exp(self._dx[3:]) @ self.R_slow
+            self._R_tick = self._tick_no
+        return self._R_est
+
+    def rpy(self) -> tuple[float, float, float]:
+        """Roll, pitch, yaw (rad; R = Rz(yaw) Ry(pitch) Rx(roll)) of this tick's orientation
+        estimate, to first order in J_ω (q − q_slow) (cheap: for the trace)."""
+        a, b, c = self._dx[3:].tolist()
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R_slow_rows
+        # R ≈ (I + [w]×) R_slow, only the five entries the angles need.
+        R00 = r00 - c * r10 + b * r20
+        R10 = r10 + c * r00 - a * r20
+        R20 = r20 - b * r00 + a * r10
+        R21 = r21 - b * r01 + a * r11
+        R22 = r22 - b * r02 + a * r12
+        pitch = math.asin(max(-1.0, min(1.0, -R20)))
+        return math.atan2(R21, R22), pitch, math.atan2(R10, R00)
 
     def m_eff(self, u: np.ndarray) -> tuple[float, float]:
         """(1/(uᵀΛ⁻¹u), uᵀΛu) in kg along unit 6-vector u, from the latest Λ."""
-        Lam: np.ndarray = self.coef.Lambda  # type: ignore[attr-defined]
+        Lam: np.ndarray = self.coef.Lambda
         u = np.asarray(u, dtype=float)
         return float(1.0 / (u @ np.linalg.solve(Lam, u))), float(u @ Lam @ u)

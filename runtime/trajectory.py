@@ -264,8 +264,9 @@ class CartesianTrajectory:
         else:
             self.profile = TrapezoidProfile.plan(1.0, vs, as_, duration_s)
         self.duration_s = self.profile.duration_s
-        self._K = skew(self.w)
-        self._KK = self._K @ self._K
+        K = skew(self.w)
+        self._KR0 = K @ self.R0  # exp(θ[n]×) R0 = R0 + sinθ/|w| K R0 + (1−cosθ)/|w|² K² R0
+        self._KKR0 = K @ self._KR0
 
     @property
     def peak_speed_m_s(self) -> float:
@@ -287,13 +288,16 @@ class CartesianTrajectory:
             v[:] = 0.0
             a[:] = 0.0
             return True
-        x[:] = self.p0 + s * self.dp
+        np.multiply(self.dp, s, out=x)
+        x += self.p0
         th = s * self.angle_rad
         if self.angle_rad > 0.0:
-            # exp(s[w]×) by Rodrigues with the precomputed K = [w]×.
+            # exp(s[w]×) R0 by Rodrigues, with K R0 and K² R0 precomputed (K = [w]×).
             k1 = math.sin(th) / self.angle_rad
             k2 = (1.0 - math.cos(th)) / (self.angle_rad * self.angle_rad)
-            R[:] = (np.eye(3) + k1 * self._K + k2 * self._KK) @ self.R0
+            np.multiply(self._KR0, k1, out=R)
+            R += self.R0
+            R += k2 * self._KKR0
         else:
             R[:] = self.R0
         # ω is constant in direction: d/dt exp(s[w]×)R0 = ṡ [w]× R(s).

@@ -1,7 +1,8 @@
 """Seeing the simulated arm: offscreen rendering to an mp4, and the MuJoCo viewer.
 
-Both work on the plant's own ``mujoco.MjModel`` / ``MjData`` (``Plant.model``,
-``Plant.data``), so what is drawn is exactly what is simulated.
+Both work on the plant's own ``mujoco.MjModel`` / ``MjData`` (the video through
+``Plant.renderer`` / ``Plant.render``, the viewer on ``Plant.model`` / ``Plant.data``),
+so what is drawn is exactly what is simulated.
 
 MuJoCo picks its OpenGL backend when it is first imported (``MUJOCO_GL``), so
 ``choose_gl_backend()`` must run before anything imports ``mujoco`` — i.e.
@@ -54,52 +55,38 @@ def choose_gl_backend() -> str:
     return chosen
 
 
-def _track_camera(mujoco: Any, lookat_m: np.ndarray) -> Any:
-    """A free camera a metre and a half from the tool, from the front-left, looking down."""
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = lookat_m
-    cam.distance = 1.6
-    cam.azimuth = 135.0
-    cam.elevation = -20.0
-    return cam
-
-
 class VideoRecorder:
     """Records frames of a plant to an mp4 at ``fps`` frames per *simulated* second.
 
-    Call ``capture(t_s)`` every servo tick (cheap when no frame is due), then
-    ``close()``. Usable as a context manager.
+    ``plant`` is a ``runtime.plant.Plant`` (its ``renderer``, ``camera`` and
+    ``render``). Call ``capture(t_s)`` every servo tick (cheap when no frame is
+    due), then ``close()``. Usable as a context manager.
     """
 
     def __init__(
         self,
         path: str | Path,
-        model: Any,
-        data: Any,
+        plant: Any,
         *,
         fps: int = DEFAULT_FPS,
         size: tuple[int, int] = DEFAULT_SIZE,
-        lookat_m: np.ndarray | None = None,
     ) -> None:
         choose_gl_backend()
         import imageio.v2 as imageio
-        import mujoco
 
         self.path = Path(path)
         self.fps = int(fps)
         self.frames = 0
-        self._model, self._data = model, data
+        self._plant = plant
         width, height = size
         try:
-            self._renderer = mujoco.Renderer(model, height=height, width=width)
+            self._renderer = plant.renderer(width, height)
         except Exception as exc:  # the GL backend failed to come up
             raise VideoError(
                 f"cannot render offscreen with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}: "
                 f"{exc}"
             ) from exc
-        look = np.array([0.4, 0.15, 0.4]) if lookat_m is None else np.asarray(lookat_m, float)
-        self._camera = _track_camera(mujoco, look)
+        self._camera = plant.camera()  # fixed for the whole video: a steady picture
         self._next_t_s = -np.inf
         try:
             self._writer = imageio.get_writer(
@@ -114,13 +101,14 @@ class VideoRecorder:
         if t_s < self._next_t_s:
             return
         self._next_t_s = (np.floor(t_s * self.fps + 1e-9) + 1.0) / self.fps
-        self._renderer.update_scene(self._data, camera=self._camera)
-        self._writer.append_data(self._renderer.render())
+        self._writer.append_data(self._plant.render(self._renderer, self._camera))
         self.frames += 1
 
     def close(self) -> None:
-        self._writer.close()
-        self._renderer.close()
+        try:
+            self._writer.close()
+        finally:
+            self._renderer.close()
 
     def __enter__(self) -> VideoRecorder:
         return self

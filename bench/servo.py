@@ -1,0 +1,144 @@
+"""Benchmark of the servo and the paper's experiment (Figure 5), printed as figures.
+
+    python3 bench/servo.py            # everything (about a minute)
+    python3 bench/servo.py --quick    # fewer repetitions
+
+Prints: µs per servo tick and per dynamics update (median); the real-time factor of a
+2 s contact scenario (approach at 4 in/s, contact, −20/−40/−20 oz); and the Figure-5
+figures (rise time 10–90 %, steady-state error, overshoot, bounces, impact peak) at the
+paper's 200/100 Hz and at the default rates, with the paper's law (no integral) and
+with the defaults. Friction on, finger sensor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from runtime import metrics  # noqa: E402
+from runtime.instructions import AxisMode, Gains, Phase, Spec  # noqa: E402
+from runtime.simulation import (  # noqa: E402
+    DEFAULT_DYNAMICS_RATE_HZ,
+    DEFAULT_SERVO_RATE_HZ,
+    ScriptedDriver,
+    Segment,
+    SimConfig,
+    Simulation,
+)
+
+OZ = 0.27801385
+IN_S = 0.0254
+FZ = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+
+
+def figure5_segments(gains: Gains, impact_s: float = 0.1, step_s: float = 0.6) -> list[Segment]:
+    segs = [Segment(0.5, velocity_m_s=(0.0, 0.0, -4.0 * IN_S), contact_N=0.5, line=1)]
+    if impact_s:
+        segs.append(Segment(impact_s, FZ, Phase.IMPACT, gains=gains, line=2))
+    for i, f in enumerate((-20.0, -40.0, -20.0)):
+        F_d = (0.0, 0.0, f * OZ, 0.0, 0.0, 0.0)
+        segs.append(Segment(step_s, FZ, Phase.FORCE, F_d=F_d, gains=gains, line=3 + i))
+    return segs
+
+
+def median_us(fn, n: int) -> float:  # type: ignore[no-untyped-def]
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e6 * statistics.median(times)
+
+
+def tick_costs(n: int) -> None:
+    sim = Simulation()
+    # A contact state: run into the table and press, then time the levels there.
+    sim.run(ScriptedDriver(figure5_segments(Gains(), step_s=0.1)[:3]))
+    s, q, qd = sim.servo, np.array(sim.plant.q), np.array(sim.plant.qd)
+    F_s, sp = sim.F_s.copy(), sim.setpoint
+    for _ in range(1000):
+        s.tick(q, qd, F_s, sp)
+    tick = median_us(lambda: s.tick(q, qd, F_s, sp), n)
+    dyn = median_us(lambda: s.update_dynamics(q), max(200, n // 50))
+    upd = median_us(lambda: sim.model.update(q, s.coef), max(200, n // 50))
+    step = median_us(lambda: sim.plant.step(sim.n_sub), max(200, n // 50))
+    sense = median_us(sim.plant.sensed_force, n)
+    print(f"servo tick (fast level)          {tick:7.1f} µs median   (target < 25 µs)")
+    print(f"dynamics update (slow level)     {dyn:7.1f} µs median   (model.update {upd:.1f} µs)")
+    print(f"plant.step({sim.n_sub}) at 1 kHz           {step:7.1f} µs;  plant.sensed_force {sense:.1f} µs")
+
+
+def run_figure5(rate: float, dyn: float, gains: Gains, truth: bool = False) -> dict[str, object]:
+    sim = Simulation(SimConfig(servo_rate_hz=rate, dynamics_rate_hz=dyn))
+    driver = ScriptedDriver(figure5_segments(gains))
+    peak = [0.0]
+
+    def on_tick(s: Simulation) -> None:
+        peak[0] = max(peak[0], float(np.linalg.norm(s.plant.contact_force()[:3])))
+
+    t0 = time.perf_counter()
+    res = sim.run(driver, on_tick=on_tick if truth else None)
+    wall = time.perf_counter() - t0
+    tr = sim.trace
+    steps = metrics.trace_force_steps(tr)
+    return dict(
+        res=res,
+        rtf=metrics.real_time_factor(res.ticks / rate, wall),
+        steps=steps,
+        bounces=metrics.bounces(tr["fz"], tr["phase"]),
+        peak_sensed=metrics.impact_peak_N(tr["t"], tr["fz"]),
+        peak_true=peak[0],
+        gains=sim.resolve_gains(gains),
+    )
+
+
+def fmt_steps(steps: list[metrics.StepMetrics]) -> str:
+    rise = "/".join(
+        "—" if s.rise_time_s is None else f"{s.rise_time_s * 1e3:.1f}" for s in steps[1:]
+    )
+    sse = "/".join(f"{s.steady_state_error_N / OZ:.2f}" for s in steps)
+    over = "/".join(f"{s.overshoot_pct:.0f}" for s in steps[1:])
+    return f"rise {rise} ms | sse {sse} oz | overshoot {over} %"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    n = 5000 if args.quick else 20000
+    reps = 1 if args.quick else 3
+    print("== cost per level ==")
+    tick_costs(n)
+    print("\n== real-time factor, 2 s contact scenario (approach, −20/−40/−20 oz) ==")
+    rates = [(200.0, 100.0), (DEFAULT_SERVO_RATE_HZ, DEFAULT_DYNAMICS_RATE_HZ)]
+    for rate, dyn in rates:
+        rtfs = [run_figure5(rate, dyn, Gains())["rtf"] for _ in range(reps)]
+        print(f"{rate:6.0f}/{dyn:.0f} Hz   RTF {statistics.median(rtfs):5.1f}  (runs: "  # type: ignore[arg-type]
+              + ", ".join(f"{r:.1f}" for r in rtfs) + ")")  # type: ignore[str-format]
+    print("\n== Figure 5: friction on, finger sensor, 4 in/s, −20/−40/−20 oz ==")
+    print("   (steps: rise of the 2nd and 3rd steps; sse and overshoot per step)")
+    for rate, dyn in rates:
+        for name, g in (("paper's law (ki = 0)", Gains(ki_force=0.0)), ("defaults", Gains())):
+            r = run_figure5(rate, dyn, g, truth=True)
+            gg = r["gains"]
+            print(
+                f"{rate:6.0f}/{dyn:.0f} Hz {name:22s} {fmt_steps(r['steps'])} | "  # type: ignore[arg-type]
+                f"bounces {r['bounces']} | impact peak {r['peak_true']:.1f} N true, "
+                f"{r['peak_sensed']:.1f} N sensed"
+            )
+            print(
+                f"{'':14s}gains kf {gg.kf:.2f}, kv_force {gg.kv_force:.1f} 1/s, "  # type: ignore[attr-defined]
+                f"ki {gg.ki_force:.0f} 1/s, kv_impact {gg.kv_impact:.1f} 1/s, "  # type: ignore[attr-defined]
+                f"kp {gg.kp_pos:.0f} 1/s², kv {gg.kv_pos:.1f} 1/s"  # type: ignore[attr-defined]
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""The ``cosmos`` command: compile, check, run, repl.
+
+Exit codes: 0 fine, 1 the user's error (the script, a missing file), 2 bad
+usage, 3 an internal error (traceback only with COSMOS_DEBUG=1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import json
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+from types import ModuleType
+
+from runtime.errors import CosmosError
+
+_LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl"}
+
+
+def _optional(name: str) -> ModuleType | None:
+    try:
+        return importlib.import_module(_LAZY[name])
+    except ModuleNotFoundError as e:
+        if e.name == _LAZY[name]:
+            return None
+        raise
+
+
+def _color(stream: object) -> bool:
+    return bool(getattr(stream, "isatty", lambda: False)()) and "NO_COLOR" not in os.environ
+
+
+def _compile(args: argparse.Namespace) -> int:
+    from cosmos_lang.compiler import Compiler
+    from cosmos_lang.errors import SourceFileError, error, render_all
+    from cosmos_lang.listing import render_text, to_json
+
+    try:
+        with open(args.file, encoding="utf-8") as fh:
+            text = fh.read()
+    except FileNotFoundError:
+        raise SourceFileError([error(f"no such file: {args.file}", None)]) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SourceFileError([error(f"cannot read {args.file}: {e}", None)]) from None
+    c = Compiler(args.file)
+    c.compile(text)
+    if c.diagnostics:
+        print(render_all(c.diagnostics, _color(sys.stderr)), file=sys.stderr)
+    if args.command == "check":
+        n = len(c.instructions)
+        print(f"{args.file}: ok ({n} instruction{'' if n == 1 else 's'}, "
+              f"{len(c.diagnostics)} warning{'' if len(c.diagnostics) == 1 else 's'})")  # fmt: skip
+        return 0
+    program = c.program()
+    if args.json:
+        print(json.dumps(to_json(program), indent=1))
+    else:
+        sys.stdout.write(render_text(program))
+    return 0
+
+
+def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.ArgumentParser:
+    """The argument parser; ``lazy`` holds the run/repl modules already imported (their
+    sub-parsers come from their own ``add_arguments``), the others get a placeholder."""
+    p = argparse.ArgumentParser(prog="cosmos", description="COSMOS robot task language")
+    sub = p.add_subparsers(dest="command")
+    pc = sub.add_parser("compile", help="compile a script and print its instruction listing")
+    pc.add_argument("file")
+    pc.add_argument("--json", action="store_true", help="print the instructions as JSON")
+    pk = sub.add_parser("check", help="check a script without running it")
+    pk.add_argument("file")
+    helps = {"run": "run a script on the simulated arm", "repl": "interactive session"}
+    for name in _LAZY:
+        sp = sub.add_parser(name, help=helps[name])
+        mod = (lazy or {}).get(name)
+        if mod is not None:
+            mod.add_arguments(sp)
+        else:
+            sp.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:
+        argv = ["repl"]
+    try:
+        lazy: dict[str, ModuleType] = {}
+        if argv[0] in _LAZY:  # import run/repl only when asked for (check stays light)
+            mod = _optional(argv[0])
+            if mod is None:
+                print(f"cosmos {argv[0]}: not available yet", file=sys.stderr)
+                return 2
+            lazy[argv[0]] = mod
+        parser = build_parser(lazy)
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        if args.command in lazy:
+            return int(lazy[args.command].main(args))
+        return _compile(args)
+    except SystemExit as e:  # argparse: usage errors are 2, --help is 0
+        return int(e.code) if isinstance(e.code, int) else 2
+    except CosmosError as e:
+        from cosmos_lang.errors import LanguageError, render_all
+
+        if isinstance(e, LanguageError):
+            print(render_all(e.diagnostics, _color(sys.stderr)), file=sys.stderr)
+        else:
+            print(str(e), file=sys.stderr)
+        return 1
+    except BrokenPipeError:  # `cosmos compile x.cos | head`
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the flush at exit
+        return 0
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:
+        if os.environ.get("COSMOS_DEBUG") == "1":
+            traceback.print_exc()
+        else:
+            print(f"cosmos: internal error: {type(e).__name__}: {e} "
+                  f"(set COSMOS_DEBUG=1 for a traceback)", file=sys.stderr)  # fmt: skip
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

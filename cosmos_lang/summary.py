@@ -1,0 +1,332 @@
+"""The summary of a run: the paper's figures of merit, per force step, and a rich table.
+
+``summarize(session, result)`` reads the run's rows of the session trace and the
+statements' boundaries; every figure is computed by ``runtime.metrics`` (this
+module only chooses the rows and the axis). Forces are projected on the
+direction of each step's desired force (the force-frame axis), so a tilted
+force frame is measured along its own axis.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from runtime import metrics
+from runtime.instructions import AXES, Approach, Hold, Kind, Phase
+
+if TYPE_CHECKING:
+    from rich.console import RenderableType
+
+    from cosmos_lang.session import ExecResult, Session
+
+
+@dataclass(frozen=True)
+class StepSummary:
+    """One force step (one force statement with a non-zero set-point), SI."""
+
+    line: int
+    text: str
+    axis: str
+    """The force direction in words: ``z`` or ``(0.00, 0.34, -0.94)`` (base frame)."""
+    kind: str
+    """The statement: ``force``, or ``move`` (a move while pressing)."""
+    setpoint_N: float
+    """Desired force along the axis (signed; pressing down on z is negative)."""
+    start_N: float
+    final_N: float
+    rise_time_s: float | None
+    """10–90 % of the actual change; None when the set-point hardly changed (no step)."""
+    overshoot_pct: float | None
+    steady_state_error_N: float
+    settling_time_s: float | None
+    drift_m: float | None
+    """Largest distance the position-controlled axes moved during a hold (None: a move)."""
+    t_start_s: float
+    t_end_s: float
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """Everything ``cosmos run`` reports at the end (and ``--summary-json`` writes)."""
+
+    file: str
+    ok: bool
+    fault_kind: str | None
+    fault_message: str | None
+    fault_line: int | None
+    force_unit: tuple[str, float]
+    statements: int
+    steps: tuple[StepSummary, ...]
+    contact: bool
+    """Whether the tool ever touched (a sensed force above the contact threshold)."""
+    impact_peak_N: float
+    bounces: int
+    sim_s: float
+    wall_s: float
+    real_time_factor: float
+    ticks: int
+    plant: dict[str, Any] = field(default_factory=dict)
+    """Sensor, stiffnesses, rates, friction, seed, latency: how the run was set up."""
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["force_unit"] = {"name": self.force_unit[0], "N": self.force_unit[1]}
+        d["real_time_factor"] = _finite(self.real_time_factor)
+        return d
+
+
+STEP_MIN_FRACTION = 0.1
+"""A set-point change smaller than this fraction is no step: no rise time, no overshoot."""
+CONTACT_THRESHOLD_N = 0.5
+"""|F| above which the tool counts as touching (for ``contact``, impact peak, bounces)."""
+
+
+def _finite(v: float) -> float | None:
+    return v if math.isfinite(v) else None
+
+
+def force_axis(F_d: np.ndarray) -> np.ndarray:
+    """The unit direction a force is measured along: the base axis it lies on
+    (positive, so ``force z -20oz`` reads -20 oz), else its own direction."""
+    f = np.asarray(F_d, dtype=float)[:3]
+    n = float(np.linalg.norm(f))
+    if n < 1e-12:
+        return np.array([0.0, 0.0, 1.0])
+    for i in range(3):
+        if abs(abs(f[i]) - n) < 1e-9 * n:
+            u = np.zeros(3)
+            u[i] = 1.0
+            return u
+    return f / n
+
+
+def axis_words(u: np.ndarray) -> str:
+    """``z``, ``-x`` or ``(0.00, 0.34, -0.94)`` for a unit 3-vector (base frame)."""
+    for i in range(3):
+        if abs(abs(u[i]) - 1.0) < 1e-9:
+            return ("" if u[i] > 0 else "-") + AXES[i]
+    return "(" + ", ".join(f"{v:.2f}" for v in u) + ")"
+
+
+def plant_parameters(session: Session) -> dict[str, Any]:
+    """The run's set-up as plain numbers (for the JSON summary and the table's caption)."""
+    sim = session.simulation
+    cfg = getattr(sim, "config", None)
+    pc = getattr(cfg, "plant", None)
+    plant = sim.plant
+    spec = getattr(plant, "sensor", None)
+    out: dict[str, Any] = {
+        "sensor": getattr(getattr(pc, "sensor", None), "value", None),
+        "k_sensor_N_m": getattr(spec, "k_sensor_N_m", None),
+        "k_env_N_m": getattr(pc, "k_env_N_m", None),
+        "k_effective_N_m": getattr(plant, "k_effective_N_m", None),
+        "sensor_resolution_N": getattr(spec, "resolution_N", None),
+        "sensor_range_N": getattr(spec, "range_N", None),
+        "servo_rate_hz": getattr(cfg, "servo_rate_hz", None),
+        "dynamics_rate_hz": getattr(cfg, "dynamics_rate_hz", None),
+        "physics_timestep_s": getattr(pc, "timestep_s", None),
+        "latency_periods": getattr(cfg, "latency_periods", None),
+        "friction": getattr(pc, "friction", None),
+        "noise_N": getattr(pc, "noise_N", None),
+        "seed": getattr(pc, "seed", None),
+    }
+    return {k: (float(v) if isinstance(v, np.floating) else v) for k, v in out.items()}
+
+
+def summarize(session: Session, result: ExecResult) -> RunSummary:
+    """The figures of one ``execute`` (its rows of the session trace)."""
+    trace = session.trace
+    rows = trace.array(result.trace_start)[: result.trace_end - result.trace_start]
+    col = {name: rows[:, j] for j, name in enumerate(_columns())}
+    t = col["t"]
+    F = np.stack([col["fx"], col["fy"], col["fz"]], axis=1) if len(t) else np.zeros((0, 3))
+    Fd = np.stack([col["fx_d"], col["fy_d"], col["fz_d"]], axis=1) if len(t) else np.zeros((0, 3))
+    X = np.stack([col["x"], col["y"], col["z"]], axis=1) if len(t) else np.zeros((0, 3))
+    phase = col["phase"]
+
+    steps: list[StepSummary] = []
+    for st in result.statements:
+        if st.index >= len(result.instructions) or st.ended in ("fault", "interrupted"):
+            continue
+        instr = result.instructions[st.index]
+        fd = np.asarray(instr.force_desired[:3])
+        if instr.phase is not Phase.FORCE or float(np.linalg.norm(fd)) < 1e-9:
+            continue
+        sel = (t >= st.start_s - 1e-9) & (t < st.end_s - 1e-9)
+        if int(sel.sum()) < 4:
+            continue
+        u = force_axis(fd)
+        f_u = F[sel] @ u
+        fd_u = Fd[sel] @ u
+        # The takeover ramp after an impact changes F_d every tick: the step is the
+        # part at the final set-point.
+        setpoint = float(fd @ u)
+        at = np.flatnonzero(np.abs(fd_u - setpoint) < 1e-9)
+        if at.size < 4:
+            continue
+        k0 = int(at[0])
+        ts, fs = t[sel][k0:], f_u[k0:]
+        m = metrics.step_metrics(ts, fs, setpoint)
+        is_step = abs(setpoint - m.start_N) >= max(STEP_MIN_FRACTION * abs(setpoint), 0.2)
+        drift: float | None = None
+        if isinstance(instr.motion, Hold):
+            Om = instr.spec.Omega[:3, :3]
+            dx = (X[sel][k0:] - X[sel][k0]) @ Om.T
+            drift = float(np.max(np.linalg.norm(dx, axis=1))) if len(dx) else 0.0
+        steps.append(StepSummary(
+            line=st.source.line, text=st.source.text.strip(), axis=axis_words(u),
+            setpoint_N=setpoint, start_N=m.start_N, final_N=m.final_N,
+            kind=instr.kind.value,
+            rise_time_s=m.rise_time_s if is_step else None,
+            overshoot_pct=m.overshoot_pct if is_step else None,
+            steady_state_error_N=m.steady_state_error_N,
+            settling_time_s=m.settling_time_s if is_step else None, drift_m=drift,
+            t_start_s=m.t_start_s, t_end_s=m.t_end_s,
+        ))
+
+    # Impact: along the first approach's direction (else the largest force axis).
+    u_imp = np.array([0.0, 0.0, -1.0])
+    for instr in result.instructions:
+        if instr.kind is Kind.APPROACH and isinstance(instr.motion, Approach):
+            v = np.asarray(instr.motion.velocity_m_s, dtype=float)
+            if np.linalg.norm(v) > 0:
+                u_imp = v / np.linalg.norm(v)
+            break
+    f_imp = F @ u_imp if len(t) else np.zeros(0)
+    touched = bool(len(t) and np.max(np.linalg.norm(F, axis=1)) > CONTACT_THRESHOLD_N)
+    peak = metrics.impact_peak_N(t, f_imp, threshold_N=CONTACT_THRESHOLD_N) if len(t) else 0.0
+    n_bounce = metrics.bounces(f_imp, phase, contact_N=CONTACT_THRESHOLD_N) if len(t) else 0
+
+    f = result.fault
+    return RunSummary(
+        file=(result.program.file if result.program is not None else session.file),
+        ok=result.ok,
+        fault_kind=f.kind if f else None,
+        fault_message=f.message if f else None,
+        fault_line=(f.source.line if f and f.source is not None else None),
+        force_unit=session.force_unit,
+        statements=len(result.statements),
+        steps=tuple(steps),
+        contact=touched,
+        impact_peak_N=float(peak),
+        bounces=int(n_bounce),
+        sim_s=result.sim_s,
+        wall_s=result.wall_s,
+        real_time_factor=result.real_time_factor,
+        ticks=result.trace_end - result.trace_start,
+        plant=plant_parameters(session),
+    )
+
+
+def _columns() -> tuple[str, ...]:
+    from runtime.trace import COLUMNS
+
+    return COLUMNS
+
+
+# --- rendering -------------------------------------------------------------------------
+
+
+def _ms(v: float | None) -> str:
+    return "—" if v is None else f"{v * 1e3:.1f}"
+
+
+def force_text(v_N: float, unit: tuple[str, float], digits: int = 2) -> str:
+    """``-20.00 oz (-5.560 N)``, or just N when the script's unit is N."""
+    name, size = unit
+    if name == "N" or size == 1.0:
+        return f"{v_N:.{digits + 1}f} N"
+    return f"{v_N / size:.{digits}f} {name} ({v_N:.{digits + 1}f} N)"
+
+
+def render_table(s: RunSummary) -> RenderableType:
+    """The summary as rich renderables: the per-step table and the run's figures."""
+    from rich.console import Group
+    from rich.table import Table
+    from rich.text import Text
+
+    unit = s.force_unit[0]
+    table = Table(title="force steps", title_justify="left", show_edge=False, pad_edge=False)
+    table.add_column("line", justify="right")
+    table.add_column("statement")
+    table.add_column("axis")
+    table.add_column(f"set-point {unit}", justify="right")
+    table.add_column("rise ms", justify="right")
+    table.add_column("overshoot %", justify="right")
+    table.add_column(f"ss error {unit}", justify="right")
+    table.add_column("ss error N", justify="right")
+    table.add_column("drift mm", justify="right")
+    size = s.force_unit[1]
+    for st in s.steps:
+        table.add_row(
+            str(st.line), st.text, st.axis, f"{st.setpoint_N / size:.2f}", _ms(st.rise_time_s),
+            "—" if st.overshoot_pct is None else f"{st.overshoot_pct:.1f}",
+            f"{st.steady_state_error_N / size:.3f}", f"{st.steady_state_error_N:.4f}",
+            "—" if st.drift_m is None else f"{st.drift_m * 1e3:.3f}",
+        )
+    facts = Text()
+    facts.append(f"impact peak {force_text(s.impact_peak_N, s.force_unit)}, ")
+    facts.append(f"bounces {s.bounces}, ")
+    facts.append(f"contact {'yes' if s.contact else 'no'}\n")
+    facts.append(
+        f"{s.sim_s:.3f} s simulated in {s.wall_s:.2f} s wall "
+        f"(real-time factor {s.real_time_factor:.1f}), {s.ticks} servo ticks\n"
+    )
+    facts.append(_setup_line(s.plant), style="dim")
+    parts: list[Any] = [table] if s.steps else [Text("no force steps", style="dim")]
+    parts.append(facts)
+    return Group(*parts)
+
+
+def _setup_line(p: dict[str, Any]) -> str:
+    def g(key: str, fmt: str = "{:g}") -> str:
+        v = p.get(key)
+        return "?" if v is None else fmt.format(v)
+
+    return (
+        f"sensor {p.get('sensor')}, k_s {g('k_sensor_N_m', '{:.3g}')} N/m, "
+        f"k_env {g('k_env_N_m', '{:.3g}')} N/m, servo {g('servo_rate_hz')} Hz, "
+        f"dynamics {g('dynamics_rate_hz')} Hz, latency {g('latency_periods')}, "
+        f"friction {'on' if p.get('friction') else 'off'}, seed {g('seed')}"
+    )
+
+
+def golden_text(s: RunSummary) -> str:
+    """A stable, rounded text form of the summary for golden tests (no wall times).
+
+    Forces to 0.5 % of the set-point's unit, times to 1 ms: enough to catch a
+    regression, coarse enough not to flip on the last bit of a float.
+    """
+    size = s.force_unit[1]
+    unit = s.force_unit[0]
+    out = [
+        f"file {s.file}",
+        f"ok {s.ok}" + (f" fault {s.fault_kind} line {s.fault_line}" if not s.ok else ""),
+        f"statements {s.statements}",
+        f"contact {s.contact}",
+        f"bounces {s.bounces}",
+        f"impact_peak {_round_to(s.impact_peak_N / size, 1.0)} {unit}",
+        f"simulated {s.sim_s:.2f} s",
+        _setup_line(s.plant),
+    ]
+    for st in s.steps:
+        rise = "none" if st.rise_time_s is None else f"{_round_to(st.rise_time_s * 1e3, 1.0)} ms"
+        out.append(
+            f"{st.kind} line {st.line} axis {st.axis} set {st.setpoint_N / size:.2f} {unit} "
+            f"final {_round_to(st.final_N / size, 0.5)} {unit} rise {rise} "
+            f"error<{_ceil_to(st.steady_state_error_N / size, 0.5)} {unit}"
+        )
+    return "\n".join(out) + "\n"
+
+
+def _round_to(v: float, q: float) -> str:
+    r = round(v / q) * q
+    return f"{r:.1f}" if q < 1 else f"{r:.0f}"
+
+
+def _ceil_to(v: float, q: float) -> str:
+    return f"{math.ceil(v / q + 1e-12) * q:.1f}"

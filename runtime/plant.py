@@ -1,0 +1,427 @@
+"""The simulated PUMA 560: MuJoCo arm + tool + force sensor + table.
+
+The only module importing mujoco. The scene is composed at load time around the bare
+arm file ``models/puma560.xml`` (which stays checkable alone) with ``mujoco.MjSpec``:
+the tool of the chosen sensor is attached at the ``flange`` site and a table is put
+``table_gap_m`` below the tool tip at the home pose.
+
+Sensor compliance is physical (eq. 19: the arm sees k_e = (1/k_s + 1/k_env)⁻¹):
+
+- finger: a rigid tool; the massless sensor is in series with the table, so the
+  table contact's spring IS k_e and the reading is the contact force (the 10 g probe
+  past the sensor adds its inertia, negligible);
+- wrist: the 1.36 kg tool part rides on a slide joint along the tool axis with
+  stiffness k_s (the sensor), the table contact has k_env; the reading is the force
+  transmitted through the sensor, inertia of the mass past the sensor included.
+
+Contact springs use MuJoCo's direct solref form, solref = (−k (1 − d) A, −c (1 − d) A)
+with solimp d = 0.01 flat on both geoms and A = efc_diagA of the contact (the tip body's
+``body_invweight0``, frozen at qpos0): then the static contact force is k·penetration and
+the damping c N·s/m. See docs/model.md.
+
+Readings (``sensed_force``) and ground truth (``contact_force``) are the wrench the tool
+exerts ON the environment, base frame: (F_x, F_y, F_z, τ_x, τ_y, τ_z), torques about the
+tool tip; pressing down is F_z < 0. MuJoCo computes sensors inside ``mj_step`` before it
+integrates, so a reading refers to the state one physics step (0.5 ms) before ``data``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+# Headless machines: offscreen rendering through EGL unless the user chose a backend.
+# (Must precede the first import of mujoco.)
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+import mujoco
+import numpy as np
+
+from runtime.errors import CosmosError
+from runtime.instructions import Sensor
+from runtime.model import NV, Q_HOME_RAD, model_path
+from runtime.sensors import SensorSpec, ToolSpec, sensor_spec
+
+SOLIMP_D = 0.01
+"""Contact impedance, flat (d0 = dwidth): the contact is a spring, not a rigid stop."""
+CONTACT_DAMPING_RATIO = 0.05
+"""Light damping of the contact spring, relative to the mass it carries (finger: the
+arm's effective mass along z at home; wrist: the mass past the sensor)."""
+SENSOR_DAMPING_RATIO = 0.05
+"""Light damping of the wrist sensor's spring (mass past the sensor on k_s)."""
+TABLE_HALF_SIZE_M = (0.30, 0.30, 0.02)
+TABLE_FRICTION = 0.5
+"""Sliding friction coefficient, tool tip on the table (chosen)."""
+
+
+class PlantError(CosmosError):
+    """A bad plant configuration (a user can cause it)."""
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """What the simulated arm is: sensor, stiffnesses, friction, time step, noise, table."""
+
+    sensor: Sensor = Sensor.FINGER
+    k_sensor_N_m: float | None = None
+    """Sensor stiffness k_s; None = the sensor's default (finger 5e4, wrist 2e5 N/m)."""
+    k_env_N_m: float = 1.0e6
+    """The table's stiffness (rigid surface)."""
+    friction: bool = True
+    """Joint friction (viscous damping + Coulomb frictionloss) on or off."""
+    timestep_s: float = 0.5e-3
+    noise_N: float = 0.0
+    """Standard deviation of Gaussian noise on the force reading (torques: ×0.05 m)."""
+    seed: int = 0
+    table_gap_m: float = 0.010
+    """Distance from the tool tip at the home pose down to the table top."""
+
+    def __post_init__(self) -> None:
+        if self.k_sensor_N_m is not None and not self.k_sensor_N_m > 0:
+            raise PlantError(f"sensor stiffness must be > 0 N/m, got {self.k_sensor_N_m}")
+        if not self.k_env_N_m > 0:
+            raise PlantError(f"environment stiffness must be > 0 N/m, got {self.k_env_N_m}")
+        if not 0 < self.timestep_s <= 0.01:
+            raise PlantError(f"physics time step must be in (0, 10 ms], got {self.timestep_s}")
+        if self.noise_N < 0:
+            raise PlantError(f"noise must be >= 0 N, got {self.noise_N}")
+        if not math.isfinite(self.table_gap_m):
+            raise PlantError("table gap must be finite")
+
+
+def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool) -> None:
+    """Sensor body on the flange, the part past the sensor, the tip site and sphere."""
+    flange = spec.site("flange")
+    link6 = spec.body("link6")
+    sb = tool.sensor_body
+    sensor_body = link6.add_body(
+        name="sensor_body",
+        pos=list(flange.pos),
+        quat=list(flange.quat),
+        mass=sb.mass_kg,
+        ipos=[0.0, 0.0, sb.com_z_m],
+        inertia=[sb.Ixx_kg_m2, sb.Ixx_kg_m2, sb.Izz_kg_m2],
+        explicitinertial=True,
+    )
+    sensor_body.add_geom(
+        name="sensor_geom",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        fromto=[0.0, 0.0, sb.z0_m, 0.0, 0.0, sb.z1_m],
+        size=[sb.radius_m, 0.0, 0.0],
+        contype=0,
+        conaffinity=0,
+        density=0.0,
+        rgba=[0.2, 0.4, 0.8, 1.0],
+    )
+    ps = tool.past_sensor
+    z_s = tool.sensor_z_m
+    past = sensor_body.add_body(
+        name="tool",
+        pos=[0.0, 0.0, z_s],
+        mass=ps.mass_kg,
+        ipos=[0.0, 0.0, ps.com_z_m - z_s],
+        inertia=[ps.Ixx_kg_m2, ps.Ixx_kg_m2, ps.Izz_kg_m2],
+        explicitinertial=True,
+    )
+    if wrist:
+        # The sensor's spring: stiffness and damping are set by Plant (they depend on config).
+        past.add_joint(
+            name="sensor_slide",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[0.0, 0.0, 1.0],
+            limited=mujoco.mjtLimited.mjLIMITED_FALSE,
+        )
+    past.add_geom(
+        name="tool_geom",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        fromto=[0.0, 0.0, ps.z0_m - z_s, 0.0, 0.0, ps.z1_m - z_s],
+        size=[ps.radius_m, 0.0, 0.0],
+        contype=0,
+        conaffinity=0,
+        density=0.0,
+        rgba=[0.8, 0.6, 0.2, 1.0],
+    )
+    r = tool.tip_radius_m
+    past.add_geom(
+        name="tip",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        pos=[0.0, 0.0, tool.tip_z_m - z_s - r],
+        size=[r, 0.0, 0.0],
+        contype=1,
+        conaffinity=1,
+        condim=3,
+        friction=[TABLE_FRICTION, 0.005, 0.0001],
+        density=0.0,
+        solimp=[SOLIMP_D, SOLIMP_D, 0.001, 0.5, 2.0],
+        rgba=[0.9, 0.2, 0.2, 1.0],
+    )
+    past.add_site(name="tool_tip", pos=[0.0, 0.0, tool.tip_z_m - z_s], size=[0.004, 0.0, 0.0])
+    for kind, name in ((mujoco.mjtSensor.mjSENS_FORCE, "sensor_force"),
+                       (mujoco.mjtSensor.mjSENS_TORQUE, "sensor_torque")):
+        spec.add_sensor(
+            name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="tool_tip"
+        )
+
+
+def _add_table(spec: mujoco.MjSpec, centre: list[float]) -> None:
+    spec.worldbody.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=list(TABLE_HALF_SIZE_M),
+        pos=centre,
+        contype=1,
+        conaffinity=1,
+        condim=3,
+        friction=[TABLE_FRICTION, 0.005, 0.0001],
+        solimp=[SOLIMP_D, SOLIMP_D, 0.001, 0.5, 2.0],
+        rgba=[0.55, 0.45, 0.35, 1.0],
+    )
+    # Visual only: the floor and the table's leg (the arm cannot reach them with the tip).
+    spec.worldbody.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.1],
+        contype=0, conaffinity=0, rgba=[0.25, 0.27, 0.3, 1.0],
+    )
+    top = centre[2] - TABLE_HALF_SIZE_M[2]
+    spec.worldbody.add_geom(
+        name="table_leg", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        fromto=[centre[0], centre[1], 0.0, centre[0], centre[1], top], size=[0.04, 0.0, 0.0],
+        contype=0, conaffinity=0, rgba=[0.4, 0.33, 0.26, 1.0],
+    )
+    spec.worldbody.add_light(pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0], diffuse=[0.8, 0.8, 0.8])
+
+
+class Plant:
+    """The simulated arm. ``q``, ``qd`` are live views of the six arm joints."""
+
+    def __init__(self, config: PlantConfig | None = None) -> None:
+        self.config = config = PlantConfig() if config is None else config
+        self.sensor: SensorSpec = sensor_spec(config.sensor, config.k_sensor_N_m)
+        wrist = config.sensor is Sensor.WRIST
+        k_s, k_env = self.sensor.k_sensor_N_m, config.k_env_N_m
+        self.k_effective_N_m: float = 1.0 / (1.0 / k_s + 1.0 / k_env)  # eq. 19
+
+        spec = mujoco.MjSpec.from_file(str(model_path()))
+        spec.option.timestep = config.timestep_s
+        # Elliptic friction cones: the normal force has its own constraint row, so the
+        # direct-form solref maps exactly onto a normal stiffness (a pyramid spreads it
+        # over 2(dim-1) edges with R scaled by 2 mu^2).
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        _add_tool(spec, self.sensor.tool, wrist)
+        # The tip at home (sensor spring at rest) fixes the table: compile once without it.
+        # (Moving a world geom after compiling is not seen by the collision detector.)
+        m0 = spec.compile()
+        d0 = mujoco.MjData(m0)
+        d0.qpos[:NV] = Q_HOME_RAD
+        mujoco.mj_kinematics(m0, d0)
+        tip_home = d0.site_xpos[m0.site("tool_tip").id].copy()
+        self.table_height_m: float = float(tip_home[2] - config.table_gap_m)
+        _add_table(spec, [tip_home[0], tip_home[1], self.table_height_m - TABLE_HALF_SIZE_M[2]])
+        self.model: mujoco.MjModel = spec.compile()
+        self.data: mujoco.MjData = mujoco.MjData(self.model)
+        m, d = self.model, self.data
+
+        if not config.friction:
+            m.dof_damping[:NV] = 0.0
+            m.dof_frictionloss[:NV] = 0.0
+
+        self._tool_body = m.body("tool").id
+        self._tip_site = m.site("tool_tip").id
+        self._tip_geom = m.geom("tip").id
+        self._table_geom = m.geom("table").id
+        self.torque_limits_Nm: np.ndarray = m.actuator_ctrlrange[:, 1].copy()
+        self.torque_limits_Nm.setflags(write=False)
+        self._neg_limits = -self.torque_limits_Nm
+
+        # Contact spring (direct solref, see module docstring).
+        A = float(m.body_invweight0[self._tool_body, 0])
+        if wrist:
+            k_contact, m_contact = k_env, self.sensor.mass_past_kg
+            slide = m.joint("sensor_slide").id
+            m.jnt_stiffness[slide] = k_s
+            m.dof_damping[m.jnt_dofadr[slide]] = (
+                2.0 * SENSOR_DAMPING_RATIO * math.sqrt(k_s * self.sensor.mass_past_kg)
+            )
+        else:
+            k_contact, m_contact = self.k_effective_N_m, self._effective_mass_home_kg()
+        c_contact = 2.0 * CONTACT_DAMPING_RATIO * math.sqrt(k_contact * m_contact)
+        solref = [-k_contact * (1.0 - SOLIMP_D) * A, -c_contact * (1.0 - SOLIMP_D) * A]
+        m.geom_solref[self._tip_geom] = solref
+        m.geom_solref[self._table_geom] = solref
+        self.contact_stiffness_N_m = k_contact
+        self.contact_damping_N_s_m = c_contact
+
+        # Readings: views into MuJoCo's buffers (they live as long as data) and
+        # preallocated arrays, so sensed_force() allocates nothing.
+        fs, ts = m.sensor("sensor_force"), m.sensor("sensor_torque")
+        assert ts.adr[0] == fs.adr[0] + 3, "force and torque readings must be adjacent"
+        self._ft = d.sensordata[fs.adr[0]:fs.adr[0] + 6].reshape(2, 3)
+        self._R_tip = d.site_xmat[self._tip_site].reshape(3, 3)
+        self._ctrl = d.ctrl
+        self._reading = np.zeros(6)
+        self._reading23 = self._reading.reshape(2, 3)
+        # Tare: the weight of the mass past the sensor, m g (gravity is along base z), and
+        # its moment about the tip, (c_z R e_z) × m g with c_z the COM's offset from the tip.
+        past = self.sensor.tool.past_sensor
+        self._m_past = past.mass_kg
+        if np.any(m.opt.gravity[:2]):
+            raise PlantError("the plant assumes gravity along the base z axis")
+        self._w_z = self._m_past * float(m.opt.gravity[2])
+        self._w_c = self._w_z * (past.com_z_m - self.sensor.tool.tip_z_m)
+        sen = self.sensor
+        self._res = np.array([sen.resolution_N] * 3 + [sen.torque_resolution_Nm] * 3)
+        self._inv_res = 1.0 / self._res
+        # Saturation at the largest count within the range (readings stay multiples of
+        # the resolution).
+        self._range = np.floor(
+            np.array([sen.range_N] * 3 + [sen.torque_range_Nm] * 3) / self._res
+        ) * self._res
+        self._neg_range = -self._range
+        self._noise_sd = np.array([config.noise_N] * 3 + [config.noise_N * 0.05] * 3)
+        self._noise = np.zeros(6)
+        self._noisy = config.noise_N > 0.0
+        self._rng = np.random.default_rng(config.seed)
+        self._cf = np.zeros(6)
+        self.reset()
+
+    def _effective_mass_home_kg(self) -> float:
+        """1 / (uᵀ J A⁻¹ Jᵀ u) along base z at the tip, home pose (MuJoCo's own model)."""
+        m, d = self.model, self.data
+        d.qpos[:NV] = Q_HOME_RAD
+        mujoco.mj_forward(m, d)
+        jp = np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jp, None, self._tip_site)
+        x = np.zeros(m.nv)
+        mujoco.mj_solveM(m, d, x.reshape(1, -1), jp[2].reshape(1, -1).copy())
+        return float(1.0 / (jp[2] @ x))
+
+    # -- state -------------------------------------------------------------------------
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[:NV]
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.data.qvel[:NV]
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def reset(self, q: np.ndarray | None = None) -> None:
+        """At rest at q (home by default), zero torque, time 0; the wrist sensor's spring
+        starts at its static deflection (no ringing)."""
+        m, d = self.model, self.data
+        # A copy first: q may be a view of data.qpos (plant.q), which mj_resetData zeroes.
+        q0 = np.array(Q_HOME_RAD if q is None else q, dtype=float)
+        if q0.shape != (NV,) or not np.all(np.isfinite(q0)):
+            raise PlantError(f"reset needs 6 finite joint angles, got {q0!r}")
+        mujoco.mj_resetData(m, d)
+        d.qpos[:NV] = q0
+        if self.config.sensor is Sensor.WRIST:
+            mujoco.mj_kinematics(m, d)
+            slide = m.joint("sensor_slide")
+            axis = d.xmat[self._tool_body].reshape(3, 3)[:, 2]
+            d.qpos[slide.qposadr[0]] = self._m_past * float(m.opt.gravity @ axis) / float(
+                m.jnt_stiffness[slide.id]
+            )
+        mujoco.mj_forward(m, d)
+        self._rng = np.random.default_rng(self.config.seed)
+
+    # -- the hot path ------------------------------------------------------------------
+
+    def apply_torque(self, tau: np.ndarray) -> bool:
+        """Set the joint torques (N m), clipped to the limits; True if any was clipped."""
+        ctrl = self._ctrl
+        np.maximum(tau, self._neg_limits, out=ctrl)  # (faster than np.clip on 6 numbers)
+        np.minimum(ctrl, self.torque_limits_Nm, out=ctrl)
+        return bool((ctrl != tau).any())
+
+    def step(self, n: int = 1) -> None:
+        """Advance n physics steps."""
+        mujoco.mj_step(self.model, self.data, nstep=n)
+
+    def sensed_force(self) -> np.ndarray:
+        """The sensor's reading (6,), base frame, force by the tool on the environment,
+        torques about the tool tip; tared (the weight of the mass past the sensor is
+        removed, its inertial force is not); seeded noise, saturation, quantisation.
+        Returns a buffer that the next call overwrites (copy it to keep it)."""
+        R = self._R_tip
+        out = self._reading
+        # MuJoCo gives F_p, the force the sensor exerts on the part past it (site frame;
+        # torque about the site = the tip). Newton on that part: F_p + F_env + m g = m a.
+        # The tared reading F_p + m g is then -F_env + m a: the force the tool exerts on
+        # the environment plus the inertia of the mass past the sensor; 0 at rest in air.
+        np.matmul(self._ft, R.T, out=self._reading23)  # rows: (R F_p)ᵀ, (R τ_p)ᵀ
+        out[2] += self._w_z
+        out[3] += self._w_c * R[1, 2]
+        out[4] -= self._w_c * R[0, 2]
+        if self._noisy:
+            self._rng.standard_normal(out=self._noise)
+            self._noise *= self._noise_sd
+            out += self._noise
+        np.maximum(out, self._neg_range, out=out)
+        np.minimum(out, self._range, out=out)
+        out *= self._inv_res
+        np.rint(out, out=out)
+        out *= self._res
+        return out
+
+    # -- ground truth ------------------------------------------------------------------
+
+    def contact_force(self) -> np.ndarray:
+        """The contact wrench the tool exerts on the table (6,), base frame, torques about
+        the tool tip; zeros out of contact. Exact (no tare, noise or quantisation)."""
+        m, d = self.model, self.data
+        out = np.zeros(6)
+        f6 = self._cf
+        tip = d.site_xpos[self._tip_site]
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.geom1 == self._tip_geom and c.geom2 == self._table_geom:
+                sign = 1.0  # force of geom1 (tool) on geom2 (table) along frame
+            elif c.geom2 == self._tip_geom and c.geom1 == self._table_geom:
+                sign = -1.0
+            else:
+                continue
+            mujoco.mj_contactForce(m, d, i, f6)
+            frame = c.frame.reshape(3, 3)
+            F = sign * (frame.T @ f6[:3])
+            out[:3] += F
+            out[3:] += np.cross(c.pos - tip, F) + sign * (frame.T @ f6[3:])
+        return out
+
+    def tool_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tool tip's true position (3,) and orientation (3, 3), base frame."""
+        d = self.data
+        return (
+            d.site_xpos[self._tip_site].copy(),
+            d.site_xmat[self._tip_site].reshape(3, 3).copy(),
+        )
+
+    # -- video -------------------------------------------------------------------------
+
+    def camera(self) -> mujoco.MjvCamera:
+        """A free camera looking at the tool tip and the table from the front-left."""
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        tip = self.data.site_xpos[self._tip_site]
+        cam.lookat[:] = [tip[0], tip[1], self.table_height_m + 0.1]
+        cam.distance = 1.4
+        cam.azimuth = 120.0
+        cam.elevation = -15.0
+        return cam
+
+    def renderer(self, width: int = 640, height: int = 480) -> mujoco.Renderer:
+        """An offscreen renderer for this plant (needs an OpenGL backend: MUJOCO_GL=egl
+        or osmesa on a headless machine)."""
+        return mujoco.Renderer(self.model, height=height, width=width)
+
+    def render(
+        self, renderer: mujoco.Renderer, camera: mujoco.MjvCamera | None = None
+    ) -> np.ndarray:
+        """One RGB frame (height, width, 3) of the current state."""
+        renderer.update_scene(self.data, camera=self.camera() if camera is None else camera)
+        return renderer.render()

@@ -1,0 +1,545 @@
+"""The one loop: servo ↔ plant ↔ sensor, on a deterministic simulated clock.
+
+Each servo tick (period T, a whole number n_sub of physics steps):
+
+1. read q, q̇ and the sensor (sample);
+2. every ``dyn_every``-th tick: the slow level (``Servo.update_dynamics``) and the
+   slow monitors (joint limits, singularity);
+3. the driver (the decoder) writes the set-point and, at boundaries, the task;
+4. the fast level computes Γ; it enters a queue ``latency_periods`` deep;
+5. the torque from ``latency_periods`` ticks ago is applied (and clipped);
+6. the tick is traced; the fast monitors run (non-finite or diverging state,
+   sensed force over the limit, torque saturation or sensor saturation lasting
+   longer than their windows);
+7. the plant advances n_sub physics steps with that torque held (zero-order hold).
+
+Time is an integer tick counter (t = k T): no wall clock anywhere, so a run is
+reproducible bit for bit. A fault — a monitor's, or one the driver raises — and
+Ctrl-C end the run in a safe stop: position control everywhere at the current
+pose (backed off the surface if in contact), a short settle, and a RunResult
+that carries the fault. The Simulation is persistent: ``run`` may be called again,
+time continues.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from runtime.errors import CosmosError, Fault
+from runtime.gains import ResolvedGains, default_gains
+from runtime.instructions import Gains, Limits, Phase, Source, Spec
+from runtime.servo import Servo, ServoSettings, Setpoint
+from runtime.trace import PHASE_CODE, Trace
+
+DEFAULT_SERVO_RATE_HZ = 1000.0
+DEFAULT_DYNAMICS_RATE_HZ = 100.0
+PAPER_SERVO_RATE_HZ = 200.0
+PAPER_DYNAMICS_RATE_HZ = 100.0
+SATURATION_FRACTION = 0.8
+"""The torque-saturation monitor trips when this fraction of the last window's ticks
+saturated (a saturated servo chatters in and out of the limit)."""
+
+
+class SimConfigError(CosmosError):
+    """Rates or settings the simulation cannot run with."""
+
+
+def _default_plant_config() -> Any:
+    from runtime.plant import PlantConfig
+
+    return PlantConfig()
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of one simulated arm.
+
+    Rates in Hz: the servo period must be a whole number of physics steps, the
+    dynamics period a whole number of servo periods. ``latency_periods`` delays
+    the applied torque by whole servo periods (computation latency).
+
+    Monitors: ``joint_margin_rad`` from a joint limit; ``singularity_min_m`` on
+    ``RobotModel.singularity`` (σ_min, m); ``max_joint_speed_rad_s`` (divergence);
+    ``saturation_window_s``: torque saturated on 80 % of the ticks of such a window;
+    ``sensor_saturation_window_s``: the sensor reading at its range for longer
+    than this (an impact peak may exceed the range briefly); an explicit
+    ``Limits.force_N`` is checked on every tick.
+
+    Safe stop: back off ``back_off_m`` from the surface when in contact
+    (|F_s| > ``contact_N``), then settle ``safe_stop_settle_s``.
+    """
+
+    servo_rate_hz: float = DEFAULT_SERVO_RATE_HZ
+    dynamics_rate_hz: float = DEFAULT_DYNAMICS_RATE_HZ
+    latency_periods: int = 0
+    plant: Any = field(default_factory=_default_plant_config)
+    servo: ServoSettings = field(default_factory=ServoSettings)
+    trace: bool = True
+    joint_margin_rad: float = math.radians(1.0)
+    singularity_min_m: float = 0.02
+    max_joint_speed_rad_s: float = 10.0
+    saturation_window_s: float = 0.05
+    sensor_saturation_window_s: float = 0.03
+    safe_stop_settle_s: float = 0.3
+    back_off_m: float = 0.002
+    contact_N: float = 0.5
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How a run ended: status "done" (the driver finished), "time_limit"
+    (``max_time_s`` reached), "fault" or "interrupted" (then ``fault`` says why)."""
+
+    status: Literal["done", "time_limit", "fault", "interrupted"]
+    t_end_s: float
+    ticks: int
+    fault: Fault | None = None
+    trace_start: int = 0
+    """Index of this run's first row in ``Simulation.trace``."""
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("done", "time_limit")
+
+
+class Driver(Protocol):
+    """What the loop calls: the decoder, or a scripted driver in tests."""
+
+    current_source: Source | None
+
+    def begin(self, sim: Simulation) -> None: ...
+
+    def tick(self, sim: Simulation) -> bool:
+        """Fill ``sim.setpoint``, call ``sim.servo.set_task`` at boundaries; False when done."""
+        ...
+
+
+class HoldDriver:
+    """Holds the pose the arm is at when it begins, for ``duration_s``."""
+
+    current_source: Source | None = None
+
+    def __init__(self, duration_s: float) -> None:
+        self.duration_s = duration_s
+        self._end_tick = 0
+
+    def begin(self, sim: Simulation) -> None:
+        sim.hold_here()
+        self._end_tick = sim.tick_count + round(self.duration_s / sim.servo_period_s)
+
+    def tick(self, sim: Simulation) -> bool:
+        return sim.tick_count < self._end_tick
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One step of a scripted run (the Python API tests and benches use instead of
+    the language).
+
+    The set-point starts where the previous segment's ended (or at the measured
+    pose if ``from_measured``), jumps by ``step_m`` (base frame) and moves at
+    ``velocity_m_s``. It lasts ``duration_s``, or, if ``contact_N`` is set, ends early
+    once F_s · u > contact_N with u the unit velocity direction (a guarded move).
+    ``gains`` override the defaults; ``line`` is traced as the source line.
+    """
+
+    duration_s: float
+    spec: Spec = field(default_factory=Spec.position_everywhere)
+    phase: Phase = Phase.FREE
+    F_d: tuple[float, ...] = (0.0,) * 6
+    velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    step_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gains: Gains = field(default_factory=Gains)
+    contact_N: float | None = None
+    from_measured: bool = False
+    line: int = 0
+
+
+class ScriptedDriver:
+    """Runs a list of ``Segment`` in order (a Driver)."""
+
+    def __init__(self, segments: list[Segment] | tuple[Segment, ...]) -> None:
+        self.segments = tuple(segments)
+        self.current_source: Source | None = None
+        self.contact_t_s: float | None = None
+        self.segment_start_s: list[float] = []
+        self._i = -1
+        self._end_tick = 0
+        self._x0 = np.zeros(3)
+        self._t0_tick = 0
+        self._u = np.zeros(3)
+
+    def begin(self, sim: Simulation) -> None:
+        self._i = -1
+        self.segment_start_s = []
+
+    def _start(self, sim: Simulation, seg: Segment) -> None:
+        if seg.from_measured:
+            sim.setpoint.hold(sim.servo.x, sim.servo.R)
+        self._x0 = sim.setpoint.x_d + np.asarray(seg.step_m, dtype=float)
+        self._t0_tick = sim.tick_count
+        self._end_tick = sim.tick_count + round(seg.duration_s / sim.servo_period_s)
+        v = np.asarray(seg.velocity_m_s, dtype=float)
+        n = float(np.linalg.norm(v))
+        self._u = v / n if n > 0 else v
+        sim.setpoint.v_d[:3] = v
+        sim.setpoint.v_d[3:] = 0.0
+        sim.setpoint.a_d[:] = 0.0
+        sim.servo.set_task(
+            seg.spec, seg.phase, np.asarray(seg.F_d), sim.resolve_gains(seg.gains, seg.spec)
+        )
+        self.current_source = Source(line=seg.line) if seg.line else None
+        self.segment_start_s.append(sim.t_s)
+
+    def tick(self, sim: Simulation) -> bool:
+        if self._i < 0 or sim.tick_count >= self._end_tick or self._contact(sim):
+            self._i += 1
+            if self._i >= len(self.segments):
+                return False
+            self._start(sim, self.segments[self._i])
+        dt = (sim.tick_count - self._t0_tick) * sim.servo_period_s
+        np.multiply(sim.setpoint.v_d[:3], dt, out=sim.setpoint.x_d)
+        sim.setpoint.x_d += self._x0
+        return True
+
+    def _contact(self, sim: Simulation) -> bool:
+        seg = self.segments[self._i]
+        if seg.contact_N is None:
+            return False
+        if float(sim.F_s[:3] @ self._u) > seg.contact_N:
+            if self.contact_t_s is None:
+                self.contact_t_s = sim.t_s
+            return True
+        return False
+
+
+class Simulation:
+    """One live simulated arm: plant, model, servo, trace, set-point and clock."""
+
+    def __init__(self, config: SimConfig | None = None) -> None:
+        from runtime.model import RobotModel
+        from runtime.plant import Plant
+
+        self.config = cfg = config or SimConfig()
+        self.plant = Plant(cfg.plant)
+        self.model = RobotModel(tool=self.plant.sensor.tool)
+        dt = float(self.plant.model.opt.timestep)
+        self.servo_period_s = 1.0 / cfg.servo_rate_hz
+        self.n_sub = round(self.servo_period_s / dt)
+        if self.n_sub < 1 or abs(self.n_sub * dt - self.servo_period_s) > 1e-9:
+            raise SimConfigError(
+                f"servo rate {cfg.servo_rate_hz:g} Hz: the period must be a whole number of "
+                f"{dt * 1e3:g} ms physics steps"
+            )
+        self.dyn_every = round(cfg.servo_rate_hz / cfg.dynamics_rate_hz)
+        if (
+            self.dyn_every < 1
+            or abs(self.dyn_every * cfg.dynamics_rate_hz - cfg.servo_rate_hz) > 1e-6
+        ):
+            raise SimConfigError(
+                f"dynamics rate {cfg.dynamics_rate_hz:g} Hz must divide the servo rate "
+                f"{cfg.servo_rate_hz:g} Hz"
+            )
+        if cfg.latency_periods < 0:
+            raise SimConfigError("latency_periods must be >= 0")
+        self.servo = Servo(
+            self.model,
+            self.plant.torque_limits_Nm,
+            cfg.servo,
+            servo_period_s=self.servo_period_s,
+        )
+        self.trace = Trace()
+        self.setpoint = Setpoint()
+        self.F_s = np.zeros(6)
+        """The sensed force of the latest tick (base frame, N and N·m)."""
+        self.tick_count = 0
+        self.force_limit_N: float | None = None
+        """An explicit force limit (the running instruction's ``limit force``), or None."""
+        self.line = 0
+        self._queue = np.zeros((cfg.latency_periods + 1, 6))
+        self._sat_queue = np.zeros(cfg.latency_periods + 1, dtype=bool)
+        self._primed = False
+        self._sat_ticks = 0
+        self._sensor_sat_ticks = 0
+        self._sat_window = max(1, round(cfg.saturation_window_s / self.servo_period_s))
+        self._sat_ring = np.zeros(self._sat_window, dtype=bool)
+        self._sensor_window = max(1, round(cfg.sensor_saturation_window_s / self.servo_period_s))
+        self._sensor_range_N = float(self.plant.sensor.range_N)
+        self._sensor_res_N = float(self.plant.sensor.resolution_N)
+        self._q_lo, self._q_hi = self._joint_limits()
+        self._in_safe_stop = False
+        self._max_speed = float(cfg.max_joint_speed_rad_s)
+        self.reset()
+
+    # --- set-up -----------------------------------------------------------------
+
+    def _joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        from runtime.model import JOINT_LOWER_RAD, JOINT_UPPER_RAD
+
+        m = self.config.joint_margin_rad
+        return np.asarray(JOINT_LOWER_RAD) + m, np.asarray(JOINT_UPPER_RAD) - m
+
+    def reset(self, q: np.ndarray | None = None) -> None:
+        """Back to the home pose (or q) at rest, t = 0, holding position; trace cleared."""
+        self.plant.reset(q)
+        self.tick_count = 0
+        self.trace.clear()
+        self._primed = False
+        self.servo.update_dynamics(np.asarray(self.plant.q))
+        self.hold_here()
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time of the current tick, s."""
+        return self.tick_count * self.servo_period_s
+
+    def effective_mass(self, u: np.ndarray | None = None) -> tuple[float, float]:
+        """(m_eff = 1/(uᵀΛ⁻¹u), m_z = uᵀΛu) in kg along unit 6-vector u (default base z)."""
+        if u is None:
+            u = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+        return self.servo.m_eff(u)
+
+    def resolve_gains(self, gains: Gains | None = None, spec: Spec | None = None) -> ResolvedGains:
+        """The default gains for this simulation's rates, contact stiffness, current
+        effective mass (along the first force axis of ``spec``, or base z) and latency,
+        with every non-None field of ``gains`` taking precedence."""
+        u = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+        if spec is not None:
+            for i in range(3):
+                if spec.modes[i].value != "position":
+                    u[:3] = np.asarray(spec.S_f)[i]
+                    break
+        m_eff, m_z = self.effective_mass(u)
+        return default_gains(
+            self.servo_period_s,
+            float(self.plant.k_effective_N_m),
+            m_eff,
+            self.config.latency_periods,
+            m_z_kg=m_z,
+            overrides=gains,
+        )
+
+    def hold_here(self) -> None:
+        """Position control everywhere at the current pose, at rest, default gains."""
+        self.servo.update_dynamics(np.asarray(self.plant.q))
+        self.setpoint.hold(self.servo.x_slow, self.servo.R_slow)
+        self.servo.set_task(
+            Spec.position_everywhere(), Phase.FREE, np.zeros(6), self.resolve_gains()
+        )
+
+    # --- the loop -----------------------------------------------------------------
+
+    def _tick(self, driver: Driver | None) -> bool:
+        """One servo tick (see the module docstring). Raises Fault from a monitor."""
+        plant, servo, cfg = self.plant, self.servo, self.config
+        q, qd = plant.q, plant.qd
+        F_s = self.F_s
+        F_s[:] = plant.sensed_force()
+        k = self.tick_count
+        if k % self.dyn_every == 0:
+            servo.update_dynamics(q)
+            if not self._in_safe_stop:
+                self._slow_monitors(q)
+        if driver is not None and not driver.tick(self):
+            return False  # the driver is done: this tick is not run
+        tau = servo.tick(q, qd, F_s, self.setpoint)
+        queue = self._queue
+        L = cfg.latency_periods
+        # The servo clips to the limits and flags it; the flag travels with its torque.
+        if L == 0:
+            applied = tau
+            sat = servo.saturated
+        else:
+            if not self._primed:
+                queue[:] = tau
+                self._sat_queue[:] = servo.saturated
+                self._primed = True
+            queue[k % (L + 1)] = tau
+            self._sat_queue[k % (L + 1)] = servo.saturated
+            applied = queue[(k + 1) % (L + 1)]  # written L ticks ago
+            sat = bool(self._sat_queue[(k + 1) % (L + 1)])
+        sat = plant.apply_torque(applied) or sat
+        if cfg.trace:
+            src = None if driver is None else driver.current_source
+            self.trace.record(
+                self.t_s,
+                servo.x,
+                servo.rpy(),
+                servo.xdot,
+                F_s,
+                servo.F_d,
+                PHASE_CODE[servo.phase],
+                0 if src is None else src.line,
+                sat,
+                q,
+            )
+        if not self._in_safe_stop:
+            self._fast_monitors(driver, tau, qd, sat)
+        plant.step(self.n_sub)
+        self.tick_count = k + 1
+        return True
+
+    def _fault(self, kind: str, message: str, driver: Driver | None) -> Fault:
+        src = None if driver is None else driver.current_source
+        return Fault(kind, message, src, self.t_s)
+
+    def _slow_monitors(self, q: np.ndarray) -> None:
+        lo, hi = self._q_lo, self._q_hi
+        if np.any(q < lo) or np.any(q > hi):
+            j = int(np.argmax(np.maximum(lo - q, q - hi)))
+            raise Fault(
+                "joint_limit",
+                f"joint {j + 1} at {math.degrees(float(q[j])):.1f}° is within "
+                f"{math.degrees(self.config.joint_margin_rad):.1f}° of its limit",
+                self._driver_source,
+                self.t_s,
+            )
+        s = float(self.servo.coef.sigma_min)
+        if s < self.config.singularity_min_m:
+            raise Fault(
+                "singularity",
+                f"too close to a singularity (σ_min = {s * 1e3:.1f} mm < "
+                f"{self.config.singularity_min_m * 1e3:.1f} mm)",
+                self._driver_source,
+                self.t_s,
+            )
+
+    def _fast_monitors(
+        self, driver: Driver | None, tau: np.ndarray, qd: np.ndarray, sat: bool
+    ) -> None:
+        fx, fy, fz = self.F_s[:3].tolist()
+        f_mag = math.sqrt(fx * fx + fy * fy + fz * fz)
+        w = max(float(qd.max()), -float(qd.min()))  # NaN propagates and fails the test below
+        w_max = self._max_speed
+        if not (w <= w_max and f_mag < math.inf and math.isfinite(float(tau.sum()))):
+            if not (math.isfinite(w) and math.isfinite(f_mag)) or not np.all(np.isfinite(tau)):
+                raise self._fault("diverged", "the state or the command is not finite", driver)
+            raise self._fault(
+                "diverged",
+                f"joint speed {w:.1f} rad/s over {w_max:.1f} rad/s (the control diverged)",
+                driver,
+            )
+        lim = self.force_limit_N
+        cur = getattr(driver, "current_limits", None)
+        if isinstance(cur, Limits) and cur.force_N is not None:
+            lim = cur.force_N if lim is None else min(lim, cur.force_N)
+        if lim is not None and f_mag > lim:
+            raise self._fault(
+                "force_limit", f"sensed force {f_mag:.2f} N over the limit {lim:.2f} N", driver
+            )
+        if max(abs(fx), abs(fy), abs(fz)) >= self._sensor_range_N - self._sensor_res_N:
+            self._sensor_sat_ticks += 1
+            if self._sensor_sat_ticks > self._sensor_window:
+                raise self._fault(
+                    "force_limit",
+                    f"the force sensor read its full range ({self._sensor_range_N:.1f} N) for "
+                    f"over {self.config.sensor_saturation_window_s * 1e3:.0f} ms",
+                    driver,
+                )
+        else:
+            self._sensor_sat_ticks = 0
+        # saturated on at least SATURATION_FRACTION of the ticks of the last window
+        ring, i = self._sat_ring, self.tick_count % self._sat_window
+        self._sat_ticks += int(sat) - int(ring[i])
+        ring[i] = sat
+        if sat and self._sat_ticks >= SATURATION_FRACTION * self._sat_window:
+            raise self._fault(
+                "saturation",
+                f"actuator torques saturated on {SATURATION_FRACTION:.0%} of the last "
+                f"{self.config.saturation_window_s * 1e3:.0f} ms",
+                driver,
+            )
+
+    def run(
+        self,
+        driver: Driver,
+        *,
+        max_time_s: float | None = None,
+        on_tick: Any = None,
+    ) -> RunResult:
+        """Run ``driver`` until it is done, ``max_time_s`` of simulated time passed, or a
+        fault (then a safe stop). ``on_tick(sim)`` is called after every tick (viewer,
+        video). A Fault never escapes: it is in the result."""
+        start_tick = self.tick_count
+        trace_start = len(self.trace)
+        self._driver_source = None
+        self._sat_ticks = self._sensor_sat_ticks = 0
+        self._sat_ring[:] = False
+        end_tick = (
+            None if max_time_s is None else start_tick + round(max_time_s / self.servo_period_s)
+        )
+        status: Literal["done", "time_limit", "fault", "interrupted"] = "done"
+        try:
+            driver.begin(self)
+            while True:
+                if end_tick is not None and self.tick_count >= end_tick:
+                    status = "time_limit"
+                    break
+                self._driver_source = driver.current_source
+                if not self._tick(driver):
+                    break
+                if on_tick is not None:
+                    on_tick(self)
+        except Fault as f:
+            if f.t_s is None:
+                f.t_s = self.t_s
+            self.safe_stop(f)
+            return RunResult("fault", self.t_s, self.tick_count - start_tick, f, trace_start)
+        except KeyboardInterrupt:
+            stop = Fault("interrupted", "interrupted by the user", driver.current_source, self.t_s)
+            self.safe_stop(stop)
+            n = self.tick_count - start_tick
+            return RunResult("interrupted", self.t_s, n, stop, trace_start)
+        return RunResult(status, self.t_s, self.tick_count - start_tick, None, trace_start)
+
+    _driver_source: Source | None = None
+
+    def hold(self, duration_s: float) -> RunResult:
+        """Hold the current pose for ``duration_s`` of simulated time."""
+        return self.run(HoldDriver(duration_s))
+
+    def safe_stop(self, fault: Fault | None = None) -> None:
+        """Position control everywhere at the current pose, at rest; if in contact,
+        backed off ``back_off_m`` against the sensed force; settle; keep the trace.
+        A non-finite state cannot be held: the arm is then reset to rest where it was
+        last finite (or home)."""
+        cfg = self.config
+        self._in_safe_stop = True
+        try:
+            q = np.asarray(self.plant.q)
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(self.plant.qd))):
+                self.plant.reset(None)
+                self._primed = False
+            self.servo.update_dynamics(np.asarray(self.plant.q))
+            x = self.servo.x_slow.copy()
+            F = self.F_s[:3]
+            f_mag = float(np.linalg.norm(F))
+            if math.isfinite(f_mag) and f_mag > cfg.contact_N:
+                x -= cfg.back_off_m * F / f_mag  # F is what the tool exerts: back off against it
+            self.setpoint.hold(x, self.servo.R_slow)
+            self.servo.set_task(
+                Spec.position_everywhere(), Phase.FREE, np.zeros(6), self.resolve_gains()
+            )
+            self._primed = False
+            n = round(cfg.safe_stop_settle_s / self.servo_period_s)
+            for _ in range(n):
+                self._tick(None)
+        finally:
+            self._in_safe_stop = False
+
+
+def wall_clock_rtf(
+    sim: Simulation, driver: Driver, max_time_s: float | None = None
+) -> tuple[RunResult, float]:
+    """Run and measure the real-time factor (simulated s per wall s). For benches only:
+    the wall clock never enters the loop."""
+    t0 = time.perf_counter()
+    res = sim.run(driver, max_time_s=max_time_s)
+    wall = time.perf_counter() - t0
+    sim_s = res.ticks * sim.servo_period_s
+    return res, (sim_s / wall if wall > 0 else float("inf"))

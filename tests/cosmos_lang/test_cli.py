@@ -1,0 +1,111 @@
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosmos_lang import cli
+
+ROOT = Path(__file__).resolve().parents[2]
+FIG5 = str(ROOT / "examples" / "figure5.cos")
+
+
+def test_compile_listing(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["compile", FIG5]) == 0
+    out = capsys.readouterr().out
+    assert "6 instructions" in out
+    assert "[3] line 5: force, phase force" in out
+    assert "(0, 0, -5.56028, 0, 0, 0) N, N*m [(0, 0, -20) oz]" in out
+
+
+def test_compile_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["compile", "--json", FIG5]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["kind"] for d in data] == ["approach", "impact", "force", "force", "force", "move"]
+    for d in data:
+        Om, Ot = np.array(d["omega"]), np.array(d["omega_tilde"])
+        assert Om.shape == (6, 6) and np.allclose(Om + Ot, np.eye(6))
+        assert len(d["force_desired"]) == 6 and isinstance(d["line"], int)
+    assert data[2]["duration_s"] == pytest.approx(0.5)
+    assert data[2]["force_desired"][2] == pytest.approx(-20 * 0.27801385)
+    assert data[2]["modes"]["z"] == "force" and data[2]["phase"] == "force"
+    assert data[0]["termination"]["contact"]["threshold_N"] == 0.5
+
+
+def test_check_ok_and_warnings(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["check", FIG5]) == 0
+    assert "ok (6 instructions, 0 warnings)" in capsys.readouterr().out
+    f = tmp_path / "w.cos"
+    f.write_text("force z -1N\n")
+    assert cli.main(["check", str(f)]) == 0
+    assert "warning: force along z" in capsys.readouterr().err
+
+
+def test_user_errors_exit_1_with_caret(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "bad.cos"
+    f.write_text("contact z\nforce z 3in\n")
+    assert cli.main(["check", str(f)]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == f"{f}:2:9: error: the force: expected a force (N, oz, lb), got a length"
+    assert err[1:3] == ["    force z 3in", "            ^^^"]
+    assert cli.main(["compile", str(tmp_path / "missing.cos")]) == 1
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["compile"]) == 2
+    assert cli.main(["frobnicate"]) == 2
+    assert cli.main(["--help"]) == 0
+    capsys.readouterr()
+
+
+def test_internal_error_exit_3(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def boom(self: object, text: str, **kw: object) -> None:
+        raise RuntimeError("bug")
+
+    monkeypatch.setattr("cosmos_lang.compiler.Compiler.compile", boom)
+    monkeypatch.delenv("COSMOS_DEBUG", raising=False)
+    assert cli.main(["check", FIG5]) == 3
+    err = capsys.readouterr().err
+    assert "internal error" in err and "Traceback" not in err
+    monkeypatch.setenv("COSMOS_DEBUG", "1")
+    assert cli.main(["check", FIG5]) == 3
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_check_subprocess_does_not_import_the_simulator() -> None:
+    code = (
+        f"import sys; from cosmos_lang.cli import main; rc = main(['check', {FIG5!r}]); "
+        "heavy = [m for m in ('mujoco', 'pinocchio', 'matplotlib') if m in sys.modules]; "
+        "print(rc, heavy)"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    r = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=60
+    )
+    assert r.stdout.strip().splitlines()[-1] == "0 []", r.stdout + r.stderr
+
+
+def test_run_and_repl_are_dispatched_lazily(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import argparse
+    import types
+
+    seen: list[argparse.Namespace] = []
+    fake = types.ModuleType("fake")
+    fake.add_arguments = lambda p: p.add_argument("--seed", type=int, default=0)  # type: ignore[attr-defined]
+    fake.main = lambda args: seen.append(args) or 7  # type: ignore[attr-defined]
+    monkeypatch.setattr(cli, "_optional", lambda name: fake)
+    assert cli.main([]) == 7 and seen[-1].command == "repl"  # bare `cosmos` starts the repl
+    assert cli.main(["run", "--seed", "3"]) == 7 and seen[-1].seed == 3
+    monkeypatch.setattr(cli, "_optional", lambda name: None)
+    assert cli.main(["run", "x.cos"]) == 2
+    assert "cosmos run: not available yet" in capsys.readouterr().err

@@ -1,0 +1,224 @@
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosmos_lang import units as U  # noqa: N812
+from cosmos_lang.check import check
+from cosmos_lang.compiler import (
+    CONTACT_THRESHOLD_N,
+    CONTACT_TRAVEL_M,
+    DAMPING_TIME_S,
+    DEFAULT_APPROACH_M_S,
+    PRELOAD_N,
+    SETTLE_TIMEOUT_S,
+    Compiler,
+    compile_file,
+    compile_source,
+)
+from cosmos_lang.errors import CompileError, CosmosSyntaxError, LanguageError, Severity
+from cosmos_lang.parser import parse
+from runtime.errors import CosmosError
+from runtime.instructions import (
+    HOME_Q_RAD,
+    Approach,
+    AxisMode,
+    Hold,
+    Kind,
+    MoveAbsolute,
+    MoveJoints,
+    MoveRelative,
+    Phase,
+    Quantity,
+    Sensor,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+P, F, FR = AxisMode.POSITION, AxisMode.FORCE, AxisMode.FREE
+
+
+def test_figure5_structure() -> None:
+    prog = compile_file(ROOT / "examples" / "figure5.cos")
+    kinds = [i.kind for i in prog.instructions]
+    assert kinds == [Kind.APPROACH, Kind.IMPACT, Kind.FORCE, Kind.FORCE, Kind.FORCE, Kind.MOVE]
+    assert prog.setup.sensor is Sensor.FINGER
+    assert (prog.setup.servo_rate_hz, prog.setup.dynamics_rate_hz) == (200.0, 100.0)
+    assert prog.force_unit == ("oz", U.OZ_N) and prog.length_unit == ("in", U.IN_M)
+    approach, impact, f1, f2, f3, lift = prog.instructions
+    assert approach.phase is Phase.FREE and approach.spec.modes == (P,) * 6
+    assert isinstance(approach.motion, Approach)
+    assert approach.motion.velocity_m_s == pytest.approx((0, 0, -4 * 0.0254))
+    guard = approach.termination.contact
+    assert guard is not None and guard.direction == (0.0, 0.0, -1.0)
+    assert guard.threshold_N == CONTACT_THRESHOLD_N and guard.travel_m == CONTACT_TRAVEL_M
+    assert impact.phase is Phase.IMPACT and impact.spec.modes[2] is F
+    assert impact.force_desired == (0.0,) * 6
+    assert impact.termination.duration_s == pytest.approx(0.10)
+    for ins, oz in ((f1, -20), (f2, -40), (f3, -20)):
+        assert ins.phase is Phase.FORCE
+        assert ins.force_desired[2] == pytest.approx(oz * U.OZ_N)
+        assert ins.termination.duration_s == pytest.approx(0.5)
+        assert ins.source.line in (5, 6, 7)
+    assert lift.spec.modes == (P,) * 6 and lift.phase is Phase.FREE
+    assert isinstance(lift.motion, MoveRelative)
+    assert lift.motion.delta == pytest.approx((0, 0, 0.0254, 0, 0, 0))
+    assert lift.termination.on_reached
+
+
+def test_force_is_a_mode_slide_presses_while_moving() -> None:
+    prog = compile_file(ROOT / "examples" / "slide.cos")
+    press, slide = prog.instructions[2], prog.instructions[3]
+    assert press.termination.on_settled and not press.termination.timeout_is_fault
+    assert press.termination.timeout_s == SETTLE_TIMEOUT_S
+    assert slide.kind is Kind.MOVE and slide.spec.modes[2] is F and slide.spec.modes[0] is P
+    assert slide.force_desired[2] == pytest.approx(-20 * U.OZ_N)
+    assert isinstance(slide.motion, MoveRelative)
+    assert slide.motion.speed_m_s == pytest.approx(0.0254)
+    assert slide.phase is Phase.FORCE
+
+
+def test_task_frame_rotates_moves_into_base() -> None:
+    prog = compile_file(ROOT / "examples" / "diagonal.cos")
+    move = prog.instructions[3]
+    assert isinstance(move.motion, MoveRelative)
+    d = 0.0254 / math.sqrt(2)
+    assert move.motion.delta[:3] == pytest.approx((d, d, 0))
+    Ot = move.spec.Omega_tilde
+    assert np.allclose(Ot[:3, :3], np.diag([0, 0, 1]))
+    last = prog.instructions[4]
+    assert last.kind is Kind.MOVE and isinstance(last.motion, Hold)
+    assert last.spec.modes == (P,) * 6
+
+
+def test_force_desired_is_base_frame() -> None:
+    prog = compile_source("frame force rotate x 90deg\ncontact y at 1in/s\nforce y 2N for 1s")
+    # task y = base z after a +90° turn about x: F_d_base = S_fᵀ f
+    assert prog.instructions[-1].force_desired[:3] == pytest.approx((0, 0, 2.0))
+    assert prog.instructions[0].motion == Approach((0.0, 0.0, 0.0254))
+
+
+def test_steps_expand_procedures_and_loops() -> None:
+    prog = compile_file(ROOT / "examples" / "steps.cos")
+    forces = [i.force_desired[2] / U.OZ_N for i in prog.instructions if i.kind is Kind.FORCE]
+    assert forces == pytest.approx([-20, -40] * 3)
+    assert all(i.source.line == 4 for i in prog.instructions if i.kind is Kind.FORCE)
+
+
+def test_contact_defaults_and_preload_mode() -> None:
+    c = Compiler()
+    (approach,) = c.compile("contact z")
+    assert isinstance(approach.motion, Approach)
+    assert approach.motion.velocity_m_s[2] == pytest.approx(DEFAULT_APPROACH_M_S)
+    (wait,) = c.compile("wait 1s")
+    assert wait.kind is Kind.WAIT and wait.spec.modes[2] is F
+    assert wait.force_desired[2] == pytest.approx(-PRELOAD_N)
+    (_, impact) = c.compile("contact z with damping")
+    assert impact.termination.duration_s == DAMPING_TIME_S
+
+
+def test_moves_home_joints_free() -> None:
+    prog = compile_source(
+        "move to (0.5, 0, 0.3) m orient (180, 0, 0) deg\nmove joints (0, 45, 180, 0, -45, 0) deg"
+        "\nhome\ncontact z\nfree x y for 1s\nmove"
+    )
+    to, joints, home, _, free, move = prog.instructions
+    assert isinstance(to.motion, MoveAbsolute)
+    assert to.motion.orientation_rpy_rad == pytest.approx((math.pi, 0, 0))
+    assert isinstance(joints.motion, MoveJoints) and joints.kind is Kind.MOVE_JOINTS
+    assert joints.motion.q_rad == pytest.approx(HOME_Q_RAD)
+    assert home.kind is Kind.HOME and home.motion == MoveJoints(HOME_Q_RAD)
+    assert free.spec.modes[:3] == (FR, FR, F) and free.termination.duration_s == 1.0
+    assert move.spec.modes == (P,) * 6
+
+
+def test_until_conditions() -> None:
+    prog = compile_source("contact z\nforce z -1N until force z < -30oz or settled timeout 2s")
+    t = prog.instructions[-1].termination
+    assert t.on_settled and t.timeout_s == 2.0 and t.timeout_is_fault
+    (cond,) = t.until
+    assert cond.quantity is Quantity.FORCE and cond.op == "<"
+    assert cond.direction == (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    assert cond.value == pytest.approx(-30 * U.OZ_N)
+
+
+def test_incremental_keeps_state_and_failure_changes_nothing() -> None:
+    c = Compiler("<repl>")
+    c.compile("let press = -20oz")
+    c.compile("contact z with damping")
+    before = (c.state.copy(), len(c.instructions))
+    with pytest.raises(CompileError):
+        c.compile("let press = 5N\nforce z 3in")
+    assert c.state == before[0] and len(c.instructions) == before[1]
+    with pytest.raises(CosmosSyntaxError):
+        c.compile("force z")
+    (ins,) = c.compile("force z press for 0.1s")
+    assert ins.force_desired[2] == pytest.approx(-20 * U.OZ_N)
+    (mv,) = c.compile("move x 1in")
+    assert mv.spec.modes[2] is F  # the force mode persists across compile() calls
+    c.compile("proc lift(d) { move z d }")
+    (lift,) = c.compile("lift(2in)")
+    assert isinstance(lift.motion, MoveRelative) and lift.motion.delta[2] == pytest.approx(0.0508)
+    assert lift.source.text == "proc lift(d) { move z d }"  # the body's own line
+    assert len(c.program().instructions) == 5
+
+
+def test_compile_is_deterministic() -> None:
+    text = (ROOT / "examples" / "steps.cos").read_text()
+    assert compile_source(text, "s.cos") == compile_source(text, "s.cos")
+
+
+def test_warning_for_force_without_contact() -> None:
+    c = Compiler()
+    c.compile("force z -20oz for 0.1s")
+    (w,) = c.diagnostics
+    assert w.severity is Severity.WARNING and "no contact" in w.message
+    diags = check(parse("contact z\nforce z -20oz for 0.1s\nmove z 1in\nforce z -1N"))
+    assert [d.span.line for d in diags if d.span] == [4]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("force z 3in", "expected a force (N, oz, lb), got a length"),
+        ("move x 2", "expected a length (m, cm, mm, in), got a bare number"),
+        ("contact z\nforce z -6lb", "beyond the finger sensor's range"),
+        ("limit force 1lb\ncontact z\nforce z -2lb", "over the limit"),
+        ("limit speed 1in/s\nmove x 1in at 2in/s", "over the limit"),
+        ("speed 2in/s\nlimit speed 1in/s", "default speed is over this limit"),
+        ("frame force matrix ((1,0,0),(0,1,0),(0,0,-1))", "not a rotation"),
+        ("proc p(a) { wait a }\np()", "'p' expects 1 argument (a), got 0"),
+        ("proc p() { p() }", "recursion"),
+        ("move x 1in\nrates servo 200Hz", "must come before any motion"),
+        ("rates servo 300Hz", "must divide the 2000 Hz physics rate"),
+        ("rates servo 200Hz dynamics 30Hz", "must divide the 200 Hz servo rate"),
+        ("let f = 2oz\nforce z g", "unknown name 'g'"),
+        ("gains force kf 2N", "gains are bare numbers"),
+        ("gains force kp 2", "'force' gains are kf, kv, ki"),
+        ("repeat 2.5 { wait 1s }", "whole number"),
+        ("torque z 1N*m", "a torque acts about rx, ry or rz"),
+        ("contact rz", "contact is made along x, y or z"),
+        ("wait until contact", "needs a direction"),
+        ("move rz 1deg at 1in/s", "give a time with 'in'"),
+    ],
+)
+def test_errors(text: str, message: str) -> None:
+    with pytest.raises(CompileError) as info:
+        compile_source(text, "e.cos")
+    assert isinstance(info.value, CosmosError)
+    assert any(message in d.message for d in info.value.errors), str(info.value)
+    d = info.value.errors[0]
+    assert d.span is not None and d.span.file == "e.cos" and d.span.text
+
+
+def test_several_errors_in_one_file() -> None:
+    with pytest.raises(CompileError) as info:
+        compile_source("force z 3in\nwait 2oz\nmove x 1in at 1N\n")
+    assert [d.span.line for d in info.value.errors if d.span] == [1, 2, 3]
+
+
+def test_missing_file_is_a_user_error(tmp_path: Path) -> None:
+    with pytest.raises(LanguageError, match="no such file"):
+        compile_file(tmp_path / "nope.cos")

@@ -1,0 +1,638 @@
+"""The run-time decoder: hold pose, motions, terminations, takeover, faults.
+
+Two layers:
+
+- logic tests against ``FakeSim``, a kinematic stand-in for the Simulation (the
+  tool follows the set-point on position axes and a first-order force response
+  on force axes; a table below the tool is a spring), so each rule is checked
+  exactly and quickly;
+- short end-to-end runs through the real Simulation (MuJoCo plant, servo), see
+  the bottom of the file.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from runtime.decoder import Decoder, DecoderSettings, Ending, Outcome
+from runtime.errors import CosmosError, Fault
+from runtime.gains import ResolvedGains
+from runtime.instructions import (
+    Approach,
+    AxisMode,
+    Condition,
+    ContactGuard,
+    Hold,
+    Instruction,
+    Kind,
+    Limits,
+    MoveAbsolute,
+    MoveRelative,
+    Phase,
+    Quantity,
+    Source,
+    Spec,
+    Termination,
+)
+from runtime.servo import Setpoint
+from runtime.trajectory import orientation_error, rotvec_to_matrix
+
+T = 1e-3
+DOWN = rotvec_to_matrix(np.array([math.pi, 0.0, 0.0]))
+X_HOME = np.array([0.45, 0.15, 0.30])
+GAINS = ResolvedGains(
+    kp_pos=400.0, kv_pos=40.0, kp_ori=400.0, kv_ori=40.0,
+    kf=4.0, kv_force=60.0, ki_force=0.0, kv_impact=80.0,
+)
+POS = Spec.position_everywhere()
+FORCE_Z = POS.with_mode(2, AxisMode.FORCE)
+FREE_Z = POS.with_mode(2, AxisMode.FREE)
+
+
+class _Model:
+    def __init__(self, sim: FakeSim) -> None:
+        self.sim = sim
+
+    def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.sim.x_true.copy(), self.sim.R_true.copy()
+
+
+class _Plant:
+    q = np.zeros(6)
+
+
+class _Coef:
+    Lambda = np.diag([10.0, 10.0, 13.0, 1.0, 1.0, 1.0])
+
+
+class _Servo:
+    def __init__(self) -> None:
+        self.x = np.zeros(3)
+        self.R = np.eye(3)
+        self.xdot = np.zeros(6)
+        self.coef = _Coef()
+        self.tasks: list[tuple[Spec, Phase, np.ndarray]] = []
+        self.spec, self.phase, self.F_d = POS, Phase.FREE, np.zeros(6)
+        self.gains = GAINS
+
+    def set_task(self, spec: Spec, phase: Phase, F_d: np.ndarray, gains: Any) -> None:
+        self.spec, self.phase, self.F_d = spec, phase, np.array(F_d)
+        self.tasks.append((spec, phase, np.array(F_d)))
+
+
+class FakeSim:
+    """Kinematic stand-in: position axes follow x_d after ``lag`` ticks (plus an
+    offset ``stick_m``, like friction); force axes move so that the force
+    approaches F_d with time constant ``tau_f``; a table of stiffness ``k_table``
+    at height ``table_z`` pushes back (F_z < 0 when pressed, the tool-on-environment
+    convention)."""
+
+    def __init__(self, table_z: float = -1.0, k_table: float = 5.0e4) -> None:
+        self.servo_period_s = T
+        self.t_s = 0.0
+        self.x_true = X_HOME.copy()
+        self.R_true = DOWN.copy()
+        self.model = _Model(self)
+        self.plant = _Plant()
+        self.servo = _Servo()
+        self.setpoint = Setpoint(X_HOME, DOWN)
+        self.F_s = np.zeros(6)
+        self.table_z, self.k_table = table_z, k_table
+        self.tau_f = 0.01
+        self.stick_m = np.zeros(3)
+        self.force_offset = 0.0
+
+    def resolve_gains(self, overrides: Any, spec: Any = None) -> ResolvedGains:
+        return GAINS.merged(overrides)
+
+    def sense(self) -> None:
+        pen = self.table_z - self.x_true[2]
+        self.F_s[:] = 0.0
+        self.F_s[2] = -self.k_table * pen if pen > 0 else 0.0
+        self.F_s[2] += self.force_offset
+
+    def advance(self) -> None:
+        sp, sv = self.setpoint, self.servo
+        Om = sv.spec.Omega[:3, :3]
+        x_prev = self.x_true.copy()
+        target = sp.x_d + self.stick_m
+        new = Om @ target + (np.eye(3) - Om) @ self.x_true
+        if sv.spec.modes[2] is not AxisMode.POSITION and sv.phase is Phase.FORCE:
+            # Move z so that the table force relaxes toward F_d (first order).
+            f = self.F_s[2]
+            df = (sv.F_d[2] - f) * T / self.tau_f
+            new[2] -= df / self.k_table * -1.0
+        self.x_true = new
+        self.R_true = sp.R_d.copy()
+        sv.xdot[:3] = (self.x_true - x_prev) / T
+        sv.x = self.x_true.copy()
+        sv.R = self.R_true.copy()
+        self.t_s += T
+
+
+def run(sim: FakeSim, dec: Decoder, max_ticks: int = 20000) -> int:
+    dec.begin(sim)
+    for n in range(max_ticks):
+        sim.sense()
+        if not dec.tick(sim):
+            return n
+        sim.advance()
+    raise AssertionError("decoder did not finish")
+
+
+def ins(
+    motion: Any = None, *, spec: Spec = POS, phase: Phase = Phase.FREE,
+    F_d: tuple[float, ...] = (0.0,) * 6, kind: Kind = Kind.MOVE, line: int = 1,
+    limits: Limits | None = None, **term: Any,
+) -> Instruction:
+    return Instruction(
+        kind=kind, phase=phase, spec=spec, force_desired=F_d,
+        motion=motion if motion is not None else Hold(),
+        limits=limits or Limits(), termination=Termination(**term),
+        source=Source(line=line, text=f"line {line}"),
+    )
+
+
+# --- hold pose ---------------------------------------------------------------------
+
+
+def test_hold_keeps_commanded_pose_on_position_axes() -> None:
+    """Position axes that stay position-controlled continue from the commanded pose
+    (no drift from re-latching an offset measurement); axes that were force-
+    controlled take the measured pose."""
+    sim = FakeSim()
+    sim.stick_m = np.array([0.002, -0.001, 0.003])  # the arm lags its set-point
+    prog = [
+        ins(MoveRelative((0.0, 0.05, 0.0, 0.0, 0.0, 0.0)), on_reached=True, line=1),
+        ins(Hold(), duration_s=0.05, line=2),
+        ins(Hold(), duration_s=0.05, line=3),
+    ]
+    dec = Decoder(prog)
+    run(sim, dec)
+    x_cmd, _ = dec.commanded_pose  # type: ignore[misc]
+    assert np.allclose(x_cmd, X_HOME + np.array([0.0, 0.05, 0.0]), atol=1e-15)
+    assert np.allclose(sim.setpoint.x_d, X_HOME + np.array([0.0, 0.05, 0.0]), atol=1e-15)
+    # Re-latching would have walked by stick_m per instruction.
+    dec2 = Decoder([ins(Hold(), duration_s=0.01) for _ in range(5)])
+    sim2 = FakeSim()
+    sim2.stick_m = np.array([0.002, 0.0, 0.0])
+    run(sim2, dec2)
+    assert sim2.setpoint.x_d[0] == pytest.approx(X_HOME[0], abs=1e-15)
+
+
+def test_hold_relatches_axes_that_were_force_controlled() -> None:
+    sim = FakeSim()
+    dec = Decoder([])
+    dec.begin(sim)
+    dec._x_cmd, dec._R_cmd = X_HOME.copy(), DOWN.copy()
+    dec._prev_spec = FORCE_Z
+    x_meas = X_HOME + np.array([0.001, 0.002, -0.01])
+    R_meas = rotvec_to_matrix(np.array([0.0, 0.0, 0.05])) @ DOWN
+    x, R = dec.hold_pose(POS, x_meas, R_meas)
+    # x, y, orientation were position-controlled: commanded; z was force: measured.
+    assert np.allclose(x, [X_HOME[0], X_HOME[1], x_meas[2]], atol=1e-15)
+    assert np.allclose(R, DOWN, atol=1e-12)
+    # Orientation force-controlled before (free rz): rz from the measurement.
+    dec._prev_spec = POS.with_mode(5, AxisMode.FREE)
+    _, R2 = dec.hold_pose(POS, x_meas, R_meas)
+    assert np.allclose(orientation_error(R2, DOWN), [0, 0, 0.05], atol=1e-9)
+    # A fresh decoder continues what the Simulation's servo was holding.
+    sim.setpoint.x_d[:] = X_HOME + 0.001
+    sim.servo.spec = FREE_Z
+    dec3 = Decoder([])
+    dec3.begin(sim)
+    x3, _ = dec3.hold_pose(POS, x_meas, R_meas)
+    assert np.allclose(x3, [X_HOME[0] + 0.001, X_HOME[1] + 0.001, x_meas[2]], atol=1e-15)
+
+
+def test_relative_and_absolute_targets() -> None:
+    sim = FakeSim()
+    prog = [
+        ins(MoveRelative((0.01, 0.0, -0.02, 0.0, 0.0, 0.2)), on_reached=True),
+        ins(MoveAbsolute((0.40, 0.10, 0.25), (math.pi, 0.0, 0.0)), on_reached=True),
+    ]
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+    dec = Decoder(prog, on_instruction=lambda i, o: seen.append(
+        (sim.setpoint.x_d.copy(), sim.setpoint.R_d.copy())))
+    run(sim, dec)
+    (x1, R1), (x2, R2) = seen
+    assert np.allclose(x1, X_HOME + np.array([0.01, 0.0, -0.02]), atol=1e-15)
+    assert np.allclose(orientation_error(R1, DOWN), [0, 0, 0.2], atol=1e-12)
+    assert np.allclose(x2, [0.40, 0.10, 0.25])
+    assert np.allclose(R2, np.diag([1.0, -1.0, -1.0]), atol=1e-12)
+    assert [o.ended for o in dec.outcomes] == [Ending.REACHED, Ending.REACHED]
+
+
+def test_speed_is_capped_by_limits() -> None:
+    sim = FakeSim()
+    speeds: list[float] = []
+    prog = [ins(MoveRelative((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), speed_m_s=0.3),
+                limits=Limits(speed_m_s=0.05), on_reached=True)]
+    dec = Decoder(prog)
+    dec.begin(sim)
+    for _ in range(5000):
+        sim.sense()
+        if not dec.tick(sim):
+            break
+        speeds.append(float(np.linalg.norm(sim.setpoint.v_d[:3])))
+        sim.advance()
+    assert max(speeds) == pytest.approx(0.05)
+    settle = DecoderSettings().reach_settle_s
+    assert dec.outcomes[0].duration_s == pytest.approx(0.1 / 0.05 + 0.05 / 0.5 + settle, abs=2 * T)
+
+
+# --- terminations ------------------------------------------------------------------
+
+
+def test_duration_counts_ticks_from_first_tick() -> None:
+    sim = FakeSim()
+    out: list[Outcome] = []
+    dec = Decoder([ins(duration_s=0.0305), ins(duration_s=0.01)],
+                  on_instruction=lambda i, o: out.append(o))
+    run(sim, dec)
+    assert [o.ticks for o in out] == [30, 10] or [o.ticks for o in out] == [31, 10]
+    assert out[0].ended is Ending.DURATION
+    assert out[1].start_s == out[0].end_s
+    assert out[1].end_s == pytest.approx(out[0].end_s + 0.01)
+
+
+def test_duration_for_a_move_is_at_least_the_move() -> None:
+    sim = FakeSim()
+    dec = Decoder([ins(MoveRelative((0.0, 0.0, 0.02, 0.0, 0.0, 0.0)), duration_s=0.05)])
+    run(sim, dec)
+    o = dec.outcomes[0]
+    assert o.ended is Ending.DURATION
+    assert o.duration_s >= 2 * math.sqrt(0.02 / 0.5) - T
+    assert np.allclose(sim.setpoint.x_d, X_HOME + np.array([0, 0, 0.02]))
+
+
+def test_reached_waits_for_settle_but_is_bounded() -> None:
+    sim = FakeSim()
+    dec = Decoder([ins(MoveRelative((0.02, 0.0, 0.0, 0.0, 0.0, 0.0)), on_reached=True)])
+    run(sim, dec)
+    move_time = 2 * math.sqrt(0.02 / 0.5)
+    # The fake follows with one tick of lag: settles after reach_settle_s.
+    s = DecoderSettings()
+    assert dec.outcomes[0].duration_s == pytest.approx(move_time + s.reach_settle_s, abs=3 * T)
+    # A tool that cannot reach (stuck 5 mm off) ends at the bound, with the error recorded.
+    sim2 = FakeSim()
+    sim2.stick_m = np.array([0.005, 0.0, 0.0])
+    dec2 = Decoder([ins(MoveRelative((0.02, 0.0, 0.0, 0.0, 0.0, 0.0)), on_reached=True)])
+    run(sim2, dec2)
+    o = dec2.outcomes[0]
+    assert o.duration_s == pytest.approx(move_time + s.reach_settle_max_s, abs=3 * T)
+    assert o.pose_error_m == pytest.approx(0.005, rel=1e-6)
+
+
+def approach_program(travel_m: float = 0.05) -> list[Instruction]:
+    return [
+        ins(Approach((0.0, 0.0, -0.1)), kind=Kind.APPROACH, line=1,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=2.0, travel_m=travel_m)),
+        ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=1, duration_s=0.1),
+        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=2,
+            F_d=(0, 0, -5.56, 0, 0, 0), duration_s=0.2),
+    ]
+
+
+def test_contact_ends_the_approach_and_takeover_ramps() -> None:
+    sim = FakeSim(table_z=X_HOME[2] - 0.01)
+    dec = Decoder(approach_program())
+    run(sim, dec)
+    a, imp, frc = dec.outcomes
+    assert a.ended is Ending.CONTACT
+    assert a.travel_m == pytest.approx(0.01, abs=2e-4)
+    assert a.contact_time_s == imp.start_s
+    # Approach: 0.1 m/s after a 0.2 s ramp at 0.5 m/s²: 0.01 m = 0.01 + 0.1 (t − 0.2).
+    assert a.end_s == pytest.approx(0.2, abs=3e-3)
+    assert imp.ended is Ending.DURATION and imp.duration_s == pytest.approx(0.1)
+    # Takeover: the first F_d equals the impact law's output at the switch.
+    assert frc.ramp_from_N is not None
+    specs = sim.servo.tasks
+    k_force = next(i for i, t in enumerate(specs) if t[1] is Phase.FORCE)
+    Fd0 = specs[k_force][2][2]
+    assert Fd0 == pytest.approx(frc.ramp_from_N[2])
+    assert Fd0 != pytest.approx(-5.56)
+    # ... and reaches F_d after the ramp, monotonically.
+    ramp = [t[2][2] for t in specs[k_force:]]
+    assert ramp[-1] == pytest.approx(-5.56)
+    assert len(ramp) == round(DecoderSettings().force_ramp_s / T) + 1
+
+
+def test_takeover_force_matches_the_servo_law() -> None:
+    """After impact, F_d0 makes eq. 23's output equal eq. 24's at the switch."""
+    sim = FakeSim()
+    dec = Decoder([])
+    dec._prev_phase = Phase.IMPACT
+    dec._gains = GAINS
+    sim.F_s[:] = [0.3, 0.0, -7.0, 0.0, 0.0, 0.0]
+    sim.servo.xdot[:] = [0.01, 0.0, 0.02, 0.0, 0.0, 0.0]
+    instr = ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -5.0, 0, 0, 0))
+    F0 = dec._takeover_force(sim, instr, GAINS)
+    Omt, Lam = FORCE_Z.Omega_tilde, _Coef.Lambda
+    D_xd = Omt @ Lam @ Omt @ sim.servo.xdot
+    out_impact = -GAINS.kv_impact * D_xd
+    out_force = Omt @ ((1 + GAINS.kf) * F0 - GAINS.kf * sim.F_s) - GAINS.kv_force * D_xd
+    assert np.allclose(Omt @ out_force, Omt @ out_impact, atol=1e-12)
+
+
+def test_no_contact_within_travel_is_a_fault() -> None:
+    sim = FakeSim()  # table far below
+    dec = Decoder(approach_program(travel_m=0.05))
+    with pytest.raises(Fault) as e:
+        run(sim, dec)
+    f = e.value
+    assert isinstance(f, CosmosError)
+    assert f.kind == "no_contact"
+    assert "no contact within 50.0 mm of travel along −z" in f.message
+    assert f.source is not None and f.source.line == 1
+    # It fired when the measured travel reached 50 mm: 0.01 m ramp + 0.04 m at 0.1 m/s.
+    assert f.t_s == pytest.approx(0.2 + 0.4, abs=3e-3)
+
+
+def test_settled_force_and_position() -> None:
+    sim = FakeSim(table_z=X_HOME[2] - 0.01)
+    prog = [
+        *approach_program()[:2],
+        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, F_d=(0, 0, -5.56, 0, 0, 0),
+            on_settled=True, timeout_s=2.0, timeout_is_fault=False),
+    ]
+    dec = Decoder(prog)
+    run(sim, dec)
+    o = dec.outcomes[-1]
+    assert o.ended is Ending.SETTLED
+    # First-order response (τ = 10 ms) after a 20 ms ramp, then a 50 ms flat window.
+    assert 0.05 < o.duration_s < 0.2
+    assert o.force_end_N[2] == pytest.approx(-5.56, abs=0.5)
+
+
+def test_settled_times_out_without_fault_when_asked() -> None:
+    sim = FakeSim(table_z=X_HOME[2] - 0.01)
+    sim.tau_f = 1e9  # the force never reaches F_d
+    prog = [
+        *approach_program()[:2],
+        ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -20.0, 0, 0, 0),
+            on_settled=True, timeout_s=0.3, timeout_is_fault=False),
+    ]
+    dec = Decoder(prog)
+    run(sim, dec)
+    assert dec.outcomes[-1].ended is Ending.TIMEOUT
+    assert dec.outcomes[-1].duration_s == pytest.approx(0.3)
+
+
+def test_until_force_and_position() -> None:
+    sim = FakeSim(table_z=X_HOME[2] - 0.01)
+    until_f = Condition(Quantity.FORCE, (0, 0, 1, 0, 0, 0), "<", -3.0)
+    prog = [
+        *approach_program()[:2],
+        ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -5.56, 0, 0, 0),
+            until=(until_f,), timeout_s=1.0),
+    ]
+    dec = Decoder(prog)
+    run(sim, dec)
+    o = dec.outcomes[-1]
+    assert o.ended is Ending.UNTIL and o.force_end_N[2] < -3.0
+    # Position condition: x > X_HOME.x + 10 mm during a 20 mm move.
+    sim2 = FakeSim()
+    until_x = Condition(Quantity.POSITION, (1, 0, 0, 0, 0, 0), ">", float(X_HOME[0]) + 0.01)
+    dec2 = Decoder([ins(MoveRelative((0.02, 0, 0, 0, 0, 0)), until=(until_x,), timeout_s=5.0)])
+    run(sim2, dec2)
+    assert dec2.outcomes[0].ended is Ending.UNTIL
+    assert sim2.x_true[0] == pytest.approx(X_HOME[0] + 0.01, abs=2e-4)
+
+
+def test_until_timeout_is_a_fault_with_the_condition_in_words() -> None:
+    sim = FakeSim()
+    c = Condition(Quantity.FORCE, (0, 0, 1, 0, 0, 0), "<", -8.34)
+    dec = Decoder([ins(until=(c,), timeout_s=0.25, line=7)])
+    with pytest.raises(Fault) as e:
+        run(sim, dec)
+    assert e.value.kind == "timeout"
+    assert "force z < -8.34 N" in e.value.message and "0.25 s" in e.value.message
+    assert e.value.t_s == pytest.approx(0.25)
+    assert e.value.source is not None and e.value.source.line == 7
+
+
+def test_contact_lost_is_a_fault() -> None:
+    sim = FakeSim(table_z=X_HOME[2] - 0.01)
+    prog = [
+        *approach_program()[:2],
+        ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -5.56, 0, 0, 0), duration_s=2.0,
+            line=3),
+    ]
+    dec = Decoder(prog)
+    dec.begin(sim)
+    lifted_at = None
+    with pytest.raises(Fault) as e:
+        for _ in range(5000):
+            sim.sense()
+            dec.tick(sim)
+            sim.advance()
+            in_force = len(dec.outcomes) == 2 and sim.t_s > dec.outcomes[1].end_s + 0.3
+            if lifted_at is None and in_force:
+                sim.table_z = -1.0  # the surface disappears
+                lifted_at = sim.t_s
+    assert e.value.kind == "contact_lost"
+    assert lifted_at is not None
+    assert e.value.t_s == pytest.approx(lifted_at + DecoderSettings().contact_lost_window_s,
+                                        abs=3 * T)
+
+
+def test_callback_and_current_source() -> None:
+    sim = FakeSim()
+    seen: list[tuple[int, Ending]] = []
+    prog = [ins(duration_s=0.01, line=3), ins(duration_s=0.01, line=4)]
+    dec = Decoder(prog, on_instruction=lambda i, o: seen.append((i.source.line, o.ended)))
+    dec.begin(sim)
+    assert dec.current_source is not None and dec.current_source.line == 3
+    run(sim, dec)
+    assert seen == [(3, Ending.DURATION), (4, Ending.DURATION)]
+    assert dec.current_source is not None and dec.current_source.line == 4
+
+
+# --- end to end through the real Simulation ---------------------------------------------
+
+OZ_N = 0.27801385
+
+
+def _sim(gap_m: float, rate_hz: float = 1000.0) -> Any:
+    from runtime.plant import PlantConfig
+    from runtime.simulation import SimConfig, Simulation
+
+    return Simulation(SimConfig(servo_rate_hz=rate_hz, plant=PlantConfig(table_gap_m=gap_m)))
+
+
+def _contact_program(speed_m_s: float = 0.02) -> list[Instruction]:
+    return [
+        ins(Approach((0.0, 0.0, -speed_m_s)), kind=Kind.APPROACH, line=1,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=1.0, travel_m=0.02)),
+        ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=1, duration_s=0.1),
+        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=2,
+            F_d=(0, 0, -20 * OZ_N, 0, 0, 0), duration_s=0.25),
+        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=3,
+            F_d=(0, 0, -40 * OZ_N, 0, 0, 0), on_settled=True, timeout_s=0.5,
+            timeout_is_fault=False),
+    ]
+
+
+def _run_contact(smooth: bool, rate_hz: float) -> tuple[Any, Decoder, np.ndarray]:
+    sim = _sim(gap_m=0.003, rate_hz=rate_hz)
+    taus: list[np.ndarray] = []
+    dec = Decoder(_contact_program(), settings=DecoderSettings(smooth_takeover=smooth))
+    res = sim.run(dec, max_time_s=3.0, on_tick=lambda s: taus.append(s.servo.tau.copy()))
+    assert res.ok, res.fault
+    return sim, dec, np.array(taus)
+
+
+@pytest.mark.parametrize("rate_hz", [1000.0, 200.0])
+def test_sim_contact_impact_then_force(rate_hz: float) -> None:
+    sim = _sim(gap_m=0.003, rate_hz=rate_hz)
+    dec = Decoder(_contact_program())
+    res = sim.run(dec, max_time_s=3.0)
+    assert res.status == "done", res.fault
+    appr, imp, f20, f40 = dec.outcomes
+    assert appr.ended is Ending.CONTACT
+    assert appr.force_end_N[2] < -1.0  # the tool pushes down on the table
+    assert appr.travel_m == pytest.approx(0.003, abs=1.5e-3)
+    assert imp.ended is Ending.DURATION and imp.duration_s == pytest.approx(0.1)
+    assert f20.ramp_from_N is not None and f40.ramp_from_N is None  # steps stay steps
+    assert f20.force_end_N[2] == pytest.approx(-20 * OZ_N, abs=1.5)
+    assert f40.ended in (Ending.SETTLED, Ending.TIMEOUT)
+    assert f40.force_end_N[2] == pytest.approx(-40 * OZ_N, abs=2.0)
+
+
+@pytest.mark.parametrize("rate_hz", [1000.0, 200.0])
+def test_sim_force_takeover_has_no_torque_jump(rate_hz: float) -> None:
+    """The torque step at impact → force control, with and without the takeover."""
+    jumps = {}
+    for smooth in (True, False):
+        sim, dec, taus = _run_contact(smooth, rate_hz)
+        k = round(dec.outcomes[2].start_s / sim.servo_period_s)
+        d = np.abs(np.diff(taus, axis=0)).max(axis=1)
+        jumps[smooth] = float(d[k - 1])  # τ(k) − τ(k − 1): the switch tick
+        if smooth:
+            # Smooth: the switch is no bigger than the torque changes around it.
+            assert jumps[True] <= 3.0 * float(np.max(d[k + 1 : k + 30])) + 0.5
+    assert jumps[True] < 0.05 * jumps[False]
+    assert jumps[True] < 1.0  # N·m
+
+
+def test_sim_no_contact_within_travel_is_a_fault_and_the_arm_stops() -> None:
+    sim = _sim(gap_m=0.2)
+    dec = Decoder(_contact_program(speed_m_s=0.05))
+    res = sim.run(dec, max_time_s=3.0)
+    assert res.status == "fault" and res.fault is not None
+    assert res.fault.kind == "no_contact"
+    assert "no contact within 20.0 mm of travel along −z" in str(res.fault)
+    assert float(np.abs(sim.plant.qd).max()) < 0.05  # safe stop: at rest
+    assert len(dec.outcomes) == 0
+
+
+def test_sim_holds_and_moves_do_not_drift() -> None:
+    sim = _sim(gap_m=0.2)
+    x_start, R_start = sim.model.pose(np.asarray(sim.plant.q))
+    delta = np.array([0.02, -0.01, 0.03])
+    prog = [ins(MoveRelative((*delta, 0.0, 0.0, 0.15)), on_reached=True)]
+    prog += [ins(Hold(), duration_s=0.05, line=2 + i) for i in range(4)]
+    prog += [ins(MoveRelative((*(-delta), 0.0, 0.0, -0.15)), on_reached=True, line=9)]
+    dec = Decoder(prog)
+    res = sim.run(dec, max_time_s=5.0)
+    assert res.status == "done", res.fault
+    # The commanded pose went exactly there and back, whatever the tracking error.
+    assert np.allclose(sim.setpoint.x_d, x_start, atol=1e-12)
+    assert np.allclose(sim.setpoint.R_d, R_start, atol=1e-12)
+    x, R = sim.plant.tool_pose()
+    assert np.linalg.norm(x - x_start) < 3e-3
+    assert np.linalg.norm(orientation_error(R, R_start)) < 0.02
+
+
+def test_sim_move_joints_and_rotation() -> None:
+    from runtime.instructions import MoveJoints
+
+    sim = _sim(gap_m=0.2)
+    q0 = np.array(sim.plant.q)
+    q1 = q0 + np.array([0.15, -0.1, 0.1, 0.1, 0.1, -0.2])
+    prog = [
+        ins(MoveJoints(tuple(q1)), kind=Kind.MOVE_JOINTS, on_reached=True),
+        ins(MoveAbsolute((0.55, -0.05, 0.40), (math.pi, 0.0, math.pi - 0.2)), on_reached=True),
+    ]
+    dec = Decoder(prog)
+    seen: list[np.ndarray] = []
+    dec.on_instruction = lambda i, o: seen.append(np.array(sim.plant.q))
+    res = sim.run(dec, max_time_s=6.0)
+    assert res.status == "done", res.fault
+    assert np.degrees(np.abs(seen[0] - q1)).max() < 0.5
+    from runtime.trajectory import rpy_to_matrix
+
+    x, R = sim.plant.tool_pose()
+    assert np.linalg.norm(x - np.array([0.55, -0.05, 0.40])) < 3e-3
+    assert np.linalg.norm(orientation_error(R, rpy_to_matrix((math.pi, 0.0, math.pi - 0.2)))) < 0.02
+
+
+def test_sim_until_timeout_is_a_fault() -> None:
+    sim = _sim(gap_m=0.2)
+    c = Condition(Quantity.FORCE, (0, 0, 1, 0, 0, 0), "<", -5.0)
+    res = sim.run(Decoder([ins(until=(c,), timeout_s=0.1, line=4)]), max_time_s=2.0)
+    assert res.status == "fault" and res.fault is not None
+    assert res.fault.kind == "timeout"
+    assert res.fault.source is not None and res.fault.source.line == 4
+    assert "force z < -5 N" in res.fault.message
+
+
+def test_sim_contact_lost_when_force_pulls_away() -> None:
+    """A desired force the table cannot provide (pulling up) lifts the tool off."""
+    sim = _sim(gap_m=0.003)
+    prog = [
+        *_contact_program()[:2],
+        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=5,
+            F_d=(0, 0, +3.0, 0, 0, 0), duration_s=1.0),
+    ]
+    dec = Decoder(prog)
+    res = sim.run(dec, max_time_s=3.0)
+    assert res.status == "fault" and res.fault is not None, res
+    assert res.fault.kind == "contact_lost"
+    assert res.fault.source is not None and res.fault.source.line == 5
+    start = dec.outcomes[-1].end_s  # the force instruction began when the impact ended
+    assert res.fault.t_s is not None
+    assert start + 0.1 <= res.fault.t_s < start + 0.5
+
+
+def test_sim_decoders_in_sequence_continue_like_one() -> None:
+    """The REPL runs one decoder per statement on one Simulation: the hold continues
+    exactly and the impact → force takeover still happens across runs."""
+    sim = _sim(gap_m=0.003)
+    taus: list[np.ndarray] = []
+    rec = lambda s: taus.append(s.servo.tau.copy())  # noqa: E731
+    first = Decoder(_contact_program()[:2])
+    assert sim.run(first, max_time_s=2.0, on_tick=rec).status == "done"
+    x_held = sim.setpoint.x_d.copy()
+    k_switch = len(taus)
+    second = Decoder(_contact_program()[2:3])
+    assert sim.run(second, max_time_s=2.0, on_tick=rec).status == "done"
+    assert second.outcomes[0].ramp_from_N is not None
+    d = np.abs(np.diff(np.array(taus), axis=0)).max(axis=1)
+    assert d[k_switch - 1] < 1.0  # N·m at the switch between the two runs
+    # x, y stayed position-controlled throughout: exactly the same commanded values.
+    assert np.array_equal(sim.setpoint.x_d[:2], x_held[:2])
+
+
+def test_hold_pose_in_a_tilted_task_frame() -> None:
+    """Force along a tilted z_f, then position everywhere in the base frame: the
+    commanded pose is kept on span(x_f, y_f) (position-controlled before and now),
+    the measured one along z_f."""
+    tilt = rotvec_to_matrix(np.array([0.5, 0.0, 0.0]))  # base → task: rows are task axes
+    spec_f = Spec(modes=FORCE_Z.modes, S_f=tuple(map(tuple, tilt.T)))  # type: ignore[arg-type]
+    z_f = np.asarray(spec_f.S_f)[2]
+    sim = FakeSim()
+    dec = Decoder([])
+    dec.begin(sim)
+    dec._x_cmd, dec._R_cmd, dec._prev_spec = X_HOME.copy(), DOWN.copy(), spec_f
+    offset = np.array([0.003, -0.002, 0.004])
+    x, _ = dec.hold_pose(POS, X_HOME + offset, DOWN)
+    # Along z_f: the measurement; orthogonal to it: the commanded pose.
+    assert float(z_f @ (x - X_HOME)) == pytest.approx(float(z_f @ offset), abs=1e-15)
+    resid = (x - X_HOME) - (z_f @ (x - X_HOME)) * z_f
+    assert np.linalg.norm(resid) < 1e-15

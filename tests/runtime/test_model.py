@@ -1,0 +1,295 @@
+"""The controller's model (runtime/model.py): check values, agreement with MuJoCo,
+derivatives by finite differences, Λ near singularities, eq. 8 and eq. 10."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from runtime.model import (
+    JOINT_LOWER_RAD,
+    JOINT_UPPER_RAD,
+    LAMBDA_INV_FLOOR_PER_KG,
+    Q_HOME_RAD,
+    Coefficients,
+    RobotModel,
+    model_path,
+    pair_products,
+)
+from runtime.sensors import FINGER_TOOL, WRIST_TOOL
+
+QN = np.array([0.0, math.pi / 4, math.pi, 0.0, math.pi / 4, 0.0])
+L_CHAR = 0.4318
+
+
+@pytest.fixture(scope="module")
+def bare_published() -> RobotModel:
+    return RobotModel(tool=None, published_inertias=True)
+
+
+@pytest.fixture(scope="module")
+def bare_plant() -> RobotModel:
+    return RobotModel(tool=None, published_inertias=False)
+
+
+@pytest.fixture(scope="module")
+def finger() -> RobotModel:
+    return RobotModel(tool=FINGER_TOOL)
+
+
+@pytest.fixture(scope="module")
+def wrist() -> RobotModel:
+    return RobotModel(tool=WRIST_TOOL)
+
+
+@pytest.fixture(scope="module")
+def mj() -> tuple[mujoco.MjModel, mujoco.MjData]:
+    m = mujoco.MjModel.from_xml_path(str(model_path()))
+    return m, mujoco.MjData(m)
+
+
+def random_states(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    return [
+        (rng.uniform(JOINT_LOWER_RAD, JOINT_UPPER_RAD), rng.uniform(-2.0, 2.0, 6))
+        for _ in range(n)
+    ]
+
+
+def mujoco_terms(m: mujoco.MjModel, d: mujoco.MjData, q: np.ndarray, qd: np.ndarray):
+    """A, g, b (no gravity) and the flange Jacobian from MuJoCo."""
+    d.qpos[:] = q
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(m, d)
+    g = d.qfrc_bias.copy()
+    d.qvel[:] = qd
+    mujoco.mj_forward(m, d)
+    b = d.qfrc_bias - g
+    A = np.zeros((6, 6))
+    mujoco.mj_fullM(m, d, A)
+    jp, jr = np.zeros((3, 6)), np.zeros((3, 6))
+    mujoco.mj_jacSite(m, d, jp, jr, m.site("flange").id)
+    return A, g, b, np.vstack([jp, jr])
+
+
+# -- check values ------------------------------------------------------------------------
+
+
+def test_published_check_values_at_qn(bare_published: RobotModel) -> None:
+    # 1e-4 relative, plus half a unit of the 4th printed decimal (0.1925 is 0.192541 here).
+    A_diag = [3.6594, 4.4137, 0.9378, 0.1925, 0.1713, 0.1941]
+    g = [0.0, 31.6399, 6.0351, 0.0, 0.0283, 0.0]
+    A = bare_published.mass_matrix(QN)
+    np.testing.assert_allclose(np.diag(A), A_diag, rtol=1e-4, atol=5e-5)
+    np.testing.assert_allclose(bare_published.gravity(QN), g, rtol=1e-4, atol=5e-5)
+
+
+def test_armature_is_read_from_the_mjcf(bare_published: RobotModel) -> None:
+    np.testing.assert_allclose(
+        bare_published.model.armature, [0.7840, 2.3248, 0.5769, 0.1908, 0.1707, 0.1941]
+    )
+
+
+def test_home_is_inside_the_limits_and_points_down(finger: RobotModel) -> None:
+    assert np.all(Q_HOME_RAD >= JOINT_LOWER_RAD) and np.all(Q_HOME_RAD <= JOINT_UPPER_RAD)
+    _, R = finger.pose(Q_HOME_RAD)
+    np.testing.assert_allclose(R[:, 2], [0.0, 0.0, -1.0], atol=1e-12)
+
+
+# -- agreement with MuJoCo ---------------------------------------------------------------
+
+
+def test_pinocchio_from_the_plant_mjcf_equals_mujoco(bare_plant: RobotModel, mj) -> None:
+    m, d = mj
+    for q, qd in random_states(20, seed=1):
+        A, g, b, J = mujoco_terms(m, d, q, qd)
+        np.testing.assert_allclose(bare_plant.mass_matrix(q), A, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(bare_plant.gravity(q), g, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(bare_plant.bias(q, qd), b, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(bare_plant.jacobian(q), J, rtol=0, atol=1e-9)
+
+
+class _Delta:
+    """The documented model error, exactly: the dynamics are linear in the inertial
+    parameters (τ = Y(q, q̇, q̈) π), so the error is Y (π_published − π_plant)."""
+
+    def __init__(self, published: RobotModel, plant: RobotModel) -> None:
+        self.model = published.model.copy()
+        self.model.gravity = pin.Motion.Zero()
+        self.data = self.model.createData()
+        self.dpi = np.concatenate([
+            published.model.inertias[i].toDynamicParameters()
+            - plant.model.inertias[i].toDynamicParameters()
+            for i in range(1, 7)
+        ])
+
+    def tau(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        Y = pin.computeJointTorqueRegressor(self.model, self.data, q, qd, qdd)
+        return Y @ self.dpi
+
+    def A(self, q: np.ndarray) -> np.ndarray:
+        z = np.zeros(6)
+        return np.column_stack([self.tau(q, z, e) for e in np.eye(6)])
+
+
+def test_controller_vs_plant_differs_by_the_documented_inertia_change(
+    bare_published: RobotModel, bare_plant: RobotModel, mj
+) -> None:
+    m, d = mj
+    delta = _Delta(bare_published, bare_plant)
+    worst_dA = 0.0
+    for q, qd in random_states(20, seed=2):
+        A, g, b, J = mujoco_terms(m, d, q, qd)
+        dA = bare_published.mass_matrix(q) - A
+        np.testing.assert_allclose(dA, delta.A(q), rtol=0, atol=1e-9)
+        # Link 3's moments moved by 0.0025 kg m² each: |ΔA_ij| ≤ 0.0025.
+        assert np.abs(dA).max() <= 0.0025 + 1e-9
+        worst_dA = max(worst_dA, float(np.abs(dA).max()))
+        # Gravity: link 3's COM and mass are unchanged, link 1's 1 g sits on the joint-1 axis.
+        np.testing.assert_allclose(bare_published.gravity(q), g, rtol=0, atol=1e-9)
+        db = bare_published.bias(q, qd) - b
+        np.testing.assert_allclose(db, delta.tau(q, qd, np.zeros(6)), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(bare_published.jacobian(q), J, rtol=0, atol=1e-9)
+    assert worst_dA > 1e-3  # the change is real, and the test sees it
+
+
+def test_tool_payload_matches_the_plant(finger: RobotModel, wrist: RobotModel) -> None:
+    from runtime.instructions import Sensor
+    from runtime.plant import Plant, PlantConfig
+
+    for model, sensor in ((finger, Sensor.FINGER), (wrist, Sensor.WRIST)):
+        ctrl = RobotModel(tool=model.tool, published_inertias=False)
+        plant = Plant(PlantConfig(sensor=sensor))
+        m, d = plant.model, plant.data
+        for q, _ in random_states(5, seed=3):
+            d.qpos[:] = 0.0
+            d.qpos[:6] = q  # wrist: sensor spring at rest, the rigid payload's geometry
+            mujoco.mj_forward(m, d)
+            A = np.zeros((m.nv, m.nv))
+            mujoco.mj_fullM(m, d, A)
+            np.testing.assert_allclose(ctrl.mass_matrix(q), A[:6, :6], rtol=0, atol=1e-9)
+            x, R = ctrl.pose(q)
+            np.testing.assert_allclose(x, d.site_xpos[m.site("tool_tip").id], atol=1e-12)
+            np.testing.assert_allclose(R, d.site_xmat[m.site("tool_tip").id].reshape(3, 3),
+                                       atol=1e-12)
+
+
+# -- derivatives -------------------------------------------------------------------------
+
+
+def _rotation_log(R: np.ndarray) -> np.ndarray:
+    return pin.log3(R)
+
+
+def test_jacobian_matches_finite_differences(finger: RobotModel) -> None:
+    h = 1e-6
+    for q, _ in random_states(10, seed=4):
+        J = finger.jacobian(q)
+        for k in range(6):
+            dq = np.zeros(6)
+            dq[k] = h
+            xp, Rp = finger.pose(q + dq)
+            xm, Rm = finger.pose(q - dq)
+            np.testing.assert_allclose(J[:3, k], (xp - xm) / (2 * h), atol=1e-8)
+            # Base-frame angular velocity: log(R+ R−ᵀ) / 2h.
+            np.testing.assert_allclose(J[3:, k], _rotation_log(Rp @ Rm.T) / (2 * h), atol=1e-8)
+
+
+def test_jdot_qdot_matches_finite_differences(wrist: RobotModel) -> None:
+    h = 1e-6
+    for q, qd in random_states(10, seed=5):
+        Jp = wrist.jacobian(q + h * qd)
+        Jm = wrist.jacobian(q - h * qd)
+        np.testing.assert_allclose(
+            wrist.jdot_qdot(q, qd), (Jp - Jm) @ qd / (2 * h), rtol=0, atol=1e-6
+        )
+
+
+# -- Λ and singularities -----------------------------------------------------------------
+
+
+def test_lambda_is_the_inverse_of_J_Ainv_JT_away_from_singularities(finger: RobotModel) -> None:
+    n = 0
+    for q, _ in random_states(40, seed=6):
+        if finger.singularity(q) < 0.05:
+            continue
+        n += 1
+        Lam = finger.Lambda(q)
+        J, A = finger.jacobian(q), finger.mass_matrix(q)
+        np.testing.assert_allclose(Lam, Lam.T, atol=1e-9 * np.abs(Lam).max())
+        assert np.linalg.eigvalsh(Lam).min() > 0
+        np.testing.assert_allclose(Lam @ (J @ np.linalg.solve(A, J.T)), np.eye(6), atol=1e-8)
+    assert n >= 20
+
+
+@pytest.mark.parametrize(
+    "q",
+    [
+        np.zeros(6),  # qz: q5 = 0, the wrist is singular
+        np.array([0.3, 0.8, -2.5, 0.4, 0.0, 0.2]),  # q5 = 0 elsewhere
+        np.array([0.3, 0.8, -2.5, 0.4, 1e-7, 0.2]),  # next to it
+    ],
+)
+def test_lambda_is_bounded_at_and_near_a_singularity(finger: RobotModel, q: np.ndarray) -> None:
+    assert finger.singularity(q) < 1e-5
+    Lam = finger.Lambda(q)
+    assert np.all(np.isfinite(Lam))
+    np.testing.assert_allclose(Lam, Lam.T, atol=1e-9 * np.abs(Lam).max())
+    D = np.diag([1.0, 1.0, 1.0, 1 / L_CHAR, 1 / L_CHAR, 1 / L_CHAR])
+    eig = np.linalg.eigvalsh(D @ Lam @ D)
+    assert eig.min() > 0
+    assert eig.max() <= (1.0 / LAMBDA_INV_FLOOR_PER_KG) * (1 + 1e-9)
+
+
+def test_singularity_measure(finger: RobotModel) -> None:
+    assert finger.singularity(Q_HOME_RAD) > 0.1
+    q = Q_HOME_RAD.copy()
+    q[4] = 0.0
+    assert finger.singularity(q) < 1e-9
+
+
+# -- eq. 8 and eq. 10 --------------------------------------------------------------------
+
+
+def test_B_C_reproduce_b_tilde(wrist: RobotModel) -> None:
+    for q, qd in random_states(8, seed=7):
+        B, C = wrist.B_C(q)
+        bt = wrist.b_tilde(q, qd)
+        np.testing.assert_allclose(B @ pair_products(qd) + C @ qd**2, bt, rtol=0,
+                                   atol=1e-9 * max(1.0, np.abs(bt).max()))
+        Bp, Cp = wrist.B_C_polarisation(q)
+        np.testing.assert_allclose(B, Bp, rtol=0, atol=1e-9 * max(1.0, np.abs(B).max()))
+        np.testing.assert_allclose(C, Cp, rtol=0, atol=1e-9 * max(1.0, np.abs(C).max()))
+
+
+def test_b_tilde_is_eq_8(wrist: RobotModel) -> None:
+    q, qd = random_states(1, seed=8)[0]
+    J, Lam = wrist.jacobian(q), wrist.Lambda(q)
+    expected = wrist.bias(q, qd) - J.T @ Lam @ wrist.jdot_qdot(q, qd)
+    np.testing.assert_allclose(wrist.b_tilde(q, qd), expected, atol=1e-10)
+
+
+def test_update_fills_everything_in_place(wrist: RobotModel) -> None:
+    c = Coefficients()
+    arrays = [c.q, c.x, c.R, c.J, c.J_T, c.A, c.Lambda, c.g, c.B, c.C]
+    for q, _ in random_states(3, seed=9):
+        wrist.update(q, c)
+        assert all(a is b for a, b in zip(arrays, [c.q, c.x, c.R, c.J, c.J_T, c.A, c.Lambda,
+                                                    c.g, c.B, c.C], strict=True))
+        x, R = wrist.pose(q)
+        B, C = wrist.B_C(q)
+        np.testing.assert_allclose(c.q, q)
+        np.testing.assert_allclose(c.x, x, atol=1e-14)
+        np.testing.assert_allclose(c.R, R, atol=1e-14)
+        np.testing.assert_allclose(c.J, wrist.jacobian(q), atol=1e-12)
+        np.testing.assert_allclose(c.J_T, c.J.T)
+        np.testing.assert_allclose(c.A, wrist.mass_matrix(q), atol=1e-12)
+        np.testing.assert_allclose(c.Lambda, wrist.Lambda(q), rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(c.g, wrist.gravity(q), atol=1e-12)
+        np.testing.assert_allclose(c.B, B, atol=1e-10)
+        np.testing.assert_allclose(c.C, C, atol=1e-10)
+        assert c.sigma_min == pytest.approx(wrist.singularity(q), rel=1e-12)

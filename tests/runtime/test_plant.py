@@ -1,0 +1,317 @@
+"""The simulated plant (runtime/plant.py): the bare arm file, contact stiffness by static
+presses, the sensor's reading (sign, tare, inertia, quantisation, saturation, noise),
+torque clipping, friction switch, time-step convergence."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from runtime.errors import CosmosError
+from runtime.instructions import Sensor
+from runtime.model import Q_HOME_RAD, model_path
+from runtime.plant import Plant, PlantConfig
+
+OZ_N = 0.27801385
+
+
+def press(plant: Plant, force_N: float, steps: int = 3000) -> None:
+    """Press the tip down on the table with force_N: τ = g + Jᵀ(0, 0, −F) with joint
+    damping to settle (MuJoCo's own terms: this tests the plant, not the controller)."""
+    m, d = plant.model, plant.data
+    jp = np.zeros((3, m.nv))
+    site = m.site("tool_tip").id
+    tau = np.zeros(6)
+    for _ in range(steps):
+        mujoco.mj_jacSite(m, d, jp, None, site)
+        np.multiply(jp[2, :6], -force_N, out=tau)
+        tau += d.qfrc_bias[:6] - 20.0 * d.qvel[:6]
+        plant.apply_torque(tau)
+        plant.step(1)
+
+
+def tip_table_contact(plant: Plant) -> mujoco._structs._MjContactList | None:
+    d = plant.data
+    tip, table = plant.model.geom("tip").id, plant.model.geom("table").id
+    for i in range(d.ncon):
+        if {d.contact[i].geom1, d.contact[i].geom2} == {tip, table}:
+            return d.contact[i]
+    return None
+
+
+def deflection_m(plant: Plant, free_slide: float) -> float:
+    """Penetration into the table plus (wrist) the compression of the sensor's spring."""
+    c = tip_table_contact(plant)
+    assert c is not None, "no contact"
+    pen = -float(c.dist)
+    if plant.config.sensor is Sensor.WRIST:
+        slide = plant.model.joint("sensor_slide").qposadr[0]
+        pen += free_slide - float(plant.data.qpos[slide])
+    return pen
+
+
+def free_slide_at_home(plant: Plant) -> float:
+    if plant.config.sensor is not Sensor.WRIST:
+        return 0.0
+    plant.reset()
+    return float(plant.data.qpos[plant.model.joint("sensor_slide").qposadr[0]])
+
+
+@pytest.fixture(scope="module")
+def finger_nf() -> Plant:
+    return Plant(PlantConfig(sensor=Sensor.FINGER, friction=False))
+
+
+@pytest.fixture(scope="module")
+def wrist_nf() -> Plant:
+    return Plant(PlantConfig(sensor=Sensor.WRIST, friction=False))
+
+
+# -- the bare arm ------------------------------------------------------------------------
+
+
+def test_bare_arm_loads_alone_with_dh_kinematics() -> None:
+    m = mujoco.MjModel.from_xml_path(str(model_path()))
+    d = mujoco.MjData(m)
+    assert (m.nq, m.nv, m.nu) == (6, 6, 6)
+    # Corke's fkine(qz) for the wrist centre o6 is (0.4521, −0.15005, 0.4318); plus d1.
+    mujoco.mj_kinematics(m, d)
+    np.testing.assert_allclose(d.xpos[m.body("link6").id], [0.4521, -0.15005, 0.4318 + 0.67183],
+                               atol=1e-12)
+    # qr: arm straight up; o6 at (0.0203, −0.15005, d1 + a2 + d4).
+    d.qpos[:] = [0, math.pi / 2, -math.pi / 2, 0, 0, 0]
+    mujoco.mj_kinematics(m, d)
+    np.testing.assert_allclose(d.xpos[m.body("link6").id],
+                               [0.0203, -0.15005, 0.67183 + 0.4318 + 0.4318], atol=1e-12)
+    # Home: flange pointing down.
+    d.qpos[:] = Q_HOME_RAD
+    mujoco.mj_kinematics(m, d)
+    np.testing.assert_allclose(d.site_xmat[m.site("flange").id].reshape(3, 3)[:, 2], [0, 0, -1],
+                               atol=1e-12)
+    # Visual geometry never collides: only the tool (added by Plant) can touch.
+    assert not np.any(m.geom_contype) and not np.any(m.geom_conaffinity)
+
+
+def test_only_the_tip_can_collide(finger_nf: Plant) -> None:
+    m = finger_nf.model
+    colliding = {
+        m.geom(i).name for i in range(m.ngeom) if m.geom_contype[i] or m.geom_conaffinity[i]
+    }
+    assert colliding == {"tip", "table"}
+
+
+# -- configuration -----------------------------------------------------------------------
+
+
+def test_table_gap_and_effective_stiffness() -> None:
+    p = Plant(PlantConfig(table_gap_m=0.02, k_sensor_N_m=1.0e5, k_env_N_m=4.0e5))
+    x, R = p.tool_pose()
+    assert x[2] - p.table_height_m == pytest.approx(0.02, abs=1e-12)
+    np.testing.assert_allclose(R[:, 2], [0, 0, -1], atol=1e-12)
+    assert p.k_effective_N_m == pytest.approx(8.0e4)
+    assert p.sensor.k_sensor_N_m == 1.0e5
+
+
+def test_bad_config_is_a_cosmos_error() -> None:
+    with pytest.raises(CosmosError):
+        PlantConfig(k_env_N_m=-1.0)
+    with pytest.raises(CosmosError):
+        PlantConfig(timestep_s=0.0)
+    p = Plant(PlantConfig())
+    with pytest.raises(CosmosError):
+        p.reset(np.zeros(5))
+
+
+def test_friction_switch() -> None:
+    on, off = Plant(PlantConfig(friction=True)), Plant(PlantConfig(friction=False))
+    np.testing.assert_allclose(on.model.dof_damping[:6], [5.802, 9.497, 3.980, 0.4116, 0.4273,
+                                                          0.2158])
+    assert np.all(on.model.dof_frictionloss[:6] > 0)
+    assert not np.any(off.model.dof_damping[:6]) and not np.any(off.model.dof_frictionloss[:6])
+
+
+def test_apply_torque_clips_to_the_limits(finger_nf: Plant) -> None:
+    lim = finger_nf.torque_limits_Nm
+    np.testing.assert_allclose(lim, [97.6, 186.4, 89.4, 24.2, 20.1, 21.3])
+    assert finger_nf.apply_torque(0.5 * lim) is False
+    np.testing.assert_allclose(finger_nf.data.ctrl, 0.5 * lim)
+    tau = np.array([0.0, -500.0, 0.0, 0.0, 30.0, 0.0])
+    assert finger_nf.apply_torque(tau) is True
+    np.testing.assert_allclose(finger_nf.data.ctrl, [0.0, -186.4, 0.0, 0.0, 20.1, 0.0])
+
+
+def test_state_views_and_reset(finger_nf: Plant) -> None:
+    p = finger_nf
+    p.reset()
+    q = p.q
+    assert np.shares_memory(q, p.data.qpos) and np.shares_memory(p.qd, p.data.qvel)
+    p.apply_torque(np.zeros(6))
+    p.step(10)
+    assert p.time_s == pytest.approx(10 * p.config.timestep_s)
+    assert not np.allclose(q, Q_HOME_RAD)  # it fell a little, and the held view shows it
+    p.reset(np.zeros(6))
+    np.testing.assert_allclose(p.q, 0.0)
+    assert p.time_s == 0.0
+    p.reset(Q_HOME_RAD)
+    p.step(5)
+    here = p.q.copy()
+    p.reset(p.q)  # a view of the state itself
+    np.testing.assert_allclose(p.q, here)
+
+
+# -- contact stiffness -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("sensor", [Sensor.FINGER, Sensor.WRIST])
+def test_static_press_deflects_by_F_over_k_e(sensor: Sensor, finger_nf: Plant,
+                                             wrist_nf: Plant) -> None:
+    p = finger_nf if sensor is Sensor.FINGER else wrist_nf
+    free = free_slide_at_home(p)
+    for F in (20 * OZ_N, 40 * OZ_N):
+        p.reset()
+        press(p, F)
+        assert deflection_m(p, free) == pytest.approx(F / p.k_effective_N_m, rel=0.02)
+        f = p.contact_force()
+        assert f[2] == pytest.approx(-F, rel=1e-3)  # pressing down: F_z < 0
+        # The sensor reads the same force (static), to its resolution.
+        assert abs(p.sensed_force()[2] - f[2]) <= p.sensor.resolution_N
+        # A point contact at the tip: no torque about the tip.
+        assert np.abs(f[3:]).max() < 1e-3 * F
+
+
+# -- the reading -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("sensor", [Sensor.FINGER, Sensor.WRIST])
+def test_reading_is_tared_and_quantised(sensor: Sensor) -> None:
+    # (Friction off: with it on, the published Coulomb friction holds a 9 N push in the air.)
+    p = Plant(PlantConfig(sensor=sensor, friction=False))
+    for _ in range(200):  # hold still in the air: gravity compensation
+        p.apply_torque(p.data.qfrc_bias[:6])
+        p.step(1)
+    np.testing.assert_allclose(p.sensed_force(), 0.0, atol=1e-12)
+    # Tilted tool: the tare removes the weight's moment about the tip too.
+    q = Q_HOME_RAD.copy()
+    q[3:] += [0.6, 0.5, 0.4]
+    p.reset(q)
+    for _ in range(200):
+        p.apply_torque(p.data.qfrc_bias[:6])
+        p.step(1)
+    assert abs(p.tool_pose()[1][2, 2]) < 0.95
+    np.testing.assert_allclose(p.sensed_force(), 0.0, atol=1e-12)
+    p.reset()
+    press(p, 9.0, steps=2000)
+    r = p.sensed_force().copy()
+    counts = r[:3] / p.sensor.resolution_N
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-9)
+    np.testing.assert_allclose(r[3:] / p.sensor.torque_resolution_Nm,
+                               np.round(r[3:] / p.sensor.torque_resolution_Nm), atol=1e-9)
+    assert r[2] < 0
+    assert r[2] == pytest.approx(p.contact_force()[2], abs=p.sensor.resolution_N)
+
+
+@pytest.mark.parametrize("sensor", [Sensor.FINGER, Sensor.WRIST])
+def test_reading_saturates_at_the_range(sensor: Sensor) -> None:
+    p = Plant(PlantConfig(sensor=sensor, friction=False))
+    F = 1.3 * p.sensor.range_N
+    press(p, F, steps=3000)
+    assert p.contact_force()[2] == pytest.approx(-F, rel=1e-2)
+    assert p.sensed_force()[2] == pytest.approx(-p.sensor.range_N, abs=p.sensor.resolution_N)
+    assert np.all(np.abs(p.sensed_force()) <= np.array([p.sensor.range_N] * 3
+                                                       + [p.sensor.torque_range_Nm] * 3) + 1e-12)
+
+
+def test_published_resolutions_and_ranges(finger_nf: Plant, wrist_nf: Plant) -> None:
+    assert finger_nf.sensor.resolution_N == pytest.approx(0.0196133)
+    assert finger_nf.sensor.range_N == pytest.approx(5.5 * 4.4482216)
+    assert wrist_nf.sensor.resolution_N == pytest.approx(15 * 0.00980665)
+    assert wrist_nf.sensor.range_N == pytest.approx(40.0 * 4.4482216)
+    assert wrist_nf.sensor.mass_past_kg == pytest.approx(1.36)
+
+
+def test_wrist_reading_includes_the_inertia_past_the_sensor(wrist_nf: Plant) -> None:
+    """In the air, the tared wrist reading is m_past · a (the tool's COM acceleration)."""
+    p = wrist_nf
+    p.reset()
+    m, d = p.model, p.data
+    tool = m.body("tool").id
+    acc = np.zeros(6)
+    worst, peak = 0.0, 0.0
+    for k in range(400):
+        tau = d.qfrc_bias[:6].copy()
+        tau[1] += 60.0 * math.sin(2 * math.pi * 5.0 * k * p.config.timestep_s)
+        p.apply_torque(tau)
+        p.step(1)
+        # Same state as the reading: the one mj_step used (before integration). MuJoCo's
+        # body accelerations carry −g (gravity as a base acceleration): remove it.
+        mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_BODY, tool, acc, 0)
+        expected = p.sensor.mass_past_kg * (acc[3:] + m.opt.gravity)
+        reading = p.sensed_force()[:3]
+        worst = max(worst, float(np.abs(reading - expected).max()))
+        peak = max(peak, float(np.abs(expected).max()))
+    assert peak > 2.0  # the test moves the tool hard enough to matter
+    assert worst <= p.sensor.resolution_N
+
+
+def test_noise_is_seeded() -> None:
+    def readings(seed: int) -> np.ndarray:
+        p = Plant(PlantConfig(noise_N=0.5, seed=seed))
+        out = []
+        for _ in range(300):
+            p.apply_torque(p.data.qfrc_bias[:6])
+            p.step(1)
+            out.append(p.sensed_force().copy())
+        return np.array(out)
+
+    a, b, c = readings(1), readings(1), readings(2)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert np.std(a[:, 2]) == pytest.approx(0.5, rel=0.15)
+
+
+# -- numerical convergence ---------------------------------------------------------------
+
+
+def test_halving_the_time_step_changes_a_press_and_a_swing_by_under_1_percent() -> None:
+    def run(dt: float) -> tuple[float, np.ndarray]:
+        p = Plant(PlantConfig(friction=False, timestep_s=dt))
+        n = round(1.5 / dt)  # settled: 1.5 s
+        press(p, 40 * OZ_N, steps=n)
+        defl = -float(tip_table_contact(p).dist)  # type: ignore[union-attr]
+        p.reset()
+        p.apply_torque(np.zeros(6))
+        p.step(round(0.3 / dt))  # free swing under gravity, no friction, no torque
+        return defl, p.q.copy() - Q_HOME_RAD
+
+    def swing_with_friction(dt: float) -> np.ndarray:
+        p = Plant(PlantConfig(friction=True, timestep_s=dt))
+        p.apply_torque(np.zeros(6))
+        p.step(round(0.3 / dt))  # Coulomb friction sticks and slips along the way
+        return p.q.copy() - Q_HOME_RAD
+
+    d1, s1 = run(0.5e-3)
+    d2, s2 = run(0.25e-3)
+    assert d2 == pytest.approx(d1, rel=0.01)
+    assert np.linalg.norm(s2 - s1) < 0.01 * np.linalg.norm(s1)
+    assert np.linalg.norm(s1) > 0.1  # it really swung
+    f1, f2 = swing_with_friction(0.5e-3), swing_with_friction(0.25e-3)
+    assert np.linalg.norm(f2 - f1) < 0.01 * np.linalg.norm(f1)
+    assert np.linalg.norm(f1) > 0.01
+
+
+# -- video -------------------------------------------------------------------------------
+
+
+def test_renderer_frame() -> None:
+    p = Plant(PlantConfig())
+    try:
+        r = p.renderer(160, 120)
+    except Exception as e:  # no OpenGL backend on this machine (MUJOCO_GL=egl/osmesa)
+        pytest.skip(f"no offscreen OpenGL: {e}")
+    img = p.render(r)
+    assert img.shape == (120, 160, 3)
+    assert img.std() > 5  # not a blank frame
+    r.close()

@@ -1,0 +1,262 @@
+"""The servo's control law (eq. 18/22/23/24) against a direct evaluation of the
+equations from the model, and the gain rule. No simulation here."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from runtime.gains import DAMPING_KVT, FORCE_OMEGA_T, ResolvedGains, default_gains
+from runtime.instructions import AxisMode, Gains, Phase, Spec
+from runtime.model import Q_HOME_RAD, RobotModel
+from runtime.servo import Servo, ServoSettings, Setpoint, rotation_exp, rotation_log
+
+LIMITS = np.array([97.6, 186.4, 89.4, 24.2, 20.1, 21.3])
+BIG = np.full(6, 1e9)  # no clipping, to compare the law itself
+
+
+@pytest.fixture(scope="module")
+def model() -> RobotModel:
+    return RobotModel()
+
+
+def gains(**kw: float) -> ResolvedGains:
+    base = dict(
+        kp_pos=400.0, kv_pos=40.0, kp_ori=300.0, kv_ori=35.0,
+        kf=3.0, kv_force=50.0, ki_force=0.0, kv_impact=80.0,
+    )  # fmt: skip
+    base.update(kw)
+    return ResolvedGains(**base)
+
+
+def tilted_force_spec(angle_rad: float = 0.2) -> Spec:
+    """Force along a force frame tilted about base y; free rotation about rz."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    S_f = ((c, 0.0, -s), (0.0, 1.0, 0.0), (s, 0.0, c))  # rows: force-frame axes in base
+    spec = Spec.position_everywhere(S_f=S_f).with_mode(2, AxisMode.FORCE)
+    return spec.with_mode(5, AxisMode.FREE)
+
+
+def direct_eq18(
+    model: RobotModel,
+    q: np.ndarray,
+    qd: np.ndarray,
+    F_s: np.ndarray,
+    sp: Setpoint,
+    spec: Spec,
+    phase: Phase,
+    F_d: np.ndarray,
+    g: ResolvedGains,
+    damping: str,
+) -> np.ndarray:
+    """Γ = Jᵀ[Λ Ω F*_m + Ω̃ F*_a] + b̃ + g, straight from the paper, at the true pose."""
+    J = model.jacobian(q)
+    Lam = model.Lambda(q)
+    x, R = model.pose(q)
+    xdot = J @ qd
+    e = np.r_[x - sp.x_d, rotation_log(R @ sp.R_d.T)]
+    kp = np.r_[[g.kp_pos] * 3, [g.kp_ori] * 3]
+    kv = np.r_[[g.kv_pos] * 3, [g.kv_ori] * 3]
+    Fm = sp.a_d - kp * e - kv * (xdot - sp.v_d)
+    Om, Ot = spec.Omega, spec.Omega_tilde
+    kv_a = g.kv_impact if phase is Phase.IMPACT else g.kv_force
+    damp = kv_a * (Ot @ Lam @ Ot @ xdot if damping == "projected" else Lam @ xdot)
+    if phase is Phase.IMPACT:
+        Fa = -damp
+    else:
+        Fd = np.zeros(6) if phase is Phase.FREE else Ot @ F_d
+        Fa = Ot @ (Fd + g.kf * (Fd - F_s)) - damp
+    return J.T @ (Lam @ Om @ Fm + Ot @ Fa) + model.b_tilde(q, qd) + model.gravity(q)
+
+
+@pytest.mark.parametrize("damping", ["projected", "full"])
+@pytest.mark.parametrize("phase", [Phase.FREE, Phase.IMPACT, Phase.FORCE])
+def test_tick_is_eq18_at_the_slow_update(model: RobotModel, damping: str, phase: Phase) -> None:
+    rng = np.random.default_rng(1)
+    q = Q_HOME_RAD + rng.normal(scale=0.1, size=6)
+    qd = rng.normal(scale=0.3, size=6)
+    F_s = rng.normal(scale=3.0, size=6)
+    F_d = np.array([0.0, 0.0, -5.0, 0.0, 0.0, 0.0])
+    spec = tilted_force_spec()
+    g = gains()
+    servo = Servo(model, BIG, ServoSettings(damping=damping))  # type: ignore[arg-type]
+    servo.update_dynamics(q)
+    servo.set_task(spec, phase, F_d, g)
+    x, R = model.pose(q)
+    sp = Setpoint(
+        x + np.array([0.01, -0.02, 0.005]), rotation_exp(np.array([0.05, -0.03, 0.1])) @ R
+    )
+    sp.v_d[:] = rng.normal(scale=0.1, size=6)
+    sp.a_d[:] = rng.normal(scale=0.5, size=6)
+    tau = servo.tick(q, qd, F_s, sp)
+    expected = direct_eq18(model, q, qd, F_s, sp, spec, phase, F_d, g, damping)
+    np.testing.assert_allclose(tau, expected, rtol=1e-9, atol=1e-8)
+    assert not servo.saturated
+
+
+def test_projected_damping_ignores_position_axis_velocity(model: RobotModel) -> None:
+    """A velocity of the position-controlled axes makes no force-axis damping when
+    projected (eq. 22), but does through Λ's off-diagonal terms with the full form."""
+    q = Q_HOME_RAD.copy()
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    J = model.jacobian(q)
+    xdot = np.array([0.08, 0.0, 0.0, 0.0, 0.28, 0.0])  # x and pitch, as seen at impact
+    qd = np.linalg.solve(J, xdot)
+    out = {}
+    for damping in ("projected", "full"):
+        s = Servo(model, BIG, ServoSettings(damping=damping))
+        s.update_dynamics(q)
+        s.set_task(spec, Phase.IMPACT, np.zeros(6), gains(kp_pos=0, kv_pos=0, kp_ori=0, kv_ori=0))
+        x, R = model.pose(q)
+        out[damping] = s.tick(q, qd, np.zeros(6), Setpoint(x, R)).copy() - s.W[:, -1]
+    # Operational force the damping commands along z (Jᵀ is invertible here).
+    Fz = {k: float(np.linalg.solve(J.T, v - (model.b_tilde(q, qd)))[2]) for k, v in out.items()}
+    assert abs(Fz["projected"]) < 1e-9
+    Lam = model.Lambda(q)
+    assert Fz["full"] == pytest.approx(-80.0 * float(Lam[2] @ xdot), rel=1e-9)
+    assert abs(Fz["full"]) > 1.0  # newtons: enough to matter at 20 oz (5.6 N)
+
+
+def test_impact_phase_has_no_force_feedback(model: RobotModel) -> None:
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, BIG)
+    s.update_dynamics(q)
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    s.set_task(spec, Phase.IMPACT, np.array([0, 0, -5.0, 0, 0, 0]), gains())
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    a = s.tick(q, np.zeros(6), np.zeros(6), sp).copy()
+    b = s.tick(q, np.zeros(6), np.array([1.0, 2.0, -20.0, 0.1, 0.2, 0.3]), sp).copy()
+    np.testing.assert_array_equal(a, b)
+    # and in the force phase the same reading changes the command by Jᵀ Ω̃ (−k_f F_s)
+    s.set_task(spec, Phase.FORCE, np.array([0, 0, -5.0, 0, 0, 0]), gains())
+    a = s.tick(q, np.zeros(6), np.zeros(6), sp).copy()
+    F_s = np.array([1.0, 2.0, -20.0, 0.1, 0.2, 0.3])
+    b = s.tick(q, np.zeros(6), F_s, sp).copy()
+    expected = model.jacobian(q).T @ (spec.Omega_tilde @ (-3.0 * F_s))
+    np.testing.assert_allclose(b - a, expected, rtol=1e-9, atol=1e-9)
+
+
+def test_integral_accumulates_clamps_and_resets(model: RobotModel) -> None:
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, BIG, ServoSettings(integral_limit_N=2.0), servo_period_s=1e-3)
+    s.update_dynamics(q)
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    F_d = np.array([0, 0, -5.0, 0, 0, 0])
+    s.set_task(spec, Phase.FORCE, F_d, gains(ki_force=100.0))
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    F_s = np.array([3.0, 0.0, -4.0, 0.0, 0.0, 0.0])  # error −1 N on z; x is not a force axis
+    s.tick(q, np.zeros(6), F_s, sp)
+    np.testing.assert_allclose(s.integral_N, [0, 0, 100.0 * 1e-3 * -1.0, 0, 0, 0])
+    for _ in range(100):
+        s.tick(q, np.zeros(6), F_s, sp)
+    np.testing.assert_allclose(s.integral_N, [0, 0, -2.0, 0, 0, 0])  # anti-windup clamp
+    s.set_task(spec, Phase.IMPACT, F_d, gains(ki_force=100.0))
+    assert not s.integral_N.any()  # reset at a phase change
+    s.set_task(spec, Phase.FORCE, F_d, gains(ki_force=0.0))
+    s.tick(q, np.zeros(6), F_s, sp)
+    assert not s.integral_N.any()  # off: exactly the paper's law
+
+
+def test_saturation_clips_to_the_limits(model: RobotModel) -> None:
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, LIMITS)
+    s.update_dynamics(q)
+    s.set_task(Spec.position_everywhere(), Phase.FREE, np.zeros(6), gains(kp_pos=1e6))
+    x, R = model.pose(q)
+    tau = s.tick(q, np.zeros(6), np.zeros(6), Setpoint(x + np.array([0.1, 0.0, 0.1]), R))
+    assert s.saturated
+    assert np.all(np.abs(tau) <= LIMITS + 1e-12)
+    assert np.any(np.isclose(np.abs(tau), LIMITS))
+    tau = s.tick(q, np.zeros(6), np.zeros(6), Setpoint(x, R))
+    assert not s.saturated
+
+
+def test_estimator_tracks_the_pose_between_slow_updates(model: RobotModel) -> None:
+    q0 = Q_HOME_RAD.copy()
+    s = Servo(model, BIG)
+    s.update_dynamics(q0)
+    s.set_task(Spec.position_everywhere(), Phase.FREE, np.zeros(6), gains())
+    x0, R0 = model.pose(q0)
+    dq = np.array([0.002, -0.003, 0.004, 0.01, -0.01, 0.02])  # ~10 ms of motion
+    x1, R1 = model.pose(q0 + dq)
+    s.tick(q0 + dq, np.zeros(6), np.zeros(6), Setpoint(x0, R0))
+    assert np.linalg.norm(s.x - x1) < 0.05 * np.linalg.norm(x1 - x0)
+    assert np.linalg.norm(s.x - x1) < 2e-5
+    moved = np.linalg.norm(rotation_log(R1 @ R0.T))
+    assert np.linalg.norm(rotation_log(s.R @ R1.T)) < 0.01 * moved  # second-order error
+    # rpy of the estimate agrees with the exact orientation's
+    roll, pitch, yaw = s.rpy()
+    Rr = rotation_exp(np.array([0, 0, yaw])) @ rotation_exp(np.array([0, pitch, 0]))
+    Rr = Rr @ rotation_exp(np.array([roll, 0, 0]))
+    assert np.linalg.norm(rotation_log(Rr @ R1.T)) < 1e-3
+
+
+def test_tick_reuses_its_arrays(model: RobotModel) -> None:
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, LIMITS)
+    s.update_dynamics(q)
+    s.set_task(Spec.position_everywhere(), Phase.FREE, np.zeros(6), gains())
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    a = s.tick(q, np.zeros(6), np.zeros(6), sp)
+    b = s.tick(q, np.ones(6) * 0.1, np.zeros(6), sp)
+    assert a is b is s.tau
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-6, 0.3, 2.0, math.pi - 1e-3, math.pi])
+def test_rotation_log_exp_round_trip(angle: float) -> None:
+    rng = np.random.default_rng(int(angle * 1000))
+    for _ in range(5):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        R = rotation_exp(axis * angle)
+        w = np.array(rotation_log(R))
+        np.testing.assert_allclose(rotation_exp(w), R, atol=1e-7)
+        assert np.linalg.norm(w) == pytest.approx(angle, abs=1e-6)
+
+
+# --- the gain rule ---------------------------------------------------------------
+
+K_E, M_EFF, M_Z = 47_619.0, 6.86, 13.35
+
+
+@pytest.mark.parametrize("rate", [200.0, 500.0, 1000.0, 2000.0])
+@pytest.mark.parametrize("latency", [0, 1, 2])
+def test_default_gains_respect_their_margins(rate: float, latency: int) -> None:
+    T = 1.0 / rate
+    g = default_gains(T, K_E, M_EFF, latency, m_z_kg=M_Z)
+    T_eff = T * (1 + latency)
+    omega_f = math.sqrt((1 + g.kf) * K_E / M_EFF)
+    assert g.kf >= 0.0
+    assert omega_f * T_eff <= FORCE_OMEGA_T + 1e-9 or g.kf == 0.0
+    assert g.kv_force * T_eff * M_Z / M_EFF <= DAMPING_KVT + 1e-9
+    assert g.kv_impact * T_eff * M_Z / M_EFF <= DAMPING_KVT + 1e-9
+    assert g.kp_pos == pytest.approx((g.kv_pos / 2) ** 2)  # critically damped unit mass
+    assert g.kv_pos * T_eff < 0.5
+    assert g.ki_force >= 0.0
+
+
+def test_default_gains_slow_down_with_period_and_latency() -> None:
+    fast = default_gains(1e-3, K_E, M_EFF, 0, m_z_kg=M_Z)
+    slow = default_gains(5e-3, K_E, M_EFF, 0, m_z_kg=M_Z)
+    late = default_gains(5e-3, K_E, M_EFF, 1, m_z_kg=M_Z)
+    assert fast.kf > slow.kf >= late.kf
+    assert fast.kp_pos > slow.kp_pos > late.kp_pos
+
+
+def test_default_gains_overrides_take_precedence() -> None:
+    g = default_gains(1e-3, K_E, M_EFF, 0, overrides=Gains(kf=2.5, ki_force=0.0))
+    assert g.kf == 2.5 and g.ki_force == 0.0
+    assert g.kp_pos == default_gains(1e-3, K_E, M_EFF, 0).kp_pos
+    assert all(isinstance(v, float) for v in vars(g).values())
+
+
+def test_default_gains_reject_nonsense() -> None:
+    with pytest.raises(ValueError):
+        default_gains(0.0, K_E, M_EFF, 0)
+    with pytest.raises(ValueError):
+        default_gains(1e-3, K_E, -1.0, 0)

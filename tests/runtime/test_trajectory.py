@@ -1,0 +1,242 @@
+"""Trajectory profiles: limits, exact endpoints, continuity, rotation slerp."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from runtime.trajectory import (
+    ApproachProfile,
+    CartesianTrajectory,
+    ForceRamp,
+    JointTrajectory,
+    TrajectoryError,
+    TrapezoidProfile,
+    matrix_to_rotvec,
+    orientation_error,
+    rotvec_to_matrix,
+    rpy_to_matrix,
+)
+
+DT = 1e-4
+
+
+def _samples(profile: TrapezoidProfile, dt: float = DT) -> np.ndarray:
+    ts = np.arange(0.0, profile.duration_s + 10 * dt, dt)
+    return np.array([profile.sample(float(t)) for t in ts])
+
+
+@given(
+    d=st.floats(1e-4, 2.0),
+    v=st.floats(0.01, 1.0),
+    a=st.floats(0.05, 5.0),
+)
+@settings(max_examples=60, deadline=None)
+def test_trapezoid_respects_limits_and_ends_exactly(d: float, v: float, a: float) -> None:
+    p = TrapezoidProfile.plan(d, v, a)
+    s = _samples(p, dt=p.duration_s / 2000)
+    assert np.all(np.abs(s[:, 1]) <= v * (1 + 1e-9))
+    assert np.all(np.abs(s[:, 2]) <= a * (1 + 1e-9))
+    assert p.sample(p.duration_s) == (d, 0.0, 0.0)
+    assert p.sample(p.duration_s + 1.0) == (d, 0.0, 0.0)
+    assert p.sample(0.0) == (0.0, 0.0, 0.0)
+    # Monotone, and ṡ integrates to s.
+    assert np.all(np.diff(s[:, 0]) >= -1e-12)
+    h = p.duration_s / 2000
+    integral = np.sum(0.5 * (s[1:, 1] + s[:-1, 1])) * h
+    assert integral == pytest.approx(d, rel=2e-3, abs=1e-9)
+
+
+def test_trapezoid_is_time_optimal_within_limits() -> None:
+    # Long move: cruise at v; time = d/v + v/a.
+    p = TrapezoidProfile.plan(0.3, 0.1, 0.5)
+    assert p.v_peak == pytest.approx(0.1)
+    assert p.duration_s == pytest.approx(0.3 / 0.1 + 0.1 / 0.5)
+    # Short move: triangle, peak speed sqrt(a d) < v.
+    q = TrapezoidProfile.plan(0.005, 0.1, 0.5)
+    assert q.v_peak == pytest.approx(math.sqrt(0.5 * 0.005))
+    assert q.duration_s == pytest.approx(2 * math.sqrt(0.005 / 0.5))
+
+
+def test_trapezoid_continuity() -> None:
+    p = TrapezoidProfile.plan(0.2, 0.1, 0.5)
+    s = _samples(p)
+    # Position and velocity continuous: increments bounded by the limits.
+    assert np.max(np.abs(np.diff(s[:, 0]))) <= 0.1 * DT * 1.0001
+    assert np.max(np.abs(np.diff(s[:, 1]))) <= 0.5 * DT * 1.0001
+
+
+def test_trapezoid_duration_is_honoured_or_stretched() -> None:
+    p = TrapezoidProfile.plan(0.1, 0.5, 0.5, duration_s=2.0)
+    assert p.duration_s == pytest.approx(2.0)
+    assert not p.stretched
+    assert p.sample(2.0)[0] == 0.1
+    s = _samples(p)
+    assert np.max(s[:, 2]) <= 0.5 + 1e-12
+    # Too short for the acceleration limit: lengthened to the fastest profile.
+    q = TrapezoidProfile.plan(0.1, 0.5, 0.5, duration_s=0.1)
+    assert q.stretched
+    assert q.duration_s == pytest.approx(2 * math.sqrt(0.1 / 0.5))
+
+
+def test_trapezoid_rejects_bad_limits() -> None:
+    with pytest.raises(TrajectoryError):
+        TrapezoidProfile.plan(0.1, 0.0, 1.0)
+    with pytest.raises(TrajectoryError):
+        TrapezoidProfile.plan(-0.1, 1.0, 1.0)
+    with pytest.raises(TrajectoryError):
+        TrapezoidProfile.plan(0.1, 1.0, float("nan"))
+
+
+@given(w=st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3))
+@settings(max_examples=80, deadline=None)
+def test_rotvec_roundtrip(w: list[float]) -> None:
+    w_arr = np.array(w)
+    if np.linalg.norm(w_arr) > math.pi - 1e-3:
+        w_arr *= (math.pi - 1e-3) / np.linalg.norm(w_arr)
+    R = rotvec_to_matrix(w_arr)
+    assert np.allclose(R @ R.T, np.eye(3), atol=1e-12)
+    assert np.allclose(matrix_to_rotvec(R), w_arr, atol=1e-7)
+
+
+def test_rotvec_near_pi() -> None:
+    axis = np.array([1.0, 2.0, -2.0]) / 3.0
+    R = rotvec_to_matrix(math.pi * axis)
+    w = matrix_to_rotvec(R)
+    assert abs(np.linalg.norm(w) - math.pi) < 1e-9
+    assert np.allclose(rotvec_to_matrix(w), R, atol=1e-9)
+
+
+def test_rpy_convention() -> None:
+    r, p, y = 0.3, -0.2, 1.1
+
+    def rx(a: float) -> np.ndarray:
+        return rotvec_to_matrix(np.array([a, 0, 0]))
+
+    def ry(a: float) -> np.ndarray:
+        return rotvec_to_matrix(np.array([0, a, 0]))
+
+    def rz(a: float) -> np.ndarray:
+        return rotvec_to_matrix(np.array([0, 0, a]))
+
+    assert np.allclose(rpy_to_matrix((r, p, y)), rz(y) @ ry(p) @ rx(r), atol=1e-12)
+
+
+def _down() -> np.ndarray:
+    return rotvec_to_matrix(np.array([math.pi, 0.0, 0.0]))  # tool pointing down
+
+
+def test_cartesian_line_and_slerp() -> None:
+    p0, p1 = np.array([0.4, 0.1, 0.3]), np.array([0.5, -0.05, 0.25])
+    R0 = _down()
+    R1 = rotvec_to_matrix(np.array([0.0, 0.0, 0.6])) @ R0
+    tr = CartesianTrajectory(p0, R0, p1, R1, speed_m_s=0.1, accel_m_s2=0.5,
+                             angular_speed_rad_s=0.5, angular_accel_rad_s2=2.0)
+    x, R, v, a = np.zeros(3), np.zeros((3, 3)), np.zeros(6), np.zeros(6)
+    ts = np.arange(0.0, tr.duration_s + 0.01, 1e-3)
+    xs, Rs, vs, as_ = [], [], [], []
+    for t in ts:
+        tr.sample(float(t), x, R, v, a)
+        xs.append(x.copy())
+        Rs.append(R.copy())
+        vs.append(v.copy())
+        as_.append(a.copy())
+    xs_a, vs_a, as_a = np.array(xs), np.array(vs), np.array(as_)
+    # On the straight line, never past the ends.
+    d = p1 - p0
+    for xi in xs_a:
+        s = float((xi - p0) @ d / (d @ d))
+        assert -1e-12 <= s <= 1 + 1e-12
+        assert np.linalg.norm(xi - (p0 + s * d)) < 1e-12
+    # Exact endpoints.
+    assert np.array_equal(xs_a[0], p0) and np.array_equal(xs_a[-1], p1)
+    assert np.array_equal(Rs[-1], R1)
+    assert np.allclose(Rs[0], R0, atol=1e-15)
+    # Limits: linear and angular speed and acceleration.
+    assert np.max(np.linalg.norm(vs_a[:, :3], axis=1)) <= 0.1 * (1 + 1e-9)
+    assert np.max(np.linalg.norm(vs_a[:, 3:], axis=1)) <= 0.5 * (1 + 1e-9)
+    assert np.max(np.linalg.norm(as_a[:, :3], axis=1)) <= 0.5 * (1 + 1e-9)
+    assert np.max(np.linalg.norm(as_a[:, 3:], axis=1)) <= 2.0 * (1 + 1e-9)
+    # Slerp: one fixed axis; the rotation angle from R0 grows monotonically.
+    angles = [np.linalg.norm(orientation_error(Ri, R0)) for Ri in Rs]
+    assert np.all(np.diff(angles) >= -1e-12)
+    assert angles[-1] == pytest.approx(0.6)
+    for Ri in Rs[1:-1:50]:
+        w = orientation_error(Ri, R0)
+        if np.linalg.norm(w) > 1e-6:
+            assert np.allclose(w / np.linalg.norm(w), [0, 0, 1], atol=1e-9)
+    # v_d is the derivative of the pose (finite differences).
+    h = 1e-3
+    fd = np.diff(xs_a, axis=0) / h
+    assert np.max(np.abs(fd - 0.5 * (vs_a[1:, :3] + vs_a[:-1, :3]))) < 1e-3
+    ws = [matrix_to_rotvec(Rs[i + 1] @ Rs[i].T) / h for i in range(len(Rs) - 1)]
+    assert np.max(np.abs(np.array(ws) - 0.5 * (vs_a[1:, 3:] + vs_a[:-1, 3:]))) < 2e-3
+
+
+def test_cartesian_rotation_only_and_zero_move() -> None:
+    R0 = _down()
+    R1 = rotvec_to_matrix(np.array([0.2, 0.0, 0.0])) @ R0
+    p = np.array([0.4, 0.0, 0.3])
+    tr = CartesianTrajectory(p, R0, p, R1)
+    assert tr.length_m == 0.0 and tr.angle_rad == pytest.approx(0.2)
+    assert tr.duration_s > 0.0
+    z = CartesianTrajectory(p, R0, p, R0)
+    assert z.duration_s == 0.0
+    x, R, v, a = np.zeros(3), np.zeros((3, 3)), np.zeros(6), np.zeros(6)
+    assert z.sample(0.0, x, R, v, a)
+    assert np.array_equal(x, p) and not v.any()
+
+
+def test_cartesian_duration_sets_speed() -> None:
+    p0, p1 = np.zeros(3), np.array([0.0, 0.0, -0.05])
+    tr = CartesianTrajectory(p0, np.eye(3), p1, np.eye(3), speed_m_s=1.0, duration_s=1.0)
+    assert tr.duration_s == pytest.approx(1.0)
+    assert tr.peak_speed_m_s < 0.06
+
+
+def test_joint_trajectory_smooth_and_limited() -> None:
+    q0 = np.array([0.0, 0.7, 3.1, 0.0, -0.7, 0.0])
+    q1 = q0 + np.array([0.5, -0.2, 0.1, 0.3, 0.0, -1.0])
+    tr = JointTrajectory(q0, q1, joint_speed_rad_s=0.8, joint_accel_rad_s2=2.0)
+    ts = np.linspace(0.0, tr.duration_s, 2001)
+    S = [tr.sample(float(t)) for t in ts]
+    q = np.array([s[0] for s in S])
+    qd = np.array([s[1] for s in S])
+    qdd = np.array([s[2] for s in S])
+    assert np.array_equal(q[-1], q1) and np.allclose(q[0], q0)
+    assert np.max(np.abs(qd)) <= 0.8 * (1 + 1e-6)
+    assert np.max(np.abs(qdd)) <= 2.0 * (1 + 1e-3)
+    assert np.allclose(qd[0], 0) and np.allclose(qd[-1], 0)
+    assert np.allclose(qdd[0], 0) and np.allclose(qdd[-1], 0, atol=1e-9)
+    h = ts[1] - ts[0]
+    assert np.max(np.abs(np.diff(q, axis=0) / h - 0.5 * (qd[1:] + qd[:-1]))) < 1e-4
+
+
+def test_approach_profile_ramps_then_constant() -> None:
+    ap = ApproachProfile(speed=0.1, accel=0.5)
+    assert ap.sample(0.0) == (0.0, 0.0, 0.0)
+    _, v, a = ap.sample(0.1)
+    assert (v, a) == pytest.approx((0.05, 0.5))
+    d1, v1, a1 = ap.sample(1.0)
+    assert (v1, a1) == (0.1, 0.0)
+    assert d1 == pytest.approx(0.5 * 0.1 * 0.2 + 0.1 * 0.8)
+
+
+def test_force_ramp() -> None:
+    F0 = (0.0, 0.0, -2.0, 0.0, 0.0, 0.0)
+    F1 = (0.0, 0.0, -5.0, 0.0, 0.0, 0.0)
+    r = ForceRamp(F0, F1, 0.02)
+    out = np.zeros(6)
+    assert not r.sample(0.0, out) and out[2] == -2.0
+    r.sample(0.01, out)
+    assert out[2] == pytest.approx(-3.5)
+    vals = []
+    for t in np.linspace(0, 0.02, 21):
+        r.sample(float(t), out)
+        vals.append(out[2])
+    assert np.all(np.diff(vals) <= 1e-12)
+    assert r.sample(0.02, out) and out[2] == -5.0
