@@ -16,17 +16,21 @@ import argparse
 import statistics
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from runtime import metrics  # noqa: E402
-from runtime.instructions import AxisMode, Gains, Phase, Spec  # noqa: E402
-from runtime.simulation import (  # noqa: E402
+from runtime import metrics
+from runtime.gains import ResolvedGains
+from runtime.instructions import AxisMode, Gains, Phase, Spec
+from runtime.simulation import (
     DEFAULT_DYNAMICS_RATE_HZ,
     DEFAULT_SERVO_RATE_HZ,
+    RunResult,
     ScriptedDriver,
     Segment,
     SimConfig,
@@ -48,7 +52,7 @@ def figure5_segments(gains: Gains, impact_s: float = 0.1, step_s: float = 0.6) -
     return segs
 
 
-def median_us(fn, n: int) -> float:  # type: ignore[no-untyped-def]
+def median_us(fn: Callable[[], object], n: int) -> float:
     times = []
     for _ in range(n):
         t0 = time.perf_counter()
@@ -72,10 +76,25 @@ def tick_costs(n: int) -> None:
     sense = median_us(sim.plant.sensed_force, n)
     print(f"servo tick (fast level)          {tick:7.1f} µs median   (target < 25 µs)")
     print(f"dynamics update (slow level)     {dyn:7.1f} µs median   (model.update {upd:.1f} µs)")
-    print(f"plant.step({sim.n_sub}) at 1 kHz           {step:7.1f} µs;  plant.sensed_force {sense:.1f} µs")
+    rate = DEFAULT_SERVO_RATE_HZ
+    print(
+        f"plant.step({sim.n_sub}) at {rate:.0f} Hz        {step:7.1f} µs;  "
+        f"plant.sensed_force {sense:.1f} µs"
+    )
 
 
-def run_figure5(rate: float, dyn: float, gains: Gains, truth: bool = False) -> dict[str, object]:
+@dataclass(frozen=True)
+class Fig5:
+    res: RunResult
+    rtf: float
+    steps: list[metrics.StepMetrics]
+    bounces: int
+    peak_sensed_N: float
+    peak_true_N: float
+    gains: ResolvedGains
+
+
+def run_figure5(rate: float, dyn: float, gains: Gains, truth: bool = False) -> Fig5:
     sim = Simulation(SimConfig(servo_rate_hz=rate, dynamics_rate_hz=dyn))
     driver = ScriptedDriver(figure5_segments(gains))
     peak = [0.0]
@@ -87,14 +106,13 @@ def run_figure5(rate: float, dyn: float, gains: Gains, truth: bool = False) -> d
     res = sim.run(driver, on_tick=on_tick if truth else None)
     wall = time.perf_counter() - t0
     tr = sim.trace
-    steps = metrics.trace_force_steps(tr)
-    return dict(
+    return Fig5(
         res=res,
         rtf=metrics.real_time_factor(res.ticks / rate, wall),
-        steps=steps,
+        steps=metrics.trace_force_steps(tr),
         bounces=metrics.bounces(tr["fz"], tr["phase"]),
-        peak_sensed=metrics.impact_peak_N(tr["t"], tr["fz"]),
-        peak_true=peak[0],
+        peak_sensed_N=metrics.impact_peak_N(tr["t"], tr["fz"]),
+        peak_true_N=peak[0],
         gains=sim.resolve_gains(gains),
     )
 
@@ -117,26 +135,29 @@ def main() -> None:
     print("== cost per level ==")
     tick_costs(n)
     print("\n== real-time factor, 2 s contact scenario (approach, −20/−40/−20 oz) ==")
-    rates = [(200.0, 100.0), (DEFAULT_SERVO_RATE_HZ, DEFAULT_DYNAMICS_RATE_HZ)]
+    rates = [(200.0, 100.0), (DEFAULT_SERVO_RATE_HZ, DEFAULT_DYNAMICS_RATE_HZ), (1000.0, 100.0)]
     for rate, dyn in rates:
-        rtfs = [run_figure5(rate, dyn, Gains())["rtf"] for _ in range(reps)]
-        print(f"{rate:6.0f}/{dyn:.0f} Hz   RTF {statistics.median(rtfs):5.1f}  (runs: "  # type: ignore[arg-type]
-              + ", ".join(f"{r:.1f}" for r in rtfs) + ")")  # type: ignore[str-format]
+        rtfs = [run_figure5(rate, dyn, Gains()).rtf for _ in range(reps)]
+        runs = ", ".join(f"{r:.1f}" for r in rtfs)
+        print(f"{rate:6.0f}/{dyn:.0f} Hz   RTF {statistics.median(rtfs):5.1f}  (runs: {runs})")
     print("\n== Figure 5: friction on, finger sensor, 4 in/s, −20/−40/−20 oz ==")
     print("   (steps: rise of the 2nd and 3rd steps; sse and overshoot per step)")
     for rate, dyn in rates:
-        for name, g in (("paper's law (ki = 0)", Gains(ki_force=0.0)), ("defaults", Gains())):
+        laws = [("paper's law (ki = 0)", Gains(ki_force=0.0)), ("defaults", Gains())]
+        if rate == 200.0:  # the prototype's best paper-law gains at 200 Hz
+            laws.insert(1, ("paper's law kf 7 kv 50", Gains(kf=7.0, kv_force=50.0, ki_force=0.0)))
+        for name, g in laws:
             r = run_figure5(rate, dyn, g, truth=True)
-            gg = r["gains"]
+            gg = r.gains
             print(
-                f"{rate:6.0f}/{dyn:.0f} Hz {name:22s} {fmt_steps(r['steps'])} | "  # type: ignore[arg-type]
-                f"bounces {r['bounces']} | impact peak {r['peak_true']:.1f} N true, "
-                f"{r['peak_sensed']:.1f} N sensed"
+                f"{rate:6.0f}/{dyn:.0f} Hz {name:24s} {fmt_steps(r.steps)} | "
+                f"bounces {r.bounces} | impact peak {r.peak_true_N:.1f} N true, "
+                f"{r.peak_sensed_N:.1f} N sensed | {r.res.status}"
             )
             print(
-                f"{'':14s}gains kf {gg.kf:.2f}, kv_force {gg.kv_force:.1f} 1/s, "  # type: ignore[attr-defined]
-                f"ki {gg.ki_force:.0f} 1/s, kv_impact {gg.kv_impact:.1f} 1/s, "  # type: ignore[attr-defined]
-                f"kp {gg.kp_pos:.0f} 1/s², kv {gg.kv_pos:.1f} 1/s"  # type: ignore[attr-defined]
+                f"{'':14s}gains kf {gg.kf:.2f}, kv_force {gg.kv_force:.1f} 1/s, "
+                f"ki {gg.ki_force:.0f} 1/s, kv_impact {gg.kv_impact:.1f} 1/s, "
+                f"kp {gg.kp_pos:.0f} 1/s², kv {gg.kv_pos:.1f} 1/s"
             )
 
 

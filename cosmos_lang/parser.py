@@ -28,6 +28,8 @@ STATEMENT_WORDS: tuple[str, ...] = (
 )  # fmt: skip
 """The words a statement can start with (for 'did you mean')."""
 
+_SPACED_UNIT = re.compile(r"(?<![A-Za-z_0-9.])(\d+\.?\d*|\.\d+)\s+([A-Za-z][A-Za-z*/]*)(?=\s*$|\s)")
+"""'2 in' (a number, a space, a unit): a common slip, reported as such."""
 _QUANTITY_RE = re.compile(r"^((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)(.*)$")
 
 
@@ -93,14 +95,18 @@ def _expected_words(expected: set[str]) -> str:
     if names & {"QUANTITY", "NUMBER"} and "NAME" in names:
         parts.append("a value (a quantity such as 2in or -20oz, a number, or a name)")
         names -= _EXPR_START
+    ends = names & {"_NL", "$END", "SEMICOLON", "RBRACE"}
+    # operators after a complete value and block braces are noise to a user
+    names -= {"_NL", "$END", "SEMICOLON", "RBRACE", "PLUS", "MINUS", "STAR", "SLASH"}
     order = ["AXIS", "UNIT", "RATE", "COMPARE", "NAME", "QUANTITY", "NUMBER"]
     rest = sorted(names, key=lambda n: (n not in order, order.index(n) if n in order else 0, n))
-    for n in rest:
-        if n in ("_NL", "$END", "SEMICOLON", "LBRACE", "RBRACE") and len(rest) + len(parts) > 1:
-            continue  # "or the end of the line" adds noise when something else fits
-        parts.append(_describe_terminal(n))
+    parts += [_describe_terminal(n) for n in rest]
+    if ends:
+        parts.append("the end of the statement")
+    if not parts and expected <= {"PLUS", "MINUS", "STAR", "SLASH"} | ends:
+        parts = ["the end of the statement"]  # after a complete value
     if not parts:
-        parts = ["the end of the statement"]
+        parts = [_describe_terminal(n) for n in sorted(expected)] or ["something else"]
     return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " or " + parts[-1]
 
 
@@ -179,19 +185,22 @@ def _diagnostic(e: UnexpectedInput, src: _Source, chunk: tuple[int, int] | None 
             span = src.tok(tok)
         before = src.line_text(line)[: max(col - 1, 0)]
         prev = re.search(r"([A-Za-z_][A-Za-z0-9_]*|[0-9.]+)\s*$", before)
-        if expected <= {"LPAR"} and prev and prev.group(1)[0].isalpha():
+        here = before + ("" if tok.type in ("$END", "_NL") else str(tok.value))
+        spaced = _SPACED_UNIT.search(here)
+        if spaced and spaced.group(2) in UNITS:
+            n, u = spaced.group(1), spaced.group(2)
+            return error(
+                f"write the unit right after the number, without a space: {n}{u}",
+                src.span(line, spaced.start(1) + 1, line, spaced.end(2) + 1),
+            )
+        at_start = prev is not None and re.fullmatch(r"(.*[;{}])?\s*", before[: prev.start(1)])
+        if expected <= {"LPAR"} and prev and prev.group(1)[0].isalpha() and at_start:
             word = prev.group(1)
             start = prev.start(1) + 1
             close = difflib.get_close_matches(word, STATEMENT_WORDS, n=1)
             hint = f"did you mean '{close[0]}'?" if close else None
             return error(
                 f"unknown statement '{word}'", src.span(line, start, line, start + len(word)), hint
-            )
-        if prev and prev.group(1)[0].isdigit() and str(tok.value) in UNITS:
-            return error(
-                f"write the unit right after the number, without a space: "
-                f"{prev.group(1)}{tok.value}",
-                src.span(line, prev.start(1) + 1, line, span.end_column),
             )
         if tok.type == "$END" and "RBRACE" in expected and chunk is None:
             return error("a block is not closed: expected '}', got the end of the script", span)

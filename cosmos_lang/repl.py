@@ -636,6 +636,7 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         backend = SessionBackend.from_args(args)
+        backend.start()
     except CosmosError as e:
         print(f"cosmos repl: {e}", file=sys.stderr)
         return 1

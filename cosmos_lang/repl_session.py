@@ -22,7 +22,7 @@ from cosmos_lang.session import Session, SessionOptions
 from cosmos_lang.session import StatementResult as SessionStatement
 from cosmos_lang.units import UNITS
 from runtime.errors import CosmosError
-from runtime.instructions import IDENTITY3, AxisMode, Instruction, Program, Sensor, Setup
+from runtime.instructions import IDENTITY3, AxisMode, Instruction, Program, Sensor
 
 
 def rpy_of(R: Any) -> tuple[float, float, float]:
@@ -68,6 +68,11 @@ class SessionBackend:
             )
         )
 
+    def start(self) -> None:
+        """Build the live arm now: bad options fail at once (a ``CosmosError``)
+        and the first statement is as quick as the others."""
+        _ = self.session.simulation
+
     # -- running ------------------------------------------------------------------
 
     def execute(
@@ -91,6 +96,7 @@ class SessionBackend:
         self._units()
         if compiler.diagnostics:
             report(render_all(compiler.diagnostics, color=False))
+        fresh = len(self.session.simulation.trace) == 0 if self.session.has_simulation else True
         try:
             result = self.session.execute(
                 instructions,
@@ -101,7 +107,10 @@ class SessionBackend:
             _restore(compiler, before)
             return StatementResult(Outcome.FAULT, f"error: {e}")
         self._last = result.instructions
-        warnings = "\n".join(result.notes)
+        # Before anything has moved, a setup statement (`sensor wrist`) rebuilding
+        # the arm is no news.
+        notes = [n for n in result.notes if not (fresh and n.startswith("setup changed"))]
+        warnings = "\n".join(notes)
         if result.fault is None:
             self._status = "holding"
             return StatementResult(Outcome.OK, "", warnings)
@@ -210,17 +219,19 @@ class SessionBackend:
     def listing(self) -> str | None:
         if self._last is None:
             return None
+        if not self._last:
+            return "(the last statement compiled to no instructions)"
         from cosmos_lang import listing
 
         program = Program(
-            setup=_setup_of(self.session.compiler),
+            setup=self.session.compiler.setup,
             instructions=self._last,
             force_unit=self.session.force_unit,
             length_unit=self.session.length_unit,
             file=self.file,
         )
         text: str = listing.render_text(program)
-        return text if self._last else "(the last statement compiled to no instructions)"
+        return text
 
     def names(self) -> SessionNames:
         return names_of(self.session.compiler)
@@ -238,7 +249,7 @@ class SessionBackend:
                       for m in (AxisMode.FORCE, AxisMode.FREE) if spec.spec.axes_with(m))
             or "position")  # fmt: skip
         return (
-            f"t {float(trace['t'][-1]):.3f} s · z {float(trace['z'][-1]) / lsize:.4g} {lu}"
+            f"t {self.session.t_s:.3f} s · z {float(trace['z'][-1]) / lsize:.4g} {lu}"
             f" · fz {float(trace['fz'][-1]) / fsize:+.2f} {fu} · {mode}"
         )
 
@@ -301,28 +312,13 @@ class SessionBackend:
         self._status = "holding"
 
 
-# --- reading the compiler's state (its attribute names are the language's) ------
+# --- the compiler's state (cosmos_lang.compiler.State) ------------------------------
 
 
-def names_of(compiler: Any) -> SessionNames:
+def names_of(compiler: Compiler) -> SessionNames:
     """The ``let`` names and procedures the compiler knows (for completion)."""
-    state = getattr(compiler, "state", compiler)
-    bindings = _keys(state, ("bindings", "env", "names", "lets"))
-    procs = _keys(state, ("procs", "procedures"))
-    return SessionNames(tuple(sorted(bindings)), tuple(sorted(procs)))
-
-
-def _keys(obj: Any, attrs: tuple[str, ...]) -> list[str]:
-    for a in attrs:
-        v = getattr(obj, a, None)
-        if isinstance(v, dict):
-            return [str(k) for k in v]
-    return []
-
-
-def _setup_of(compiler: Any) -> Setup:
-    s = getattr(compiler, "setup", None)
-    return s if isinstance(s, Setup) else Setup()
+    st = compiler.state
+    return SessionNames(tuple(sorted(st.bindings)), tuple(sorted(st.procs)))
 
 
 def _snapshot(compiler: Compiler) -> tuple[State, int]:

@@ -34,6 +34,8 @@ class StepSummary:
     """The force direction in words: ``z`` or ``(0.00, 0.34, -0.94)`` (base frame)."""
     kind: str
     """The statement: ``force``, or ``move`` (a move while pressing)."""
+    ended: str
+    """How the statement ended (``duration``, ``settled``, ``until``, ...)."""
     setpoint_N: float
     """Desired force along the axis (signed; pressing down on z is negative)."""
     start_N: float
@@ -180,7 +182,7 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         steps.append(StepSummary(
             line=st.source.line, text=st.source.text.strip(), axis=axis_words(u),
             setpoint_N=setpoint, start_N=m.start_N, final_N=m.final_N,
-            kind=instr.kind.value,
+            kind=instr.kind.value, ended=st.ended,
             rise_time_s=m.rise_time_s if is_step else None,
             overshoot_pct=m.overshoot_pct if is_step else None,
             steady_state_error_N=m.steady_state_error_N,

@@ -36,7 +36,7 @@ from runtime.instructions import Gains, Limits, Phase, Source, Spec
 from runtime.servo import Servo, ServoSettings, Setpoint
 from runtime.trace import PHASE_CODE, Trace
 
-DEFAULT_SERVO_RATE_HZ = 1000.0
+DEFAULT_SERVO_RATE_HZ = 500.0
 DEFAULT_DYNAMICS_RATE_HZ = 100.0
 PAPER_SERVO_RATE_HZ = 200.0
 PAPER_DYNAMICS_RATE_HZ = 100.0

@@ -120,8 +120,9 @@ def test_contact_defaults_and_preload_mode() -> None:
 
 
 def test_moves_home_joints_free() -> None:
+    home_deg = ", ".join(f"{math.degrees(q):.12g}" for q in HOME_Q_RAD)
     prog = compile_source(
-        "move to (0.5, 0, 0.3) m orient (180, 0, 0) deg\nmove joints (0, 45, 180, 0, -45, 0) deg"
+        f"move to (0.5, 0, 0.3) m orient (180, 0, 0) deg\nmove joints ({home_deg}) deg"
         "\nhome\ncontact z\nfree x y for 1s\nmove"
     )
     to, joints, home, _, free, move = prog.instructions
@@ -222,3 +223,16 @@ def test_several_errors_in_one_file() -> None:
 def test_missing_file_is_a_user_error(tmp_path: Path) -> None:
     with pytest.raises(LanguageError, match="no such file"):
         compile_file(tmp_path / "nope.cos")
+
+
+def test_first_line_and_analyse_leave_state() -> None:
+    c = Compiler("<repl>")
+    (ins,) = c.compile("wait 1s", first_line=7)
+    assert ins.source.line == 7 and ins.source.text == "wait 1s"
+    with pytest.raises(CompileError) as info:
+        c.compile("force z 3in", first_line=8)
+    assert info.value.errors[0].span is not None and info.value.errors[0].span.line == 8
+    diags = c.analyse(parse("sensor wrist\nforce z 3in"))
+    assert diags[0].message.startswith("'sensor' must come before any motion")
+    assert "expected a force" in diags[1].message
+    assert len(c.instructions) == 1 and c.setup.sensor is Sensor.FINGER

@@ -17,7 +17,10 @@ from cosmos_lang.listing import render_text
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = ROOT / "tests" / "golden"
 CASES = sorted(GOLDEN.glob("*.cos"))
-EXAMPLES = sorted((ROOT / "examples").glob("*.cos"))
+# The brief's four scripts have golden listings; other examples must at least compile.
+MINE = ("figure5", "slide", "diagonal", "steps")
+EXAMPLES = [ROOT / "examples" / f"{name}.cos" for name in MINE]
+OTHERS = sorted(p for p in (ROOT / "examples").glob("*.cos") if p.stem not in MINE)
 
 
 def _output(path: Path) -> tuple[bool, str]:
@@ -46,5 +49,22 @@ def test_golden_example(path: Path, golden) -> None:  # type: ignore[no-untyped-
     golden.check(out, GOLDEN / f"{path.stem}.expected")
 
 
-def test_examples_are_the_four_scripts() -> None:
-    assert {p.stem for p in EXAMPLES} >= {"figure5", "slide", "diagonal", "steps"}
+@pytest.mark.parametrize("path", OTHERS, ids=[p.stem for p in OTHERS])
+def test_other_examples_compile(path: Path) -> None:
+    ok, out = _output(path)
+    assert ok, out
+
+
+def test_golden_helper_diffs_and_updates(tmp_path: Path) -> None:
+    from conftest import assert_golden  # tests/conftest.py, shared with the run goldens
+
+    f = tmp_path / "x.expected"
+    assert_golden("a\nb\n", f, update=True)
+    assert f.read_text() == "a\nb\n"
+    assert_golden("a\nb\n", f)
+    with pytest.raises(pytest.fail.Exception) as info:
+        assert_golden("a\nc\n", f)
+    msg = str(info.value)
+    assert "-b" in msg and "+c" in msg and "--update-golden" in msg
+    with pytest.raises(pytest.fail.Exception, match="missing"):
+        assert_golden("z", tmp_path / "none.expected")

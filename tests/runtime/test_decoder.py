@@ -45,8 +45,14 @@ T = 1e-3
 DOWN = rotvec_to_matrix(np.array([math.pi, 0.0, 0.0]))
 X_HOME = np.array([0.45, 0.15, 0.30])
 GAINS = ResolvedGains(
-    kp_pos=400.0, kv_pos=40.0, kp_ori=400.0, kv_ori=40.0,
-    kf=4.0, kv_force=60.0, ki_force=0.0, kv_impact=80.0,
+    kp_pos=400.0,
+    kv_pos=40.0,
+    kp_ori=400.0,
+    kv_ori=40.0,
+    kf=4.0,
+    kv_force=60.0,
+    ki_force=0.0,
+    kv_impact=80.0,
 )
 POS = Spec.position_everywhere()
 FORCE_Z = POS.with_mode(2, AxisMode.FORCE)
@@ -145,14 +151,24 @@ def run(sim: FakeSim, dec: Decoder, max_ticks: int = 20000) -> int:
 
 
 def ins(
-    motion: Any = None, *, spec: Spec = POS, phase: Phase = Phase.FREE,
-    F_d: tuple[float, ...] = (0.0,) * 6, kind: Kind = Kind.MOVE, line: int = 1,
-    limits: Limits | None = None, **term: Any,
+    motion: Any = None,
+    *,
+    spec: Spec = POS,
+    phase: Phase = Phase.FREE,
+    F_d: tuple[float, ...] = (0.0,) * 6,
+    kind: Kind = Kind.MOVE,
+    line: int = 1,
+    limits: Limits | None = None,
+    **term: Any,
 ) -> Instruction:
     return Instruction(
-        kind=kind, phase=phase, spec=spec, force_desired=F_d,
+        kind=kind,
+        phase=phase,
+        spec=spec,
+        force_desired=F_d,
         motion=motion if motion is not None else Hold(),
-        limits=limits or Limits(), termination=Termination(**term),
+        limits=limits or Limits(),
+        termination=Termination(**term),
         source=Source(line=line, text=f"line {line}"),
     )
 
@@ -216,8 +232,10 @@ def test_relative_and_absolute_targets() -> None:
         ins(MoveAbsolute((0.40, 0.10, 0.25), (math.pi, 0.0, 0.0)), on_reached=True),
     ]
     seen: list[tuple[np.ndarray, np.ndarray]] = []
-    dec = Decoder(prog, on_instruction=lambda i, o: seen.append(
-        (sim.setpoint.x_d.copy(), sim.setpoint.R_d.copy())))
+    dec = Decoder(
+        prog,
+        on_instruction=lambda i, o: seen.append((sim.setpoint.x_d.copy(), sim.setpoint.R_d.copy())),
+    )
     run(sim, dec)
     (x1, R1), (x2, R2) = seen
     assert np.allclose(x1, X_HOME + np.array([0.01, 0.0, -0.02]), atol=1e-15)
@@ -230,8 +248,13 @@ def test_relative_and_absolute_targets() -> None:
 def test_speed_is_capped_by_limits() -> None:
     sim = FakeSim()
     speeds: list[float] = []
-    prog = [ins(MoveRelative((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), speed_m_s=0.3),
-                limits=Limits(speed_m_s=0.05), on_reached=True)]
+    prog = [
+        ins(
+            MoveRelative((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), speed_m_s=0.3),
+            limits=Limits(speed_m_s=0.05),
+            on_reached=True,
+        )
+    ]
     dec = Decoder(prog)
     dec.begin(sim)
     for _ in range(5000):
@@ -251,8 +274,9 @@ def test_speed_is_capped_by_limits() -> None:
 def test_duration_counts_ticks_from_first_tick() -> None:
     sim = FakeSim()
     out: list[Outcome] = []
-    dec = Decoder([ins(duration_s=0.0305), ins(duration_s=0.01)],
-                  on_instruction=lambda i, o: out.append(o))
+    dec = Decoder(
+        [ins(duration_s=0.0305), ins(duration_s=0.01)], on_instruction=lambda i, o: out.append(o)
+    )
     run(sim, dec)
     assert [o.ticks for o in out] == [30, 10] or [o.ticks for o in out] == [31, 10]
     assert out[0].ended is Ending.DURATION
@@ -290,11 +314,21 @@ def test_reached_waits_for_settle_but_is_bounded() -> None:
 
 def approach_program(travel_m: float = 0.05) -> list[Instruction]:
     return [
-        ins(Approach((0.0, 0.0, -0.1)), kind=Kind.APPROACH, line=1,
-            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=2.0, travel_m=travel_m)),
+        ins(
+            Approach((0.0, 0.0, -0.1)),
+            kind=Kind.APPROACH,
+            line=1,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=2.0, travel_m=travel_m),
+        ),
         ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=1, duration_s=0.1),
-        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=2,
-            F_d=(0, 0, -5.56, 0, 0, 0), duration_s=0.2),
+        ins(
+            spec=FORCE_Z,
+            phase=Phase.FORCE,
+            kind=Kind.FORCE,
+            line=2,
+            F_d=(0, 0, -5.56, 0, 0, 0),
+            duration_s=0.2,
+        ),
     ]
 
 
@@ -357,8 +391,15 @@ def test_settled_force_and_position() -> None:
     sim = FakeSim(table_z=X_HOME[2] - 0.01)
     prog = [
         *approach_program()[:2],
-        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, F_d=(0, 0, -5.56, 0, 0, 0),
-            on_settled=True, timeout_s=2.0, timeout_is_fault=False),
+        ins(
+            spec=FORCE_Z,
+            phase=Phase.FORCE,
+            kind=Kind.FORCE,
+            F_d=(0, 0, -5.56, 0, 0, 0),
+            on_settled=True,
+            timeout_s=2.0,
+            timeout_is_fault=False,
+        ),
     ]
     dec = Decoder(prog)
     run(sim, dec)
@@ -374,8 +415,14 @@ def test_settled_times_out_without_fault_when_asked() -> None:
     sim.tau_f = 1e9  # the force never reaches F_d
     prog = [
         *approach_program()[:2],
-        ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -20.0, 0, 0, 0),
-            on_settled=True, timeout_s=0.3, timeout_is_fault=False),
+        ins(
+            spec=FORCE_Z,
+            phase=Phase.FORCE,
+            F_d=(0, 0, -20.0, 0, 0, 0),
+            on_settled=True,
+            timeout_s=0.3,
+            timeout_is_fault=False,
+        ),
     ]
     dec = Decoder(prog)
     run(sim, dec)
@@ -388,8 +435,13 @@ def test_until_force_and_position() -> None:
     until_f = Condition(Quantity.FORCE, (0, 0, 1, 0, 0, 0), "<", -3.0)
     prog = [
         *approach_program()[:2],
-        ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -5.56, 0, 0, 0),
-            until=(until_f,), timeout_s=1.0),
+        ins(
+            spec=FORCE_Z,
+            phase=Phase.FORCE,
+            F_d=(0, 0, -5.56, 0, 0, 0),
+            until=(until_f,),
+            timeout_s=1.0,
+        ),
     ]
     dec = Decoder(prog)
     run(sim, dec)
@@ -420,8 +472,7 @@ def test_contact_lost_is_a_fault() -> None:
     sim = FakeSim(table_z=X_HOME[2] - 0.01)
     prog = [
         *approach_program()[:2],
-        ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -5.56, 0, 0, 0), duration_s=2.0,
-            line=3),
+        ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -5.56, 0, 0, 0), duration_s=2.0, line=3),
     ]
     dec = Decoder(prog)
     dec.begin(sim)
@@ -437,8 +488,9 @@ def test_contact_lost_is_a_fault() -> None:
                 lifted_at = sim.t_s
     assert e.value.kind == "contact_lost"
     assert lifted_at is not None
-    assert e.value.t_s == pytest.approx(lifted_at + DecoderSettings().contact_lost_window_s,
-                                        abs=3 * T)
+    assert e.value.t_s == pytest.approx(
+        lifted_at + DecoderSettings().contact_lost_window_s, abs=3 * T
+    )
 
 
 def test_callback_and_current_source() -> None:
@@ -467,14 +519,31 @@ def _sim(gap_m: float, rate_hz: float = 1000.0) -> Any:
 
 def _contact_program(speed_m_s: float = 0.02) -> list[Instruction]:
     return [
-        ins(Approach((0.0, 0.0, -speed_m_s)), kind=Kind.APPROACH, line=1,
-            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=1.0, travel_m=0.02)),
+        ins(
+            Approach((0.0, 0.0, -speed_m_s)),
+            kind=Kind.APPROACH,
+            line=1,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=1.0, travel_m=0.02),
+        ),
         ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=1, duration_s=0.1),
-        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=2,
-            F_d=(0, 0, -20 * OZ_N, 0, 0, 0), duration_s=0.25),
-        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=3,
-            F_d=(0, 0, -40 * OZ_N, 0, 0, 0), on_settled=True, timeout_s=0.5,
-            timeout_is_fault=False),
+        ins(
+            spec=FORCE_Z,
+            phase=Phase.FORCE,
+            kind=Kind.FORCE,
+            line=2,
+            F_d=(0, 0, -20 * OZ_N, 0, 0, 0),
+            duration_s=0.25,
+        ),
+        ins(
+            spec=FORCE_Z,
+            phase=Phase.FORCE,
+            kind=Kind.FORCE,
+            line=3,
+            F_d=(0, 0, -40 * OZ_N, 0, 0, 0),
+            on_settled=True,
+            timeout_s=0.5,
+            timeout_is_fault=False,
+        ),
     ]
 
 
@@ -587,8 +656,14 @@ def test_sim_contact_lost_when_force_pulls_away() -> None:
     sim = _sim(gap_m=0.003)
     prog = [
         *_contact_program()[:2],
-        ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=5,
-            F_d=(0, 0, +3.0, 0, 0, 0), duration_s=1.0),
+        ins(
+            spec=FORCE_Z,
+            phase=Phase.FORCE,
+            kind=Kind.FORCE,
+            line=5,
+            F_d=(0, 0, +3.0, 0, 0, 0),
+            duration_s=1.0,
+        ),
     ]
     dec = Decoder(prog)
     res = sim.run(dec, max_time_s=3.0)

@@ -55,8 +55,7 @@ def mj() -> tuple[mujoco.MjModel, mujoco.MjData]:
 def random_states(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     rng = np.random.default_rng(seed)
     return [
-        (rng.uniform(JOINT_LOWER_RAD, JOINT_UPPER_RAD), rng.uniform(-2.0, 2.0, 6))
-        for _ in range(n)
+        (rng.uniform(JOINT_LOWER_RAD, JOINT_UPPER_RAD), rng.uniform(-2.0, 2.0, 6)) for _ in range(n)
     ]
 
 
@@ -121,11 +120,13 @@ class _Delta:
         self.model = published.model.copy()
         self.model.gravity = pin.Motion.Zero()
         self.data = self.model.createData()
-        self.dpi = np.concatenate([
-            published.model.inertias[i].toDynamicParameters()
-            - plant.model.inertias[i].toDynamicParameters()
-            for i in range(1, 7)
-        ])
+        self.dpi = np.concatenate(
+            [
+                published.model.inertias[i].toDynamicParameters()
+                - plant.model.inertias[i].toDynamicParameters()
+                for i in range(1, 7)
+            ]
+        )
 
     def tau(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, qd, qdd)
@@ -174,8 +175,9 @@ def test_tool_payload_matches_the_plant(finger: RobotModel, wrist: RobotModel) -
             np.testing.assert_allclose(ctrl.mass_matrix(q), A[:6, :6], rtol=0, atol=1e-9)
             x, R = ctrl.pose(q)
             np.testing.assert_allclose(x, d.site_xpos[m.site("tool_tip").id], atol=1e-12)
-            np.testing.assert_allclose(R, d.site_xmat[m.site("tool_tip").id].reshape(3, 3),
-                                       atol=1e-12)
+            np.testing.assert_allclose(
+                R, d.site_xmat[m.site("tool_tip").id].reshape(3, 3), atol=1e-12
+            )
 
 
 # -- derivatives -------------------------------------------------------------------------
@@ -259,8 +261,9 @@ def test_B_C_reproduce_b_tilde(wrist: RobotModel) -> None:
     for q, qd in random_states(8, seed=7):
         B, C = wrist.B_C(q)
         bt = wrist.b_tilde(q, qd)
-        np.testing.assert_allclose(B @ pair_products(qd) + C @ qd**2, bt, rtol=0,
-                                   atol=1e-9 * max(1.0, np.abs(bt).max()))
+        np.testing.assert_allclose(
+            B @ pair_products(qd) + C @ qd**2, bt, rtol=0, atol=1e-9 * max(1.0, np.abs(bt).max())
+        )
         Bp, Cp = wrist.B_C_polarisation(q)
         np.testing.assert_allclose(B, Bp, rtol=0, atol=1e-9 * max(1.0, np.abs(B).max()))
         np.testing.assert_allclose(C, Cp, rtol=0, atol=1e-9 * max(1.0, np.abs(C).max()))
@@ -278,8 +281,12 @@ def test_update_fills_everything_in_place(wrist: RobotModel) -> None:
     arrays = [c.q, c.x, c.R, c.J, c.J_T, c.A, c.Lambda, c.g, c.B, c.C]
     for q, _ in random_states(3, seed=9):
         wrist.update(q, c)
-        assert all(a is b for a, b in zip(arrays, [c.q, c.x, c.R, c.J, c.J_T, c.A, c.Lambda,
-                                                    c.g, c.B, c.C], strict=True))
+        assert all(
+            a is b
+            for a, b in zip(
+                arrays, [c.q, c.x, c.R, c.J, c.J_T, c.A, c.Lambda, c.g, c.B, c.C], strict=True
+            )
+        )
         x, R = wrist.pose(q)
         B, C = wrist.B_C(q)
         np.testing.assert_allclose(c.q, q)

@@ -79,18 +79,21 @@ def test_bare_arm_loads_alone_with_dh_kinematics() -> None:
     assert (m.nq, m.nv, m.nu) == (6, 6, 6)
     # Corke's fkine(qz) for the wrist centre o6 is (0.4521, −0.15005, 0.4318); plus d1.
     mujoco.mj_kinematics(m, d)
-    np.testing.assert_allclose(d.xpos[m.body("link6").id], [0.4521, -0.15005, 0.4318 + 0.67183],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        d.xpos[m.body("link6").id], [0.4521, -0.15005, 0.4318 + 0.67183], atol=1e-12
+    )
     # qr: arm straight up; o6 at (0.0203, −0.15005, d1 + a2 + d4).
     d.qpos[:] = [0, math.pi / 2, -math.pi / 2, 0, 0, 0]
     mujoco.mj_kinematics(m, d)
-    np.testing.assert_allclose(d.xpos[m.body("link6").id],
-                               [0.0203, -0.15005, 0.67183 + 0.4318 + 0.4318], atol=1e-12)
+    np.testing.assert_allclose(
+        d.xpos[m.body("link6").id], [0.0203, -0.15005, 0.67183 + 0.4318 + 0.4318], atol=1e-12
+    )
     # Home: flange pointing down.
     d.qpos[:] = Q_HOME_RAD
     mujoco.mj_kinematics(m, d)
-    np.testing.assert_allclose(d.site_xmat[m.site("flange").id].reshape(3, 3)[:, 2], [0, 0, -1],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        d.site_xmat[m.site("flange").id].reshape(3, 3)[:, 2], [0, 0, -1], atol=1e-12
+    )
     # Visual geometry never collides: only the tool (added by Plant) can touch.
     assert not np.any(m.geom_contype) and not np.any(m.geom_conaffinity)
 
@@ -127,8 +130,9 @@ def test_bad_config_is_a_cosmos_error() -> None:
 
 def test_friction_switch() -> None:
     on, off = Plant(PlantConfig(friction=True)), Plant(PlantConfig(friction=False))
-    np.testing.assert_allclose(on.model.dof_damping[:6], [5.802, 9.497, 3.980, 0.4116, 0.4273,
-                                                          0.2158])
+    np.testing.assert_allclose(
+        on.model.dof_damping[:6], [5.802, 9.497, 3.980, 0.4116, 0.4273, 0.2158]
+    )
     assert np.all(on.model.dof_frictionloss[:6] > 0)
     assert not np.any(off.model.dof_damping[:6]) and not np.any(off.model.dof_frictionloss[:6])
 
@@ -166,8 +170,9 @@ def test_state_views_and_reset(finger_nf: Plant) -> None:
 
 
 @pytest.mark.parametrize("sensor", [Sensor.FINGER, Sensor.WRIST])
-def test_static_press_deflects_by_F_over_k_e(sensor: Sensor, finger_nf: Plant,
-                                             wrist_nf: Plant) -> None:
+def test_static_press_deflects_by_F_over_k_e(
+    sensor: Sensor, finger_nf: Plant, wrist_nf: Plant
+) -> None:
     p = finger_nf if sensor is Sensor.FINGER else wrist_nf
     free = free_slide_at_home(p)
     for F in (20 * OZ_N, 40 * OZ_N):
@@ -207,8 +212,11 @@ def test_reading_is_tared_and_quantised(sensor: Sensor) -> None:
     r = p.sensed_force().copy()
     counts = r[:3] / p.sensor.resolution_N
     np.testing.assert_allclose(counts, np.round(counts), atol=1e-9)
-    np.testing.assert_allclose(r[3:] / p.sensor.torque_resolution_Nm,
-                               np.round(r[3:] / p.sensor.torque_resolution_Nm), atol=1e-9)
+    np.testing.assert_allclose(
+        r[3:] / p.sensor.torque_resolution_Nm,
+        np.round(r[3:] / p.sensor.torque_resolution_Nm),
+        atol=1e-9,
+    )
     assert r[2] < 0
     assert r[2] == pytest.approx(p.contact_force()[2], abs=p.sensor.resolution_N)
 
@@ -220,8 +228,10 @@ def test_reading_saturates_at_the_range(sensor: Sensor) -> None:
     press(p, F, steps=3000)
     assert p.contact_force()[2] == pytest.approx(-F, rel=1e-2)
     assert p.sensed_force()[2] == pytest.approx(-p.sensor.range_N, abs=p.sensor.resolution_N)
-    assert np.all(np.abs(p.sensed_force()) <= np.array([p.sensor.range_N] * 3
-                                                       + [p.sensor.torque_range_Nm] * 3) + 1e-12)
+    assert np.all(
+        np.abs(p.sensed_force())
+        <= np.array([p.sensor.range_N] * 3 + [p.sensor.torque_range_Nm] * 3) + 1e-12
+    )
 
 
 def test_published_resolutions_and_ranges(finger_nf: Plant, wrist_nf: Plant) -> None:

@@ -59,8 +59,8 @@ def run_scripted(
 
 @pytest.fixture(scope="module")
 def figure5() -> tuple[Simulation, ScriptedDriver, RunResult]:
-    """The paper's experiment at the default rates (1 kHz / 100 Hz), friction on."""
-    return run_scripted(contact_segments())
+    """The paper's experiment at the default rates (500 Hz / 100 Hz), friction on."""
+    return run_scripted(contact_segments(step_s=0.5))
 
 
 # --- motion ------------------------------------------------------------------------
@@ -70,7 +70,7 @@ def test_hold_under_gravity_does_not_drift() -> None:
     sim = Simulation()
     x0 = sim.servo.x_slow.copy()
     res = sim.hold(0.5)
-    assert res.status == "done" and res.ticks == 500
+    assert res.status == "done" and res.ticks == round(0.5 / sim.servo_period_s)
     assert np.max(np.abs(sim.trace.array()[:, 1:4] - x0)) < 1e-6
     assert np.max(np.abs(sim.trace["vz"])) < 1e-5
 
@@ -108,7 +108,7 @@ def test_figure5_force_steps_at_default_rates(
     assert driver.contact_t_s is not None
     steps = metrics.trace_force_steps(sim.trace)
     assert [round(s.setpoint_N / OZ) for s in steps] == [-20, -40, -20]
-    for s in steps[1:]:  # the two steps between set-points (measured 4.7 ms, 0.13 oz, 11 %)
+    for s in steps[1:]:  # the two steps between set-points (measured 4.4 ms, 0.14 oz, 12 %)
         assert s.rise_time_s is not None and s.rise_time_s < 7e-3
         assert s.overshoot_pct < 25.0
     for s in steps:
@@ -123,8 +123,8 @@ def test_position_axes_stay_put_while_z_is_force_controlled(
     a = sim.trace.array()
     x0 = a[0, 1:4]  # the approach's x, y set-point is where it started
     force = a[:, 22] == 2
-    # measured: x within 0.14 mm (the steps kick it through the table friction), y 0.2 µm
-    assert np.max(np.abs(a[force, 1] - x0[0])) < 3e-4
+    # measured: x within 0.2 mm (the steps kick it through the table friction), y 0.2 µm
+    assert np.max(np.abs(a[force, 1] - x0[0])) < 4e-4
     assert abs(a[-1, 1] - x0[0]) < 1e-4
     assert np.max(np.abs(a[force, 2] - x0[1])) < 1e-5
     rpy = np.unwrap(a[force, 4:7], axis=0)
@@ -152,7 +152,7 @@ def test_rotated_force_frame_presses_along_its_axis() -> None:
 
 def test_impact_transition_changes_the_impact() -> None:
     """Eq. 24 (pure damping) lets the impact peak go higher than the force law does
-    (measured: sensor-clipped 23.6 N with it, 9.3 N without); no bounce either way."""
+    (measured at 500 Hz: sensor-clipped 24.5 N with it, 13.6 N without); no bounce."""
     peaks, bounces = {}, {}
     for impact in (True, False):
         segs = contact_segments(impact_s=0.1 if impact else None, steps_oz=(-20.0,), step_s=0.15)
@@ -160,7 +160,7 @@ def test_impact_transition_changes_the_impact() -> None:
         assert res.status == "done"
         peaks[impact] = metrics.impact_peak_N(sim.trace["t"], sim.trace["fz"])
         bounces[impact] = metrics.bounces(sim.trace["fz"], sim.trace["phase"])
-    assert peaks[True] > 1.5 * peaks[False]
+    assert peaks[True] > 1.3 * peaks[False]
     assert bounces == {True: 0, False: 0}
 
 
@@ -168,7 +168,7 @@ def test_projected_and_full_damping_differ_at_impact() -> None:
     """Friction off, impact phase only: with the projected damping (eq. 22's meaning)
     nothing but damping acts on z, so the contact force decays towards zero; the
     full −K_v Λ ẋ also turns the sideways velocity at impact into z force (measured
-    −0.04 N vs −2.1 N at the end of 0.1 s)."""
+    −0.08 N vs −2.2 N at the end of 0.1 s)."""
     end_force = {}
     for damping in ("projected", "full"):
         sim, _, _ = run_scripted(
@@ -230,10 +230,11 @@ def test_persistent_simulation_continues_time() -> None:
     r1 = sim.hold(0.1)
     r2 = sim.hold(0.1)
     assert r1.t_end_s == pytest.approx(0.1) and r2.t_end_s == pytest.approx(0.2)
-    assert r2.trace_start == 100 and len(sim.trace) == 200
+    n = round(0.1 / sim.servo_period_s)
+    assert r2.trace_start == n and len(sim.trace) == 2 * n
     assert np.all(np.diff(sim.trace["t"]) > 0)
     r3 = sim.run(ScriptedDriver([Segment(1.0)]), max_time_s=0.05)
-    assert r3.status == "time_limit" and r3.ticks == 50
+    assert r3.status == "time_limit" and r3.ticks == n // 2
 
 
 def test_rates_must_fit_the_physics_step() -> None:
@@ -273,7 +274,7 @@ def test_saturation_faults() -> None:
     g = Gains(kp_pos=1e5, kv_pos=3000.0)
     _, _, res = run_scripted([Segment(0.3, step_m=(0.0, 0.0, 0.02), gains=g)])
     assert res.fault is not None and res.fault.kind == "saturation"
-    assert res.fault.t_s is not None and 0.04 <= res.fault.t_s < 0.1
+    assert res.fault.t_s is not None and 0.035 <= res.fault.t_s < 0.1
 
 
 def test_singularity_and_joint_limit_fault_on_the_first_slow_update() -> None:
@@ -309,14 +310,14 @@ def test_interrupt_ends_in_a_safe_stop() -> None:
     res = sim.run(_Raising(KeyboardInterrupt(), 50))
     assert res.status == "interrupted" and res.fault is not None
     assert res.fault.kind == "interrupted"
-    assert len(sim.trace) == 49 + 300
+    assert len(sim.trace) == 49 + round(0.3 / sim.servo_period_s)  # and the settle
 
 
 def test_driver_fault_is_returned_not_raised() -> None:
     sim = Simulation()
     res = sim.run(_Raising(Fault("no_contact", "no contact within 20 mm"), 10))
     assert res.status == "fault" and res.fault is not None and res.fault.kind == "no_contact"
-    assert res.fault.t_s == pytest.approx(9e-3)
+    assert res.fault.t_s == pytest.approx(9 * sim.servo_period_s)
     assert sim.hold(0.05).ok  # the arm is still alive
 
 
@@ -332,8 +333,16 @@ def test_resolve_gains_uses_this_sim_and_overrides() -> None:
 
 @pytest.mark.parametrize(
     ("rate", "latency", "sse_oz"),
-    # measured on 0.3 s steps: 0.08, 15.6 (stuck by friction), 0.29, 0.29 oz
-    [(200.0, 0, 2.4), (200.0, 1, None), (1000.0, 0, 0.45), (1000.0, 1, 0.45)],
+    # measured on 0.3 s steps: 0.08, 15.6 (stuck by friction), 0.29, 0.29 oz at 200 Hz
+    # and 1 kHz; the default 500 Hz below
+    [
+        (200.0, 0, 2.4),
+        (200.0, 1, None),
+        (500.0, 0, 0.45),
+        (500.0, 1, 0.45),
+        (1000.0, 0, 0.45),
+        (1000.0, 1, 0.45),
+    ],
 )
 def test_default_gains_are_stable_across_rates_and_latency(
     rate: float, latency: int, sse_oz: float | None

@@ -134,8 +134,16 @@ def test_cartesian_line_and_slerp() -> None:
     p0, p1 = np.array([0.4, 0.1, 0.3]), np.array([0.5, -0.05, 0.25])
     R0 = _down()
     R1 = rotvec_to_matrix(np.array([0.0, 0.0, 0.6])) @ R0
-    tr = CartesianTrajectory(p0, R0, p1, R1, speed_m_s=0.1, accel_m_s2=0.5,
-                             angular_speed_rad_s=0.5, angular_accel_rad_s2=2.0)
+    tr = CartesianTrajectory(
+        p0,
+        R0,
+        p1,
+        R1,
+        speed_m_s=0.1,
+        accel_m_s2=0.5,
+        angular_speed_rad_s=0.5,
+        angular_accel_rad_s2=2.0,
+    )
     x, R, v, a = np.zeros(3), np.zeros((3, 3)), np.zeros(6), np.zeros(6)
     ts = np.arange(0.0, tr.duration_s + 0.01, 1e-3)
     xs, Rs, vs, as_ = [], [], [], []

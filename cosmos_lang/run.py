@@ -1,0 +1,458 @@
+"""`cosmos run FILE`: run a task script on the simulated PUMA 560 and show what happened.
+
+Output: a transient progress bar in simulated time (only on a terminal), one line
+per statement as it ends (line, text, how it ended, key figures), then the
+summary table. Nothing is written unless asked (``--trace``, ``--summary-json``,
+``--plot``, ``--video``). Exit codes: 0 fine; 1 the user's error (the script does
+not compile, a run-time fault — after the safe stop — or an output that cannot
+be written); 2 bad usage. See docs/run.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from runtime.errors import CosmosError
+from runtime.instructions import Instruction, Kind, Sensor
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from cosmos_lang.session import ExecResult, Session, StatementResult
+    from cosmos_lang.summary import RunSummary
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+
+PROGRESS_EVERY_S = 0.005
+"""Simulated time between progress-bar updates (the bar itself redraws at 10 Hz)."""
+VIEWER_EVERY_S = 1.0 / 60.0
+PLAIN_WIDTH = 120
+
+
+class UsageError(CosmosError):
+    """Options that make no sense together or out of range (exit 2)."""
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return v
+
+
+def _rate(text: str) -> float:
+    return _positive_float(text[:-2] if text.lower().endswith("hz") else text)
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of `cosmos run` (docs/run.md)."""
+    p.add_argument("file", help="the task script (.cos)")
+    out = p.add_argument_group("outputs (nothing is written unless asked)")
+    out.add_argument("--trace", metavar="OUT.csv",
+                     help="every servo tick as CSV (SI, base frame)")
+    out.add_argument("--summary-json", metavar="OUT.json",
+                     help="the summary's figures and the plant's parameters as JSON")
+    out.add_argument("--plot", metavar="OUT.png",
+                     help="a Figure 5-style plot of sensed and desired force")
+    out.add_argument("--video", metavar="OUT.mp4",
+                     help="render the run offscreen to an mp4 (headless: MUJOCO_GL=egl)")
+    out.add_argument("--view", action="store_true",
+                     help="watch in the MuJoCo viewer (needs a display; implies --realtime)")
+    out.add_argument("-q", "--quiet", action="store_true",
+                     help="no per-statement lines (the summary still prints)")
+    sim = p.add_argument_group("simulation (override the script's settings)")
+    sim.add_argument("--servo-rate", type=_rate, metavar="HZ",
+                     help="servo (fast level) rate, Hz (default: the script's, else 1000)")
+    sim.add_argument("--dynamics-rate", type=_rate, metavar="HZ",
+                     help="dynamics (slow level) rate, Hz (default: the script's, else 100)")
+    sim.add_argument("--sensor", choices=[s.value for s in Sensor],
+                     help="force sensor (default: the script's, else finger)")
+    sim.add_argument("--friction", choices=["on", "off"], default="on",
+                     help="joint friction in the plant (default on)")
+    sim.add_argument("--seed", type=_nonnegative_int, default=0,
+                     help="seed of the sensor noise (default 0)")
+    sim.add_argument("--noise", type=float, default=None, metavar="N",
+                     help="standard deviation of the sensor noise, N (default 0)")
+    sim.add_argument("--k-sensor", type=_positive_float, default=None, metavar="N/m",
+                     help="sensor stiffness (default: the sensor's)")
+    sim.add_argument("--k-env", type=_positive_float, default=None, metavar="N/m",
+                     help="table stiffness (default 1e6)")
+    sim.add_argument("--latency", type=_nonnegative_int, default=0, metavar="N",
+                     help="computation latency in whole servo periods (default 0)")
+    sim.add_argument("--realtime", action="store_true",
+                     help="pace the simulation to the wall clock")
+    sim.add_argument("--max-time", type=_positive_float, default=None, metavar="S",
+                     help="stop after this much simulated time (a safety net)")
+
+
+def _options(args: argparse.Namespace) -> Any:
+    from cosmos_lang.session import SessionOptions
+
+    if args.noise is not None and not (math.isfinite(args.noise) and args.noise >= 0):
+        raise UsageError(f"--noise must be >= 0 N, got {args.noise}")
+    return SessionOptions(
+        servo_rate_hz=args.servo_rate,
+        dynamics_rate_hz=args.dynamics_rate,
+        sensor=Sensor(args.sensor) if args.sensor else None,
+        friction=args.friction == "on",
+        seed=args.seed,
+        latency_periods=args.latency,
+        realtime=bool(args.realtime or args.view),
+        k_sensor_N_m=args.k_sensor,
+        k_env_N_m=args.k_env,
+        noise_N=args.noise,
+        max_time_s=args.max_time,
+    )
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Every output's folder must exist before anything runs (a typo should not cost a run)."""
+    for opt in ("trace", "summary_json", "plot", "video"):
+        path = getattr(args, opt)
+        if path is None:
+            continue
+        folder = Path(path).resolve().parent
+        if not folder.is_dir():
+            raise UsageError(f"--{opt.replace('_', '-')} {path}: no such folder {folder}")
+
+
+def _console(stream: Any) -> Console:
+    from rich.console import Console
+
+    c = Console(file=stream, highlight=False, no_color="NO_COLOR" in os.environ)
+    if not c.is_terminal:
+        c.width = max(c.width, PLAIN_WIDTH)  # logs and pipes: room for the whole table
+    return c
+
+
+# --- statement lines ------------------------------------------------------------------
+
+
+def _fmt_force(v_N: float, unit: tuple[str, float]) -> str:
+    name, size = unit
+    return f"{v_N / size:.2f} {name}" if name != "N" else f"{v_N:.2f} N"
+
+
+def statement_figures(st: StatementResult, instr: Instruction | None,
+                      force_unit: tuple[str, float], length_unit: tuple[str, float]) -> str:
+    """The key figures of one finished statement, in the script's units."""
+    from cosmos_lang.summary import force_axis
+
+    import numpy as np
+
+    if st.ended in ("fault", "interrupted"):
+        return f"at t = {st.end_s:.3f} s"
+    parts = [f"{st.duration_s * 1e3:.0f} ms" if st.duration_s < 1 else f"{st.duration_s:.2f} s"]
+    F = np.asarray(st.force_end_N[:3])
+    lname, lsize = length_unit
+    if instr is not None and instr.kind is Kind.APPROACH and st.travel_m is not None:
+        parts.append(f"travel {st.travel_m / lsize:.3g} {lname}")
+        parts.append(f"contact at t = {st.end_s:.3f} s")
+    elif instr is not None and float(np.linalg.norm(instr.force_desired[:3])) > 0:
+        u = force_axis(np.asarray(instr.force_desired))
+        parts.append(f"F = {_fmt_force(float(F @ u), force_unit)} "
+                     f"(desired {_fmt_force(float(np.asarray(instr.force_desired[:3]) @ u), force_unit)})")
+    elif instr is not None and instr.kind is Kind.IMPACT:
+        parts.append(f"peak {_fmt_force(st.peak_force_N, force_unit)}")
+    if instr is not None and instr.kind in (Kind.MOVE, Kind.HOME, Kind.MOVE_JOINTS):
+        parts.append(f"error {st.pose_error_m * 1e3:.2f} mm")
+    return ", ".join(parts)
+
+
+class _Display:
+    """The progress bar (terminal only) and the statement lines."""
+
+    def __init__(self, console: Console, program: Any, quiet: bool) -> None:
+        self.console = console
+        self.program = program
+        self.quiet = quiet
+        self.live = console.is_terminal and not console.is_dumb_terminal
+        self._progress: Any = None
+        self._task: Any = None
+        self._next_update_s = 0.0
+        self._lines = {i.source.line: i.source.text.strip() for i in program.instructions}
+        self.total_s = estimate_duration_s(program.instructions)
+
+    def __enter__(self) -> _Display:
+        if self.live:
+            from rich.progress import BarColumn, Progress, TextColumn
+
+            self._progress = Progress(
+                TextColumn("[bold]t = {task.completed:6.3f} s"),
+                BarColumn(),
+                TextColumn("{task.description}"),
+                console=self.console, transient=True,
+            )
+            self._progress.start()
+            self._task = self._progress.add_task("", total=max(self.total_s, 1e-3))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._progress is not None:
+            self._progress.stop()
+
+    def tick(self, sim: Any) -> None:
+        t = float(sim.t_s)
+        if self._progress is None or t < self._next_update_s:
+            return
+        self._next_update_s = t + PROGRESS_EVERY_S
+        line = int(sim.line) if getattr(sim, "line", 0) else 0
+        src = getattr(sim, "_driver_source", None)
+        if src is not None:
+            line = src.line
+        text = self._lines.get(line, "")
+        self._progress.update(self._task, completed=t,
+                              total=max(self.total_s, t),
+                              description=f"line {line}: {text}" if line else "")
+
+    def statement(self, st: StatementResult, session: Session) -> None:
+        if self.quiet:
+            return
+        from rich.text import Text
+
+        instr = (self.program.instructions[st.index]
+                 if 0 <= st.index < len(self.program.instructions) else None)
+        style = {"fault": "bold red", "interrupted": "bold yellow"}.get(st.ended, "green")
+        row = Text()
+        row.append(f"{st.source.line:4d}  ", style="dim")
+        row.append(f"{st.source.text.strip()[:40]:<40}  ")
+        row.append(f"{st.kind.value:<9}", style="dim")
+        row.append(f"{st.ended:<9}", style=style)
+        row.append(statement_figures(st, instr, session.force_unit, session.length_unit))
+        self.console.print(row, overflow="ellipsis", no_wrap=True, crop=True)
+
+
+def estimate_duration_s(instructions: tuple[Instruction, ...] | list[Instruction]) -> float:
+    """A rough simulated duration for the progress bar's length."""
+    from runtime.instructions import Approach, MoveAbsolute, MoveJoints, MoveRelative
+
+    total = 0.0
+    for ins in instructions:
+        term, m = ins.termination, ins.motion
+        t = 0.0
+        if isinstance(m, MoveRelative):
+            dist = math.dist((0.0, 0.0, 0.0), m.delta[:3])
+            t = m.duration_s or (dist / m.speed_m_s if m.speed_m_s else dist / 0.05) + 0.2
+        elif isinstance(m, MoveAbsolute | MoveJoints):
+            t = (m.duration_s or 1.0) + 0.2
+        elif isinstance(m, Approach):
+            t = 0.25
+        if term.duration_s is not None:
+            t = max(t, term.duration_s)
+        elif term.timeout_s is not None and t == 0.0:
+            t = min(term.timeout_s, 0.5)
+        total += t if t > 0 else 0.1
+    return total
+
+
+# --- outputs ---------------------------------------------------------------------------
+
+
+def write_plot(path: str, session: Session, result: ExecResult, title: str) -> None:
+    """The Figure 5-style plot of a run (force along the main force axis)."""
+    import numpy as np
+
+    from cosmos_lang.summary import axis_words, force_axis
+    from runtime.plot import Boundary, save_force_plot
+
+    tr = session.trace
+    a, b = result.trace_start, result.trace_end
+    t = tr.column("t", a)[: b - a]
+    F = np.stack([tr.column(c, a)[: b - a] for c in ("fx", "fy", "fz")], axis=1)
+    Fd = np.stack([tr.column(c, a)[: b - a] for c in ("fx_d", "fy_d", "fz_d")], axis=1)
+    X = np.stack([tr.column(c, a)[: b - a] for c in ("x", "y", "z")], axis=1)
+    u = np.array([0.0, 0.0, 1.0])
+    for ins in result.instructions:
+        if float(np.linalg.norm(ins.force_desired[:3])) > 0:
+            u = force_axis(np.asarray(ins.force_desired))
+            break
+    name = axis_words(u)
+    label = f"F_{name}" if len(name) == 1 else "F along " + name
+    seen: set[float] = set()
+    bounds = []
+    for st in result.statements:
+        if st.start_s not in seen:
+            seen.add(st.start_s)
+            bounds.append(Boundary(st.start_s, st.source.line))
+    save_force_plot(
+        path, t, F @ u, Fd @ u, tr.column("phase", a)[: b - a],
+        unit=session.force_unit, boundaries=bounds, title=title, axis_label=label,
+        position_mm=(X - X[0]) @ u * 1e3 if len(X) else None,
+    )
+
+
+def _write_outputs(args: argparse.Namespace, session: Session, result: ExecResult,
+                   summary: RunSummary, err: Console) -> bool:
+    ok = True
+    if args.trace:
+        try:
+            session.trace.to_csv(args.trace, result.trace_start)
+        except OSError as e:
+            err.print(f"cannot write the trace {args.trace}: {e}", style="red", markup=False)
+            ok = False
+    if args.summary_json:
+        try:
+            Path(args.summary_json).write_text(
+                json.dumps(summary.to_dict(), indent=2) + "\n", encoding="utf-8")
+        except OSError as e:
+            err.print(f"cannot write {args.summary_json}: {e}", style="red", markup=False)
+            ok = False
+    if args.plot:
+        try:
+            write_plot(args.plot, session, result, title=f"{Path(args.file).name}: contact force")
+        except CosmosError as e:
+            err.print(str(e), style="red", markup=False)
+            ok = False
+    return ok
+
+
+# --- main ------------------------------------------------------------------------------
+
+
+def main(args: argparse.Namespace) -> int:
+    """`cosmos run` with parsed ``args`` (see ``add_arguments``); returns the exit code."""
+    out, err = _console(sys.stdout), _console(sys.stderr)
+    try:
+        _check_outputs(args)
+        options = _options(args)
+    except UsageError as e:
+        err.print(f"cosmos run: {e}", markup=False)
+        return EXIT_USAGE
+    if args.video:
+        from runtime.video import VideoError, choose_gl_backend
+
+        try:
+            choose_gl_backend()  # before anything imports mujoco
+        except VideoError as e:
+            err.print(f"cosmos run: {e}", style="red", markup=False)
+            return EXIT_ERROR
+
+    from cosmos_lang.compiler import Compiler
+    from cosmos_lang.errors import LanguageError, SourceFileError, error, render_all
+
+    color = err.is_terminal and "NO_COLOR" not in os.environ
+    try:
+        try:
+            text = Path(args.file).read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise SourceFileError([error(f"no such file: {args.file}", None)]) from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise SourceFileError([error(f"cannot read {args.file}: {e}", None)]) from None
+        compiler = Compiler(args.file)
+        compiler.compile(text)
+        program = compiler.program()
+    except LanguageError as e:
+        print(render_all(e.diagnostics, color), file=sys.stderr)
+        return EXIT_ERROR
+    if compiler.diagnostics:
+        print(render_all(compiler.diagnostics, color), file=sys.stderr)
+
+    from cosmos_lang.session import Session
+
+    session = Session(options, file=args.file)
+    session.compiler = compiler  # the program's own state (units, modes) stays with it
+    try:
+        session.simulation  # noqa: B018 - build it now: bad rates fail before anything runs
+    except CosmosError as e:
+        usage = any(getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate",
+                                                          "k_sensor", "k_env"))
+        err.print(f"cosmos run: {e}", style="red", markup=False)
+        return EXIT_USAGE if usage else EXIT_ERROR
+    return _run(args, session, program, out, err)
+
+
+def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
+         err: Console) -> int:
+    from cosmos_lang.summary import render_table, summarize
+
+    sim = session.simulation
+    display = _Display(out, program, args.quiet)
+    recorder: Any = None
+    viewer: Any = None
+    if args.video:
+        from runtime.video import VideoError, VideoRecorder
+
+        try:
+            recorder = VideoRecorder(args.video, sim.plant)
+        except VideoError as e:
+            err.print(f"cosmos run: {e}", style="red", markup=False)
+            return EXIT_ERROR
+    if args.view:
+        from runtime.video import VideoError, Viewer
+
+        try:
+            viewer = Viewer(sim.plant.model, sim.plant.data)
+        except VideoError as e:
+            err.print(f"cosmos run: cannot show the viewer: {e}", style="yellow", markup=False)
+
+    next_view = [0.0]
+
+    def on_tick(s: Any) -> None:
+        display.tick(s)
+        if recorder is not None:
+            recorder.capture(float(s.t_s))
+        if viewer is not None and float(s.t_s) >= next_view[0]:
+            next_view[0] = float(s.t_s) + VIEWER_EVERY_S
+            viewer.sync()
+
+    if not args.quiet:
+        out.print(f"[bold]{args.file}[/bold]: {len(program.instructions)} instructions, "
+                  f"{_setup_words(session)}", highlight=False)
+    try:
+        with display:
+            result = session.execute(
+                program, on_statement=lambda st: display.statement(st, session), on_tick=on_tick
+            )
+    finally:
+        if recorder is not None:
+            recorder.close()
+        if viewer is not None:
+            viewer.close()
+    for note in result.notes:
+        err.print(note, style="yellow", markup=False)
+    summary = summarize(session, result)
+    out.print(render_table(summary))
+    code = EXIT_OK
+    if result.fault is not None:
+        err.print(str(result.fault), style="bold red", markup=False, highlight=False)
+        err.print("the arm was stopped safely (position control, backed off any surface)",
+                  style="dim", markup=False)
+        code = EXIT_ERROR
+    if not _write_outputs(args, session, result, summary, err):
+        code = EXIT_ERROR
+    if recorder is not None and not args.quiet:
+        out.print(f"video: {args.video} ({recorder.frames} frames)", style="dim", markup=False)
+    return code
+
+
+def _setup_words(session: Session) -> str:
+    cfg = session.simulation.config
+    pc = cfg.plant
+    return (f"sensor {pc.sensor.value}, servo {cfg.servo_rate_hz:g} Hz, dynamics "
+            f"{cfg.dynamics_rate_hz:g} Hz, friction {'on' if pc.friction else 'off'}"
+            + (f", latency {cfg.latency_periods}" if cfg.latency_periods else ""))
+
+
+if __name__ == "__main__":  # python3 -m cosmos_lang.run FILE ... (the same as `cosmos run`)
+    _p = argparse.ArgumentParser(prog="cosmos run")
+    add_arguments(_p)
+    sys.exit(main(_p.parse_args()))

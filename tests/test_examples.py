@@ -1,0 +1,177 @@
+"""End-to-end: every script in examples/ runs on the simulated arm with the outcome it should have.
+
+Each example runs once (module-scoped fixture) at its own rates through the same
+Session ``cosmos run`` uses. A script that must fail says so in a comment,
+``# expect: fault KIND``; the test reads it.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosmos_lang.compiler import Compiler
+from cosmos_lang.session import ExecResult, Session, SessionOptions
+from cosmos_lang.summary import RunSummary, summarize
+from runtime.instructions import Kind, Phase, Program
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted((ROOT / "examples").glob("*.cos"))
+OZ_N = 0.27801385
+INCH_M = 0.0254
+EXPECT = re.compile(r"^\s*#\s*expect:\s*fault\s+(\w+)", re.MULTILINE)
+
+
+@dataclass
+class Run:
+    path: Path
+    program: Program
+    session: Session
+    result: ExecResult
+    summary: RunSummary
+    expect_fault: str | None
+
+    def rows(self, start_s: float, end_s: float) -> dict[str, np.ndarray]:
+        tr = self.session.trace
+        t = tr["t"]
+        sel = (t >= start_s - 1e-9) & (t < end_s - 1e-9)
+        return {c: tr[c][sel] for c in ("t", "x", "y", "z", "fx", "fy", "fz", "phase")}
+
+
+_RUNS: dict[str, Run] = {}
+
+
+def run_example(path: Path) -> Run:
+    if path.name not in _RUNS:
+        text = path.read_text(encoding="utf-8")
+        compiler = Compiler(str(path))
+        compiler.compile(text)
+        program = compiler.program()
+        session = Session(SessionOptions(max_time_s=30.0), file=str(path))
+        result = session.execute(program, handle_sigint=False)
+        m = EXPECT.search(text)
+        _RUNS[path.name] = Run(path, program, session, result, summarize(session, result),
+                               m.group(1) if m else None)
+    return _RUNS[path.name]
+
+
+@pytest.fixture(scope="module", params=EXAMPLES, ids=[p.name for p in EXAMPLES])
+def run(request: pytest.FixtureRequest) -> Run:
+    return run_example(request.param)
+
+
+def by_name(name: str) -> Run:
+    path = ROOT / "examples" / name
+    if not path.exists():
+        pytest.skip(f"{name} is not in examples/")
+    return run_example(path)
+
+
+def test_there_are_examples() -> None:
+    names = {p.name for p in EXAMPLES}
+    assert {"figure5.cos", "figure6.cos"} <= names
+    assert len(names) >= 8
+
+
+def test_ends_as_expected(run: Run) -> None:
+    if run.expect_fault is None:
+        assert run.result.fault is None, str(run.result.fault)
+        # every instruction ran to its end
+        assert len(run.result.statements) == len(run.program.instructions)
+    else:
+        f = run.result.fault
+        assert f is not None, "the script should have failed"
+        assert f.kind == run.expect_fault
+        assert f.source is not None and f.source.line > 0
+        # the fault names the statement that failed, and the arm is at rest afterwards
+        assert f.source.text.strip() in run.path.read_text()
+        qd = np.asarray(run.session.simulation.plant.qd)
+        assert float(np.abs(qd).max()) < 0.05
+
+
+def test_contact_made_and_no_bounce(run: Run) -> None:
+    has_contact = any(i.kind is Kind.APPROACH for i in run.program.instructions)
+    if run.expect_fault == "no_contact":
+        assert not run.summary.contact
+        return
+    if has_contact:
+        assert run.summary.contact
+        assert run.summary.bounces == 0
+        approach = next(s for s in run.result.statements if s.kind is Kind.APPROACH)
+        assert approach.ended == "contact"
+
+
+def test_force_settles_near_each_setpoint(run: Run) -> None:
+    for st in run.summary.steps:
+        # 'settled' (a force without a duration) ends within the decoder's 10 % band
+        frac = 0.1 if st.ended == "settled" else 0.05
+        tol = max(frac * abs(st.setpoint_N), 1.0 * OZ_N)
+        assert abs(st.final_N - st.setpoint_N) < tol, (st.line, st.final_N, st.setpoint_N)
+        assert st.steady_state_error_N < tol
+
+
+def test_position_axes_stay_put_while_pressing(run: Run) -> None:
+    for st in run.summary.steps:
+        if st.drift_m is not None:  # a hold: the position-controlled axes must not move
+            assert st.drift_m < 0.5e-3, (st.line, st.drift_m)
+
+
+def test_figure5_meets_the_paper() -> None:
+    r = by_name("figure5.cos")
+    steps = [s for s in r.summary.steps if s.kind == "force"]
+    assert [round(s.setpoint_N / OZ_N) for s in steps] == [-20, -40, -20]
+    for s in steps[1:]:  # the two real steps (-20 → -40 → -20): the paper's 18 ms, 2.4 oz
+        assert s.rise_time_s is not None and s.rise_time_s < 0.018
+        assert s.steady_state_error_N < 2.4 * OZ_N
+    assert r.session.simulation.config.servo_rate_hz == 200.0
+
+
+def test_figure6_uses_the_wrist_sensor() -> None:
+    r = by_name("figure6.cos")
+    assert r.session.simulation.config.plant.sensor.value == "wrist"
+    setpoints = [round(s.setpoint_N / OZ_N) for s in r.summary.steps if s.kind == "force"]
+    assert setpoints[:4] == [-20, -40, -20, -40]  # a square wave
+
+
+def test_slide_moves_two_inches_while_pressing() -> None:
+    r = by_name("slide.cos")
+    move = next(s for s in r.result.statements
+                if s.kind is Kind.MOVE and "x" in s.source.text and s.ended == "reached")
+    rows = r.rows(move.start_s, move.end_s)
+    assert np.all(rows["phase"] == 2)  # force control the whole way
+    dx = rows["x"][-1] - rows["x"][0]
+    assert abs(dx - 2 * INCH_M) < 1.5e-3
+    assert float(np.max(rows["fz"])) < -10 * OZ_N  # never lost the table
+    assert float(np.ptp(rows["y"])) < 1e-3
+
+
+def test_square_traces_a_square_in_contact() -> None:
+    r = by_name("square.cos")
+    moves = [s for s in r.result.statements if s.kind is Kind.MOVE
+             and s.phase is Phase.FORCE]
+    assert len(moves) == 4
+    start = r.rows(moves[0].start_s, moves[0].start_s + 0.01)
+    end = r.rows(moves[-1].end_s - 0.01, moves[-1].end_s)
+    # back where it started, within the moves' 1 mm reach tolerance (plus friction)
+    assert abs(end["x"][-1] - start["x"][0]) < 2e-3
+    assert abs(end["y"][-1] - start["y"][0]) < 2e-3
+    all_rows = r.rows(moves[0].start_s, moves[-1].end_s)
+    assert float(np.max(all_rows["fz"])) < -12 * OZ_N
+
+
+def test_tilted_force_frame_presses_along_its_axis() -> None:
+    r = by_name("tilted.cos")
+    tilted = next(s for s in r.summary.steps if s.axis.startswith("("))
+    u = np.array([float(v) for v in tilted.axis.strip("()").split(",")])
+    assert abs(float(np.degrees(np.arccos(-u[2])))) == pytest.approx(20.0, abs=1.0)
+    assert abs(tilted.final_N - tilted.setpoint_N) < 0.05 * abs(tilted.setpoint_N)
+
+
+def test_nocontact_fails_cleanly() -> None:
+    r = by_name("nocontact.cos")
+    assert r.result.fault is not None and r.result.fault.kind == "no_contact"
+    assert "20.0 mm" in r.result.fault.message
