@@ -136,7 +136,8 @@ def main() -> None:
     tick_costs(n)
     print("\n== real-time factor, 2 s contact scenario (approach, −20/−40/−20 oz) ==")
     rates = [(200.0, 100.0), (DEFAULT_SERVO_RATE_HZ, DEFAULT_DYNAMICS_RATE_HZ), (1000.0, 100.0)]
-    for rate, dyn in rates:
+    rtf_rates = [*rates, (DEFAULT_SERVO_RATE_HZ, 50.0)]  # + a slower slow level
+    for rate, dyn in rtf_rates:
         rtfs = [run_figure5(rate, dyn, Gains()).rtf for _ in range(reps)]
         runs = ", ".join(f"{r:.1f}" for r in rtfs)
         print(f"{rate:6.0f}/{dyn:.0f} Hz   RTF {statistics.median(rtfs):5.1f}  (runs: {runs})")

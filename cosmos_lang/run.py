@@ -155,9 +155,9 @@ def _fmt_force(v_N: float, unit: tuple[str, float]) -> str:
 def statement_figures(st: StatementResult, instr: Instruction | None,
                       force_unit: tuple[str, float], length_unit: tuple[str, float]) -> str:
     """The key figures of one finished statement, in the script's units."""
-    from cosmos_lang.summary import force_axis
-
     import numpy as np
+
+    from cosmos_lang.summary import force_axis
 
     if st.ended in ("fault", "interrupted"):
         return f"at t = {st.end_s:.3f} s"
@@ -169,8 +169,9 @@ def statement_figures(st: StatementResult, instr: Instruction | None,
         parts.append(f"contact at t = {st.end_s:.3f} s")
     elif instr is not None and float(np.linalg.norm(instr.force_desired[:3])) > 0:
         u = force_axis(np.asarray(instr.force_desired))
+        f_d = float(np.asarray(instr.force_desired[:3]) @ u)
         parts.append(f"F = {_fmt_force(float(F @ u), force_unit)} "
-                     f"(desired {_fmt_force(float(np.asarray(instr.force_desired[:3]) @ u), force_unit)})")
+                     f"(desired {_fmt_force(f_d, force_unit)})")
     elif instr is not None and instr.kind is Kind.IMPACT:
         parts.append(f"peak {_fmt_force(st.peak_force_N, force_unit)}")
     if instr is not None and instr.kind in (Kind.MOVE, Kind.HOME, Kind.MOVE_JOINTS):
@@ -267,8 +268,10 @@ def estimate_duration_s(instructions: tuple[Instruction, ...] | list[Instruction
 # --- outputs ---------------------------------------------------------------------------
 
 
-def write_plot(path: str, session: Session, result: ExecResult, title: str) -> None:
-    """The Figure 5-style plot of a run (force along the main force axis)."""
+def write_plot(path: str | Path, session: Session, result: ExecResult, title: str,
+               reference: tuple[str, float, float] | None = None) -> None:
+    """The Figure 5-style plot of a run (force along the main force axis);
+    ``reference = (text, rise_s, error_N)`` prints the paper's figures on it."""
     import numpy as np
 
     from cosmos_lang.summary import axis_words, force_axis
@@ -296,7 +299,7 @@ def write_plot(path: str, session: Session, result: ExecResult, title: str) -> N
     save_force_plot(
         path, t, F @ u, Fd @ u, tr.column("phase", a)[: b - a],
         unit=session.force_unit, boundaries=bounds, title=title, axis_label=label,
-        position_mm=(X - X[0]) @ u * 1e3 if len(X) else None,
+        position_mm=(X - X[0]) @ u * 1e3 if len(X) else None, reference=reference,
     )
 
 
@@ -419,8 +422,11 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
                   f"{_setup_words(session)}", highlight=False)
     try:
         with display:
+            # No per-tick call at all when nothing watches: the loop stays lean.
+            needed = display.live or recorder is not None or viewer is not None
             result = session.execute(
-                program, on_statement=lambda st: display.statement(st, session), on_tick=on_tick
+                program, on_statement=lambda st: display.statement(st, session),
+                on_tick=on_tick if needed else None,
             )
     finally:
         if recorder is not None:

@@ -190,18 +190,33 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
             t_start_s=m.t_start_s, t_end_s=m.t_end_s,
         ))
 
-    # Impact: along the first approach's direction (else the largest force axis).
+    # Impact: from the first contact the decoder detected (else the first force above
+    # the threshold), along that approach's direction.
     u_imp = np.array([0.0, 0.0, -1.0])
-    for instr in result.instructions:
-        if instr.kind is Kind.APPROACH and isinstance(instr.motion, Approach):
+    t_contact: float | None = None
+    threshold_N = CONTACT_THRESHOLD_N
+    for st in result.statements:
+        if st.kind is not Kind.APPROACH or st.index >= len(result.instructions):
+            continue
+        instr = result.instructions[st.index]
+        if isinstance(instr.motion, Approach):
             v = np.asarray(instr.motion.velocity_m_s, dtype=float)
             if np.linalg.norm(v) > 0:
                 u_imp = v / np.linalg.norm(v)
-            break
+        if instr.termination.contact is not None:
+            threshold_N = instr.termination.contact.threshold_N
+        if st.ended == "contact":
+            t_contact = st.end_s
+        break
     f_imp = F @ u_imp if len(t) else np.zeros(0)
-    touched = bool(len(t) and np.max(np.linalg.norm(F, axis=1)) > CONTACT_THRESHOLD_N)
-    peak = metrics.impact_peak_N(t, f_imp, threshold_N=CONTACT_THRESHOLD_N) if len(t) else 0.0
-    n_bounce = metrics.bounces(f_imp, phase, contact_N=CONTACT_THRESHOLD_N) if len(t) else 0
+    # the impact begins a tick or two before the decoder detects it
+    after = t >= t_contact - 0.02 if t_contact is not None else np.ones(len(t), bool)
+    touched = t_contact is not None or bool(
+        len(t) and np.max(np.linalg.norm(F, axis=1)) > threshold_N)
+    peak, n_bounce = 0.0, 0
+    if len(t) and after.any():
+        peak = metrics.impact_peak_N(t[after], f_imp[after], threshold_N=threshold_N)
+        n_bounce = metrics.bounces(f_imp[after], phase[after], contact_N=threshold_N)
 
     f = result.fault
     return RunSummary(

@@ -24,6 +24,12 @@ PHASE_COLOURS: dict[int, tuple[str, str]] = {
 }
 
 
+OFF_SCALE = 3.0
+"""A sensed force beyond this many times the largest set-point is clipped ..."""
+CLIP_SCALE = 1.6
+"""... to this many times the largest set-point (the steps stay legible)."""
+
+
 class PlotError(CosmosError):
     """The plot could not be written (a bad path, nothing to draw)."""
 
@@ -100,13 +106,26 @@ def force_figure(
     for a, b, code in _spans(t, ph):
         if code in PHASE_COLOURS:
             colour, label = PHASE_COLOURS[code]
-            for row in axes:
+            for i, row in enumerate(axes):
+                first = i == 0 and code not in seen
                 row[0].axvspan(a, b, color=colour, alpha=0.35, lw=0,
-                               label=label if (code not in seen and row is axes[0]) else None)
+                               label=label if first else None)
             seen.add(code)
     ax.plot(t, fd, color="#1d3557", lw=1.2, ls="--", label=f"desired {axis_label}")
     ax.plot(t, f, color="#e63946", lw=1.0, label=f"sensed {axis_label}")
     lo, hi = float(min(f.min(), fd.min())), float(max(f.max(), fd.max()))
+    span_d = float(np.max(np.abs(fd))) if fd.size else 0.0
+    if span_d > 0 and max(abs(lo), abs(hi)) > OFF_SCALE * span_d:
+        # An impact spike many times the set-points would flatten the steps: clip it
+        # and say how high it went.
+        lim = CLIP_SCALE * span_d
+        i_peak = int(np.argmax(np.abs(f)))
+        lo, hi = max(lo, -lim), min(hi, lim)
+        ax.text(
+            0.99, 0.90, f"peak {f[i_peak]:.0f} {name} at t = {t[i_peak]:.3f} s (off scale)",
+            transform=ax.transAxes, ha="right", va="top", fontsize=7, color="#e63946",
+            bbox={"facecolor": "white", "alpha": 0.85, "lw": 0},
+        )
     pad = 0.08 * max(hi - lo, 1e-6)
     ax.set_ylim(lo - pad, hi + pad)
     t_lo, t_hi = float(t[0]), float(t[-1])

@@ -154,6 +154,9 @@ class Servo:
         self._Omt_ki_T = np.zeros((6, 6))  # k_i T Ω̃
         self._kv6 = np.zeros(6)
         self._kp6 = np.zeros(6)
+        self._neg_kp6 = np.zeros(6)
+        self._has_force_axes = False
+        self._t66 = tuple(np.zeros((6, 6)) for _ in range(5))
         self._integrate = False
         # Fast-level state, preallocated.
         self.W = np.zeros((6, _NZ))
@@ -168,6 +171,7 @@ class Servo:
         self._qq_flat = self._qq.reshape(-1)
         self._dq = np.zeros(6)
         self._dx = np.zeros(6)
+        self._dx_pos, self._dx_ang = self._dx[:3], self._dx[3:]
         self._M = np.zeros((3, 3))
         self._ferr = np.zeros(6)
         self.integral_N = np.zeros(6)
@@ -202,21 +206,34 @@ class Servo:
         if not self.have_dynamics or self.gains is None:
             return
         c = self.coef
-        J: np.ndarray = c.J
-        Lam: np.ndarray = c.Lambda
+        J, JT, Lam = c.J, c.J_T, c.Lambda
         Om, Omt = self.spec.Omega, self.spec.Omega_tilde
-        g = self.gains
-        JT = J.T
-        M1 = JT @ Lam @ Om  # eq. 18, motion part
-        M2 = JT @ Omt  # eq. 18, force part (F*_a is a force: no Λ)
-        kv_a = g.kv_impact if self.phase is Phase.IMPACT else g.kv_force
-        # eq. 22: −m_z k_v ż with m_z = uᵀΛu ("projected"), or eq. 23/24 literally: −K_v Λ ẋ.
-        D = kv_a * (Omt @ Lam @ Omt) if self.settings.damping == "projected" else kv_a * Lam
+        t1, t2, t3, M1, M2 = self._t66
         W = self.W
+        np.dot(Lam, Om, out=t1)
+        np.dot(JT, t1, out=M1)  # JᵀΛΩ: eq. 18, motion part
+        np.dot(JT, Omt, out=M2)  # JᵀΩ̃: eq. 18, force part (F*_a is a force: no Λ)
+        np.multiply(M1, self._kv6, out=t1)  # JᵀΛΩ K_v
+        if self._has_force_axes:
+            g = self.gains
+            kv_a = g.kv_impact if self.phase is Phase.IMPACT else g.kv_force
+            # D: eq. 22's −m_z k_v ż, m_z = uᵀΛu ("projected"), or eq. 23/24's −K_v Λ ẋ.
+            if self.settings.damping == "projected":
+                np.dot(Omt, Lam, out=t2)
+                np.dot(t2, Omt, out=t3)
+                np.dot(M2, t3, out=t2)
+            else:
+                np.dot(M2, Lam, out=t2)
+            t2 *= kv_a  # JᵀΩ̃ D
+            t1 += t2
+        np.dot(t1, J, out=t2)
+        np.negative(t2, out=W[:, _QD:_FA])  # −(JᵀΛΩ K_v J + JᵀΩ̃ D J)
         W[:, _AD:_E] = M1
-        W[:, _E:_QD] = -M1 * self._kp6
-        W[:, _QD:_FA] = -((M1 * self._kv6) @ J + M2 @ D @ J)
-        W[:, _FA:_B] = 0.0 if self.phase is Phase.IMPACT else M2  # eq. 24: damping only
+        np.multiply(M1, self._neg_kp6, out=W[:, _E:_QD])  # −JᵀΛΩ K_p
+        if self.phase is Phase.IMPACT:
+            W[:, _FA:_B] = 0.0  # eq. 24: damping only
+        else:
+            W[:, _FA:_B] = M2
         W[:, _B:_C] = c.B
         W[:, _C:_ONE] = c.C
         W[:, _ONE] = c.g
@@ -224,8 +241,12 @@ class Servo:
     # --- task boundaries ----------------------------------------------------------
 
     def set_task(self, spec: Spec, phase: Phase, F_d: np.ndarray, gains: ResolvedGains) -> None:
-        """A new specification, phase, desired force (6,) base frame, and gains."""
+        """A new specification, phase, desired force (6,) base frame, and gains.
+
+        Cheap when only F_d changes (a force ramp may call it every tick): W does not
+        depend on F_d, so it is rebuilt only when the spec, phase or gains change."""
         new_phase = phase is not self.phase or spec != self.spec
+        same_W = not new_phase and gains == self.gains
         self.spec, self.phase, self.gains = spec, phase, gains
         Omt = spec.Omega_tilde
         # FREE: force axes regulated to zero force.
@@ -235,10 +256,13 @@ class Servo:
         self._Omt_ki_T[:] = (gains.ki_force * self.period_s) * Omt
         self._integrate = phase is Phase.FORCE and gains.ki_force > 0.0
         self._kp6[:3], self._kp6[3:] = gains.kp_pos, gains.kp_ori
+        np.negative(self._kp6, out=self._neg_kp6)
+        self._has_force_axes = spec.has_force_axes
         self._kv6[:3], self._kv6[3:] = gains.kv_pos, gains.kv_ori
         if new_phase or not self._integrate:
             self.integral_N[:] = 0.0  # anti-windup: no integral carried across phases
-        self._rebuild()
+        if not same_W:
+            self._rebuild()
 
     # --- fast level ---------------------------------------------------------------
 
@@ -253,13 +277,13 @@ class Servo:
         # Operational position estimator between slow updates.
         np.subtract(q, self.q_slow, out=self._dq)
         np.dot(self.coef.J, self._dq, out=dx)
-        np.add(self.x_slow, dx[:3], out=self.x)
+        np.add(self.x_slow, self._dx_pos, out=self.x)
         np.dot(self.coef.J, qd, out=self.xdot)
         # e: position error and the rotation error log(R R_dᵀ) (base frame).
         np.subtract(self.x, sp.x_d, out=self._z_epos)
         np.dot(self.R_slow, sp.R_d.T, out=self._M)
         ex, ey, ez = rotation_log(self._M)
-        wx, wy, wz = dx[3:].tolist()
+        wx, wy, wz = self._dx_ang.tolist()
         z[9] = ex + wx
         z[10] = ey + wy
         z[11] = ez + wz

@@ -64,7 +64,8 @@ class SimConfig:
     the applied torque by whole servo periods (computation latency).
 
     Monitors: ``joint_margin_rad`` from a joint limit; ``singularity_min_m`` on
-    ``RobotModel.singularity`` (σ_min, m); ``max_joint_speed_rad_s`` (divergence);
+    ``RobotModel.singularity`` (σ_min, m); ``max_joint_speed_rad_s`` (divergence, on
+    the norm of q̇);
     ``saturation_window_s``: torque saturated on 80 % of the ticks of such a window;
     ``sensor_saturation_window_s``: the sensor reading at its range for longer
     than this (an impact peak may exceed the range briefly); an explicit
@@ -274,6 +275,7 @@ class Simulation:
         self._q_lo, self._q_hi = self._joint_limits()
         self._in_safe_stop = False
         self._max_speed = float(cfg.max_joint_speed_rad_s)
+        self._max_speed_sq = self._max_speed**2
         self.reset()
 
     # --- set-up -----------------------------------------------------------------
@@ -379,7 +381,7 @@ class Simulation:
                 q,
             )
         if not self._in_safe_stop:
-            self._fast_monitors(driver, tau, qd, sat)
+            self._fast_monitors(driver, qd, sat)
         plant.step(self.n_sub)
         self.tick_count = k + 1
         return True
@@ -389,6 +391,8 @@ class Simulation:
         return Fault(kind, message, src, self.t_s)
 
     def _slow_monitors(self, q: np.ndarray) -> None:
+        if not np.all(np.isfinite(self.servo.tau)):
+            raise Fault("diverged", "the command is not finite", self._driver_source, self.t_s)
         lo, hi = self._q_lo, self._q_hi
         if np.any(q < lo) or np.any(q > hi):
             j = int(np.argmax(np.maximum(lo - q, q - hi)))
@@ -409,19 +413,17 @@ class Simulation:
                 self.t_s,
             )
 
-    def _fast_monitors(
-        self, driver: Driver | None, tau: np.ndarray, qd: np.ndarray, sat: bool
-    ) -> None:
+    def _fast_monitors(self, driver: Driver | None, qd: np.ndarray, sat: bool) -> None:
         fx, fy, fz = self.F_s[:3].tolist()
         f_mag = math.sqrt(fx * fx + fy * fy + fz * fz)
-        w = max(float(qd.max()), -float(qd.min()))  # NaN propagates and fails the test below
-        w_max = self._max_speed
-        if not (w <= w_max and f_mag < math.inf and math.isfinite(float(tau.sum()))):
-            if not (math.isfinite(w) and math.isfinite(f_mag)) or not np.all(np.isfinite(tau)):
-                raise self._fault("diverged", "the state or the command is not finite", driver)
+        w2 = float(np.dot(qd, qd))  # |q̇|²; a NaN fails the comparison below
+        if not (w2 <= self._max_speed_sq and f_mag < math.inf):
+            if not (math.isfinite(w2) and math.isfinite(f_mag)):
+                raise self._fault("diverged", "the state or the sensed force is not finite", driver)
             raise self._fault(
                 "diverged",
-                f"joint speed {w:.1f} rad/s over {w_max:.1f} rad/s (the control diverged)",
+                f"joint speed {math.sqrt(w2):.1f} rad/s over {self._max_speed:.1f} rad/s "
+                "(the control diverged)",
                 driver,
             )
         lim = self.force_limit_N

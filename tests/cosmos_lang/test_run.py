@@ -150,7 +150,7 @@ def test_view_without_display_says_why_and_runs(
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     code = cosmos(["run", str(short), "--view", "-q"])
-    out, err = capsys.readouterr()
+    err = capsys.readouterr().err
     assert code == 0
     assert "viewer" in err and "DISPLAY" in err
 

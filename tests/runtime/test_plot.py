@@ -78,3 +78,19 @@ def test_errors_are_cosmos_errors(tmp_path: Path) -> None:
         save_force_plot(tmp_path / "no" / "such" / "dir.png", t, f, f_d, phase)
     with pytest.raises(PlotError):
         force_figure(t, f, f_d, phase, t_window_s=(5.0, 6.0))
+
+
+def test_an_impact_spike_far_beyond_the_setpoints_is_clipped_and_labelled() -> None:
+    t, f, f_d, phase = synthetic()
+    f = f.copy()
+    f[250] = -250 * OZ[1]  # a wrist-like impact: six times the largest set-point
+    fig = force_figure(t, f, f_d, phase, unit=OZ)
+    try:
+        ax = fig.axes[0]
+        lo = ax.get_ylim()[0]
+        assert -80 < lo < -40  # the steps stay legible
+        assert any("off scale" in a.get_text() and "-250" in a.get_text() for a in ax.texts)
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)

@@ -260,3 +260,22 @@ def test_default_gains_reject_nonsense() -> None:
         default_gains(0.0, K_E, M_EFF, 0)
     with pytest.raises(ValueError):
         default_gains(1e-3, K_E, -1.0, 0)
+
+
+def test_changing_only_the_desired_force_keeps_W_and_the_integral(model: RobotModel) -> None:
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, BIG)
+    s.update_dynamics(q)
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    g = gains(ki_force=50.0)
+    s.set_task(spec, Phase.FORCE, np.array([0, 0, -5.0, 0, 0, 0]), g)
+    x, R = model.pose(q)
+    s.tick(q, np.zeros(6), np.zeros(6), Setpoint(x, R))
+    W, integral = s.W.copy(), s.integral_N.copy()
+    s.set_task(spec, Phase.FORCE, np.array([0, 0, -10.0, 0, 0, 0]), g)  # a ramp step
+    np.testing.assert_array_equal(s.W, W)
+    np.testing.assert_array_equal(s.integral_N, integral)
+    np.testing.assert_allclose(s.F_d, [0, 0, -10.0, 0, 0, 0])
+    # a different gain does rebuild W
+    s.set_task(spec, Phase.FORCE, np.array([0, 0, -10.0, 0, 0, 0]), gains(kv_force=99.0))
+    assert not np.array_equal(s.W, W)

@@ -361,3 +361,13 @@ def test_default_gains_are_stable_across_rates_and_latency(
         assert max(s.steady_state_error_N for s in steps) < sse_oz * OZ
     t, vz = sim.trace["t"], sim.trace["vz"]
     assert np.max(np.abs(vz[t > t[-1] - 0.1])) < 1e-3  # at rest: no limit cycle
+
+
+def test_divergence_faults() -> None:
+    """A destabilising (negative) stiffness throws the arm: the joint-speed monitor stops it."""
+    g = Gains(kp_pos=-2000.0, kp_ori=-2000.0)
+    sim, _, res = run_scripted(
+        [Segment(1.0, step_m=(0.001, 0.0, 0.0), gains=g)], plant=PlantConfig(friction=False)
+    )
+    assert res.fault is not None and res.fault.kind == "diverged"
+    assert np.linalg.norm(sim.plant.qd) < 1.0  # the safe stop caught it
