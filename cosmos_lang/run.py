@@ -5,7 +5,8 @@ per statement as it ends (line, text, how it ended, key figures), then the
 summary table. Nothing is written unless asked (``--trace``, ``--summary-json``,
 ``--plot``, ``--video``). Exit codes: 0 fine; 1 the user's error (the script does
 not compile, a run-time fault — after the safe stop — or an output that cannot
-be written); 2 bad usage. See docs/run.md.
+be written); 2 bad usage; 130 interrupted (Ctrl-C: a clean stop at the next servo
+tick, then the safe stop). See docs/run.md.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ if TYPE_CHECKING:
     from cosmos_lang.session import ExecResult, Session, StatementResult
     from cosmos_lang.summary import RunSummary
 
-EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 PROGRESS_EVERY_S = 0.005
 """Simulated time between progress-bar updates (the bar itself redraws at 10 Hz)."""
@@ -442,7 +443,7 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
         err.print(str(result.fault), style="bold red", markup=False, highlight=False)
         err.print("the arm was stopped safely (position control, backed off any surface)",
                   style="dim", markup=False)
-        code = EXIT_ERROR
+        code = EXIT_INTERRUPTED if result.fault.kind == "interrupted" else EXIT_ERROR
     if not _write_outputs(args, session, result, summary, err):
         code = EXIT_ERROR
     if recorder is not None and not args.quiet:

@@ -341,6 +341,9 @@ class Session:
                 run_kw["max_time_s"] = self.options.max_time_s
             result = sim.run(driver, **run_kw)
             fault = _fault_of(result)
+            if getattr(result, "status", "") == "time_limit":
+                notes.append(f"stopped after {self.options.max_time_s:g} s of simulated time "
+                             "(the time limit): the rest of the program did not run")
         except Fault as f:  # a Simulation that re-raises after its safe stop
             fault = f
         except KeyboardInterrupt:  # Ctrl-C outside our handler (e.g. another thread)

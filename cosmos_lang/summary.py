@@ -92,18 +92,16 @@ def _finite(v: float) -> float | None:
 
 
 def force_axis(F_d: np.ndarray) -> np.ndarray:
-    """The unit direction a force is measured along: the base axis it lies on
-    (positive, so ``force z -20oz`` reads -20 oz), else its own direction."""
+    """The unit direction a force is measured along: F_d's direction, signed so that
+    its largest component is positive — a base axis (``force z -20oz`` reads -20 oz
+    along z), or a tilted frame's own axis (``(0.00, -0.34, 0.94)``, -30 oz)."""
     f = np.asarray(F_d, dtype=float)[:3]
     n = float(np.linalg.norm(f))
     if n < 1e-12:
         return np.array([0.0, 0.0, 1.0])
-    for i in range(3):
-        if abs(abs(f[i]) - n) < 1e-9 * n:
-            u = np.zeros(3)
-            u[i] = 1.0
-            return u
-    return f / n
+    u = f / n
+    u[np.abs(u) < 1e-12] = 0.0
+    return u if u[int(np.argmax(np.abs(u)))] > 0 else -u
 
 
 def axis_words(u: np.ndarray) -> str:
@@ -111,7 +109,7 @@ def axis_words(u: np.ndarray) -> str:
     for i in range(3):
         if abs(abs(u[i]) - 1.0) < 1e-9:
             return ("" if u[i] > 0 else "-") + AXES[i]
-    return "(" + ", ".join(f"{v:.2f}" for v in u) + ")"
+    return "(" + ", ".join(f"{(0.0 if abs(v) < 5e-3 else v):.2f}" for v in u) + ")"
 
 
 def plant_parameters(session: Session) -> dict[str, Any]:
@@ -267,20 +265,24 @@ def render_table(s: RunSummary) -> RenderableType:
     from rich.text import Text
 
     unit = s.force_unit[0]
-    table = Table(title="force steps", title_justify="left", show_edge=False, pad_edge=False)
+    table = Table(title="force steps", title_justify="left", show_edge=False, pad_edge=False,
+                  caption="rise: 10–90 % of the change; over: overshoot; error: steady-state "
+                          "mean |F − F_d|; drift: position axes during a hold", caption_justify="left")
     table.add_column("line", justify="right")
-    table.add_column("statement")
-    table.add_column("axis")
-    table.add_column(f"set-point {unit}", justify="right")
+    table.add_column("statement", no_wrap=True, max_width=26, overflow="ellipsis")
+    table.add_column("axis", no_wrap=True)
+    table.add_column(f"set {unit}", justify="right")
+    table.add_column("set N", justify="right")
     table.add_column("rise ms", justify="right")
-    table.add_column("overshoot %", justify="right")
-    table.add_column(f"ss error {unit}", justify="right")
-    table.add_column("ss error N", justify="right")
+    table.add_column("over %", justify="right")
+    table.add_column(f"error {unit}", justify="right")
+    table.add_column("error N", justify="right")
     table.add_column("drift mm", justify="right")
     size = s.force_unit[1]
     for st in s.steps:
         table.add_row(
-            str(st.line), st.text, st.axis, f"{st.setpoint_N / size:.2f}", _ms(st.rise_time_s),
+            str(st.line), st.text, st.axis, f"{st.setpoint_N / size:.2f}",
+            f"{st.setpoint_N:.3f}", _ms(st.rise_time_s),
             "—" if st.overshoot_pct is None else f"{st.overshoot_pct:.1f}",
             f"{st.steady_state_error_N / size:.3f}", f"{st.steady_state_error_N:.4f}",
             "—" if st.drift_m is None else f"{st.drift_m * 1e3:.3f}",

@@ -1,4 +1,4 @@
-"""Shared test helpers: golden files.
+"""Shared test setup and helpers: offscreen rendering, golden files.
 
 ``pytest --update-golden`` rewrites every golden file a test compares against;
 without it a mismatch fails with a unified diff. Use the ``golden`` fixture::
@@ -10,10 +10,15 @@ without it a mismatch fails with a unified diff. Use the ``golden`` fixture::
 from __future__ import annotations
 
 import difflib
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+# Offscreen rendering on a headless machine (EGL), before anything imports mujoco.
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN_DIR = ROOT / "tests" / "golden"

@@ -167,7 +167,8 @@ def test_tilted_force_frame_presses_along_its_axis() -> None:
     r = by_name("tilted.cos")
     tilted = next(s for s in r.summary.steps if s.axis.startswith("("))
     u = np.array([float(v) for v in tilted.axis.strip("()").split(",")])
-    assert abs(float(np.degrees(np.arccos(-u[2])))) == pytest.approx(20.0, abs=1.0)
+    assert float(np.degrees(np.arccos(u[2]))) == pytest.approx(20.0, abs=1.0)
+    assert tilted.setpoint_N == pytest.approx(-30 * OZ_N)  # as the script wrote it
     assert abs(tilted.final_N - tilted.setpoint_N) < 0.05 * abs(tilted.setpoint_N)
 
 

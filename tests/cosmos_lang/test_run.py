@@ -46,8 +46,8 @@ def test_figure5_prints_statements_and_summary_and_writes_nothing(
     # one line per statement as it ends: line number, text, how it ended
     assert any(line.split()[:2] == ["5", "force"] and "duration" in line for line in lines)
     assert any("contact" in line and "travel" in line for line in lines)
-    assert "force steps" in out and "rise ms" in out and "ss error oz" in out
-    assert "ss error N" in out
+    assert "force steps" in out and "rise ms" in out and "error oz" in out
+    assert "error N" in out and "set N" in out and "-11.121" in out  # -40 oz in N too
     assert "impact peak" in out and "bounces 0" in out and "real-time factor" in out
     assert "servo 200 Hz" in out
 
@@ -186,6 +186,39 @@ def test_progress_on_a_terminal(short: Path) -> None:
     assert child.exitstatus == 0, out
     assert "force steps" in out
     assert "\x1b[" in out  # rich drew on the terminal (the transient bar, colours)
+
+
+def test_realtime_is_paced_to_the_wall_clock(short: Path, tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    js = tmp_path / "s.json"
+    assert cosmos(["run", str(short), "--realtime", "-q", "--summary-json", str(js)]) == 0
+    capsys.readouterr()
+    data = json.loads(js.read_text())
+    assert data["wall_s"] >= 0.95 * data["sim_s"]
+    assert data["real_time_factor"] <= 1.05
+
+
+def test_max_time_stops_and_says_so(short: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cosmos(["run", str(short), "--max-time", "0.05", "-q"]) == 0
+    assert "time limit" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_cleanly(tmp_path: Path) -> None:
+    pexpect = pytest.importorskip("pexpect")
+    long = tmp_path / "long.cos"
+    long.write_text("contact z at -2in/s\nforce z -20oz for 30s\n")
+    child = pexpect.spawn(
+        sys.executable, ["-m", "cosmos_lang.cli", "run", str(long), "--realtime"],
+        env=_env(), cwd=str(ROOT), timeout=60, dimensions=(40, 140), encoding="utf-8",
+    )
+    child.expect("force")  # the contact line has printed: the arm is pressing
+    child.sendintr()
+    child.expect(pexpect.EOF)
+    child.close()
+    out = child.before
+    assert child.exitstatus == 130, out
+    assert "interrupted by the user" in out and "stopped safely" in out
+    assert "Traceback" not in out
 
 
 # --- golden summaries ---------------------------------------------------------------
