@@ -57,12 +57,6 @@ RATES = {
 }
 
 
-def program_of(text: str, file: str) -> Any:
-    c = Compiler(file)
-    c.compile(text)
-    return c.program()
-
-
 @dataclass
 class Outcome:
     session: Session
@@ -74,7 +68,9 @@ class Outcome:
 def run(text: str, file: str, options: SessionOptions, servo_class: Any = None,
         on_tick: Any = None, prepare: Any = None) -> Outcome:
     s = Session(options, file=file)
-    prog = program_of(text, file)
+    s.compiler = Compiler(file)  # the program's own setup builds the simulation
+    s.compiler.compile(text)
+    prog = s.compiler.program()
     sim = s.simulation
     if prepare is not None:
         prepare(sim)
@@ -82,6 +78,7 @@ def run(text: str, file: str, options: SessionOptions, servo_class: Any = None,
         sim.servo.__class__ = servo_class
     t0 = time.perf_counter()
     r = s.execute(prog, on_tick=on_tick, handle_sigint=False)
+    assert not r.notes, r.notes  # no rebuild: the swapped-in servo was the one that ran
     return Outcome(s, r, summarize(s, r), time.perf_counter() - t0)
 
 
@@ -257,6 +254,11 @@ move z 1in
 """
 
 
+CRUISE_FRACTION = 0.5
+"""The error across the motion is taken where the commanded speed is at least half
+of the free moves' 4 in/s (away from the ends, where the motion has no direction)."""
+
+
 class ConstantLambdaServo(Servo):
     """The servo with Λ(q) in the command (eq. 18's JᵀΛΩ and the damping) replaced by
     a constant; the gains and b̃ still use the true Λ (only the decoupling changes)."""
@@ -276,7 +278,9 @@ class ConstantLambdaServo(Servo):
 @dataclass
 class DecouplingRow:
     law: str
+    friction: bool
     motion_error_mm: float
+    cross_error_mm: float
     force_error_oz: float
     slide_force_error_oz: float
     drift_mm: float
@@ -289,38 +293,50 @@ def decoupling_ablation() -> tuple[list[DecouplingRow], np.ndarray]:
     d = np.diag(L_home)
     L_scalar = np.diag([d[:3].mean()] * 3 + [d[3:].mean()] * 3)
     rows: list[DecouplingRow] = []
-    for law, L in (("Λ(q) (the paper)", None), ("Λ(home), constant", L_home),
-                   ("scalar mass and inertia", L_scalar)):
+    laws = (("Λ(q) (the paper)", None), ("Λ(home), constant", L_home),
+            ("scalar mass and inertia", L_scalar))
+    for friction, (law, L) in [(f, x) for f in (False, True) for x in laws]:
         cls = None
         if L is not None:
             cls = type("ConstLambda", (ConstantLambdaServo,), {"Lambda_const": L})
-        track: list[tuple[float, float, int]] = []
+        track: list[tuple[float, float, int, float]] = []
 
-        def on_tick(sim: Any, track: list[tuple[float, float, int]] = track) -> None:
-            e = float(np.linalg.norm(np.asarray(sim.setpoint.x_d) - np.asarray(sim.servo.x)))
-            track.append((float(sim.t_s), e, int(sim.servo.phase.value == "free")))
+        def on_tick(sim: Any, track: list[tuple[float, float, int, float]] = track) -> None:
+            e = np.asarray(sim.setpoint.x_d) - np.asarray(sim.servo.x)
+            v = np.asarray(sim.setpoint.v_d[:3])
+            speed = float(np.linalg.norm(v))
+            # the coupling: the error across the commanded motion, not along it
+            cross = (float(np.linalg.norm(e - (e @ v) * v / speed**2))
+                     if speed > CRUISE_FRACTION * 0.1016 else np.nan)
+            track.append((float(sim.t_s), float(np.linalg.norm(e)),
+                          int(sim.servo.phase.value == "free"), cross))
 
-        o = run(DECOUPLING_SCRIPT, "decoupling.cos", SessionOptions(), servo_class=cls,
-                on_tick=on_tick)
+        o = run(DECOUPLING_SCRIPT, "decoupling.cos", SessionOptions(friction=friction),
+                servo_class=cls, on_tick=on_tick)
         arr = np.array(track)
         free = arr[arr[:, 2] == 1] if len(arr) else arr
         first_contact = next((st.end_s for st in o.result.statements if st.ended == "contact"),
                              np.inf)
         free = free[free[:, 0] < first_contact] if len(free) else free
         motion_err = float(free[:, 1].max()) * 1e3 if len(free) else float("nan")
+        cruising = free[~np.isnan(free[:, 3])] if len(free) else free
+        cross_err = float(cruising[:, 3].max()) * 1e3 if len(cruising) else float("nan")
         holds = [st for st in o.summary.steps if st.kind == "force"]
         slides = [st for st in o.summary.steps if st.kind == "move"]
         f = o.result.fault
         rows.append(DecouplingRow(
-            law, motion_err,
+            law, friction, motion_err, cross_err,
             max((st.steady_state_error_N / OZ for st in holds), default=float("nan")),
             _max_force_error(o, slides),
             max((st.drift_m * 1e3 for st in holds if st.drift_m is not None),
                 default=float("nan")),
-            None if f is None else f.kind))
-        print(f"  decoupling {law}: motion {motion_err:.2f} mm, "
+            None if f is None else f"{f.kind} (line {f.source.line if f.source else '?'}, "
+                                   f"t = {f.t_s:.2f} s)"))
+        on_off = "on " if friction else "off"
+        print(f"  decoupling friction {on_off} {law}: motion {motion_err:.2f} mm "
+              f"(across {cross_err:.2f}), "
               f"slide force error {rows[-1].slide_force_error_oz:.2f} oz"
-              + (f", FAULT {f.kind}" if f else ""), flush=True)
+              + (f", FAULT {f}" if f else ""), flush=True)
     return rows, L_home
 
 
@@ -471,7 +487,9 @@ def write_report(rows: list[Row], keep: dict[str, Outcome], cells: list[ImpactCe
     w("")
     w("A task that moves 3 in away from home in x and y at 4 in/s, makes contact, holds "
       "−20 and −40 oz, then slides back 3 in in x and y at 2 in/s while pressing "
-      "(servo default rates, friction on). The servo's Λ(q) in the command "
+      "(servo default rates; friction off isolates the decoupling — with friction on, "
+      "the joints' Coulomb friction alone pushes the tool off its path). "
+      "The servo's Λ(q) in the command "
       "(Jᵀ Λ Ω F*_m and the force-axis damping) is replaced by a constant — its value at "
       "home, or a scalar mass and inertia (the mean of Λ(home)'s translational and "
       "rotational diagonals: "
@@ -479,21 +497,33 @@ def write_report(rows: list[Row], keep: dict[str, Outcome], cells: list[ImpactCe
       "while the gains and b̃ keep the true Λ. The bench swaps in a servo subclass "
       "(`ConstantLambdaServo` here); the servo itself has no such option.")
     w("")
-    w("| Λ in the command | motion error, free moves (mm) | force error, holds (oz) | "
-      "force error while sliding (oz) | drift while pressing (mm) | fault |")
-    w("|---|---|---|---|---|---|")
+    w("| friction | Λ in the command | motion error, free moves (mm) "
+      "| across the motion (mm) | force error, holds (oz) | force error while sliding (oz) "
+      "| drift while pressing (mm) | fault |")
+    w("|---|---|---|---|---|---|---|---|")
     for r in dec:
-        w(f"| {r.law} | {r.motion_error_mm:.2f} | {r.force_error_oz:.2f} | "
+        w(f"| {'on' if r.friction else 'off'} | {r.law} | {r.motion_error_mm:.2f} | "
+          f"{r.cross_error_mm:.2f} | "
+          f"{r.force_error_oz:.2f} | "
           f"{r.slide_force_error_oz:.2f} | {r.drift_mm:.3f} | {r.fault or ''} |")
     w("")
-    base = dec[0]
-    for r in dec[1:]:
-        if base.motion_error_mm > 0 and base.slide_force_error_oz > 0:
-            w(f"- {r.law}: motion error ×{r.motion_error_mm / base.motion_error_mm:.2f}, "
+    for r in dec:
+        base = next(b for b in dec if b.friction == r.friction)
+        if r is base:
+            continue
+        if r.fault:
+            w(f"- friction {'on' if r.friction else 'off'}, {r.law}: the run faulted "
+              f"({r.fault}).")
+        elif base.motion_error_mm > 0 and base.slide_force_error_oz > 0:
+            w(f"- friction {'on' if r.friction else 'off'}, {r.law}: motion error "
+              f"×{r.motion_error_mm / base.motion_error_mm:.2f} "
+              f"(across the motion ×{r.cross_error_mm / base.cross_error_mm:.2f}), "
               f"sliding force error ×{r.slide_force_error_oz / base.slide_force_error_oz:.2f} "
               "against the full Λ(q).")
     w("")
-    w("*Motion error*: the largest |x_d − x| during the free moves before contact. "
+    w("*Motion error*: the largest |x_d − x| during the free moves before contact; "
+      "*across the motion*: its part orthogonal to the commanded velocity (what the "
+      "coupling through an inexact Λ pushes off the path). "
       "*Force error while sliding*: the largest |F_z − F_d| during the two moves while "
       "pressing, past their first 50 ms.")
     out = DOCS / "reproduction.md"

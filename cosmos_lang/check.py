@@ -12,16 +12,18 @@ from collections.abc import Iterable
 
 from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symbols
 from cosmos_lang.errors import Diagnostic
-from runtime.instructions import Sensor
+from runtime.instructions import JOINT_LIMITS_DEG, Sensor
+from runtime.sensors import sensor_spec  # pure data (no simulator): light to import
 
 PHYSICS_RATE_HZ = 2000
 """The plant's physics rate; the servo rate must divide it."""
 
-SENSOR_RANGE_N: dict[Sensor, float] = {
-    Sensor.FINGER: 5.5 * 4.4482216,  # 5.5 lb
-    Sensor.WRIST: 40.0 * 4.4482216,  # 40 lb
-}
-"""Measuring range of each force sensor (puma560.md, section 8)."""
+SENSOR_RANGE_N: dict[Sensor, float] = {k: sensor_spec(k).range_N for k in Sensor}
+"""Measuring range of each force sensor (puma560.md, section 8), as the plant defines it."""
+SENSOR_TORQUE_RANGE_NM: dict[Sensor, float] = {k: sensor_spec(k).torque_range_Nm for k in Sensor}
+"""Torque range of each sensor, as the plant defines it (force range × 0.05 m, not published)."""
+JOINT_LIMITS = JOINT_LIMITS_DEG
+"""(lower, upper) of joints 1..6 in degrees (the MATLAB model's), for ``move joints``."""
 
 
 def servo_rate_choices() -> tuple[int, ...]:

@@ -20,8 +20,10 @@ import numpy as np
 from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symbols
 from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.check import (
+    JOINT_LIMITS,
     PHYSICS_RATE_HZ,
     SENSOR_RANGE_N,
+    SENSOR_TORQUE_RANGE_NM,
     did_you_mean,
     divides,
     dynamics_rate_choices,
@@ -91,9 +93,12 @@ _GAINS: dict[str, dict[str, str]] = {
 
 
 class _StatementError(Exception):
-    """One statement's error: recorded, then the compiler moves on to the next statement."""
+    """One statement's error: recorded, then the compiler moves on to the next statement.
 
-    def __init__(self, diagnostic: Diagnostic) -> None:
+    ``diagnostic`` None: the statement is skipped silently, because its error only
+    follows from another statement that did not parse (no cascades)."""
+
+    def __init__(self, diagnostic: Diagnostic | None) -> None:
         self.diagnostic = diagnostic
 
 
@@ -173,6 +178,8 @@ class _Frame:
 
     calls: tuple[tuple[str, int], ...] = ()
     in_block: bool = False
+    site: Span | None = None
+    """The outermost call in the script (what an instruction's Source points at)."""
 
 
 def _base_direction(S: Mat3, i: int) -> np.ndarray:
@@ -211,6 +218,9 @@ class Compiler:
         self._s = self.state
         self._out: list[Instruction] = []
         self._diags: list[Diagnostic] = []
+        self._frame = _Frame()
+        self._unresolved: set[str] = set()
+        self._partial = False
 
     @property
     def setup(self) -> Setup:
@@ -262,6 +272,9 @@ class Compiler:
         self._s = self.state.copy()
         self._out = []
         self._diags = []
+        self._frame = _Frame()
+        self._unresolved = set(script.unresolved)
+        self._partial = script.partial
         env = _Env(self._s.bindings)
         self._block(script.statements, env, _Frame())
         diags = sorted(
@@ -280,7 +293,10 @@ class Compiler:
             try:
                 self._stmt(st, env, frame)
             except _StatementError as f:
+                ok = False
                 d = f.diagnostic
+                if d is None:
+                    continue
                 if frame.calls and d.hint is None:
                     name, line = frame.calls[-1]
                     d = replace(d, hint=f"in the call to '{name}' at line {line}")
@@ -290,7 +306,11 @@ class Compiler:
 
     def _stmt(self, st: S.Stmt, env: _Env, frame: _Frame) -> None:
         handler: Callable[..., None] = getattr(self, "_" + type(st).__name__)
-        handler(st, env, frame)
+        outer, self._frame = self._frame, frame
+        try:
+            handler(st, env, frame)
+        finally:
+            self._frame = outer
 
     # --- expressions -------------------------------------------------------------------
 
@@ -314,6 +334,8 @@ class Compiler:
         if isinstance(e, S.Name):
             v = env.get(e.name)
             if v is None:
+                if e.name in self._unresolved:
+                    raise _StatementError(None)  # its definition did not parse
                 raise _fail(f"unknown name '{e.name}'", e.span, did_you_mean(e.name, env.names()))
             return v
         if isinstance(e, S.Neg):
@@ -358,8 +380,20 @@ class Compiler:
     # --- instruction assembly ----------------------------------------------------------
 
     def _source(self, span: Span) -> Source:
-        # the span keeps its own line: a procedure body may come from an earlier compile()
-        return Source(line=span.line, column=span.column, text=span.text.strip(), file=span.file)
+        """Where an instruction came from: the statement, or inside a procedure the
+        outermost call in the script, with the chain of calls down to the body in ``via``."""
+        frame = self._frame
+        if frame.site is None:
+            return Source(line=span.line, column=span.column, text=span.text.strip(),
+                          file=span.file)  # fmt: skip
+        # calls[k] = (name, line of that call); the body line of proc k is where call k+1
+        # sits, or the statement itself for the innermost proc
+        inner_lines = [line for _, line in frame.calls[1:]] + [span.line]
+        via = " → ".join(f"proc {name}, line {line}"
+                         for (name, _), line in zip(frame.calls, inner_lines, strict=True))  # fmt: skip
+        site = frame.site
+        return Source(line=site.line, column=site.column, text=_statement_text(site),
+                      file=site.file, via=via)  # fmt: skip
 
     def _phase(self) -> Phase:
         s = self._s
@@ -396,7 +430,7 @@ class Compiler:
         )
         self._out.append(instr)
         if s.moved_at is None:
-            s.moved_at = span.line
+            s.moved_at = instr.source.line
 
     def _set_mode(self, axis: int, mode: AxisMode, f: float = 0.0) -> None:
         s = self._s
@@ -432,6 +466,8 @@ class Compiler:
     def _check_force(self, f_N: float, span: Span) -> None:
         s = self._s
         sensor = s.setup.sensor
+        if self._partial and "sensor" in self._unresolved:
+            sensor = Sensor.WRIST
         rng = SENSOR_RANGE_N[sensor]
         if abs(f_N) > rng * (1 + 1e-12):
             other = "the wrist sensor (40 lb)" if sensor is Sensor.FINGER else None
@@ -446,6 +482,41 @@ class Compiler:
                 f"a force of {U.fmt(abs(f_N), 'lb')} is over the limit of {U.fmt(lim, 'lb')}",
                 span,
             )
+
+    def _check_torque(self, tau_Nm: float, span: Span) -> None:
+        """A torque within the sensor's torque range (runtime.sensors: force range × 0.05 m);
+        the language has no torque limit statement."""
+        sensor = self._s.setup.sensor
+        if self._partial and "sensor" in self._unresolved:
+            sensor = Sensor.WRIST
+        rng = SENSOR_TORQUE_RANGE_NM[sensor]
+        if abs(tau_Nm) > rng * (1 + 1e-12):
+            other = "the wrist sensor" if sensor is Sensor.FINGER else None
+            wrist = U.fmt(SENSOR_TORQUE_RANGE_NM[Sensor.WRIST], "oz*in")
+            raise _fail(
+                f"a torque of {U.fmt(abs(tau_Nm), 'oz*in')} ({U.fmt(abs(tau_Nm), 'N*m')}) is "
+                f"beyond the {sensor.value} sensor's torque range of {U.fmt(rng, 'oz*in')} "
+                f"({U.fmt(rng, 'N*m')})",
+                span, f"choose {other} ({wrist}) with 'sensor wrist' before any motion"
+                if other else None,
+            )  # fmt: skip
+
+    def _check_joints(self, st: S.MoveJointsStmt, q_rad: tuple[float, ...]) -> None:
+        """Each angle of ``move joints`` inside the PUMA's joint range (MATLAB model)."""
+        unit = U.UNITS[st.unit]
+        for k, (q, item, (lo, hi)) in enumerate(
+            zip(q_rad, st.angles.items, JOINT_LIMITS, strict=True), start=1
+        ):
+            lo_rad, hi_rad = math.radians(lo), math.radians(hi)
+            if not lo_rad - 1e-9 <= q <= hi_rad + 1e-9:
+                if st.unit == "deg":
+                    rng = f"{lo:g}..{hi:g} deg"
+                else:
+                    rng = f"{lo_rad / unit.to_si:.4g}..{hi_rad / unit.to_si:.4g} {st.unit}"
+                raise _fail(
+                    f"joint {k} at {q / unit.to_si:g} {st.unit} is outside its range {rng}",
+                    item.span, f"the PUMA's joint {k} moves from {lo:g} to {hi:g} deg",
+                )  # fmt: skip
 
     def _pace(self, p: S.Pace | None, env: _Env, rotation: bool = False,
               joints: bool = False) -> tuple[float | None, float | None]:  # fmt: skip
@@ -710,6 +781,7 @@ class Compiler:
 
     def _MoveJointsStmt(self, st: S.MoveJointsStmt, env: _Env, frame: _Frame) -> None:
         q = self._vector(st.angles, 6, st.unit, st.unit_span, U.ANGLE, env, "the joint angles")
+        self._check_joints(st, q)
         _, duration = self._pace(st.pace, env, joints=True)
         self._all_position()
         self._s.contact.clear()
@@ -767,7 +839,9 @@ class Compiler:
                         st.axis_span)  # fmt: skip
         i = _AXIS_INDEX[st.axis]
         v = self._need(st.value, U.TORQUE if rot else U.FORCE, env, f"the {st.kind}")
-        if not rot:
+        if rot:
+            self._check_torque(v, st.value.span)
+        else:
             self._check_force(v, st.value.span)
             if v != 0 and i not in self._s.contact:
                 self._diags.append(warning(
@@ -834,7 +908,11 @@ class Compiler:
         if dup:
             raise _fail(f"parameter '{sorted(dup)[0]}' is named twice", st.span)
         known = set(st.params) | set(env.names())
-        self._check_body(st, st.body, known)
+        try:
+            self._check_body(st, st.body, known)
+        except _StatementError:
+            self._unresolved.add(st.name)  # its calls would only repeat the error
+            raise
         self._s.procs[st.name] = st
 
     def _check_body(self, proc: S.ProcStmt, body: tuple[S.Stmt, ...], known: set[str]) -> None:
@@ -848,6 +926,8 @@ class Compiler:
                     raise _fail(f"recursion: '{proc.name}' calls itself; procedures cannot "
                                 f"recurse", b.name_span)  # fmt: skip
                 if b.name not in self._s.procs:
+                    if b.name in self._unresolved:
+                        raise _StatementError(None)
                     raise _fail(f"unknown procedure '{b.name}'", b.name_span,
                                 did_you_mean(b.name, self._s.procs))  # fmt: skip
                 for a in b.args:
@@ -863,6 +943,8 @@ class Compiler:
 
     def _names_in(self, e: S.Expr, known: set[str]) -> None:
         if isinstance(e, S.Name) and e.name not in known:
+            if e.name in self._unresolved:
+                raise _StatementError(None)
             raise _fail(f"unknown name '{e.name}'", e.span, did_you_mean(e.name, known))
         if isinstance(e, S.Neg):
             self._names_in(e.operand, known)
@@ -873,6 +955,8 @@ class Compiler:
     def _CallStmt(self, st: S.CallStmt, env: _Env, frame: _Frame) -> None:
         proc = self._s.procs.get(st.name)
         if proc is None:
+            if st.name in self._unresolved:
+                raise _StatementError(None)  # its definition did not parse
             raise _fail(f"unknown procedure '{st.name}'", st.name_span,
                         did_you_mean(st.name, self._s.procs))  # fmt: skip
         if any(name == st.name for name, _ in frame.calls):
@@ -890,8 +974,16 @@ class Compiler:
         while global_env.parent is not None:
             global_env = global_env.parent
         local = _Env(values, global_env)
-        inner = _Frame(calls=(*frame.calls, (st.name, st.span.line)), in_block=True)
+        inner = _Frame(calls=(*frame.calls, (st.name, st.span.line)), in_block=True,
+                       site=frame.site or st.span)  # fmt: skip
         self._block(proc.body, local, inner)
+
+
+def _statement_text(span: Span) -> str:
+    """The text of one statement (not its whole line, which may hold several)."""
+    if span.end_line == span.line and span.text:
+        return span.text[span.column - 1 : span.end_column - 1].strip()
+    return span.text.strip()
 
 
 def _exprs_of(st: S.Stmt) -> list[S.Expr]:

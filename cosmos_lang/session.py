@@ -184,7 +184,6 @@ class Session:
         self._sim: Simulation | None = None
         self._setup: EffectiveSetup | None = None
         self._interrupt = threading.Event()
-        self._held: tuple[Any, Any] | None = None
 
     # --- the simulation ------------------------------------------------------------
 
@@ -249,14 +248,12 @@ class Session:
 
         self._sim = Simulation(self.sim_config(setup))
         self._setup = setup
-        self._held = None
 
     def reset(self) -> None:
         """The arm back home at rest, the clock at 0, the trace cleared. Bindings
         and procedures (the compiler's state) are kept."""
         if self._sim is not None:
             self._sim.reset()
-        self._held = None
         self.history.clear()
         self._interrupt.clear()
 

@@ -265,9 +265,12 @@ def render_table(s: RunSummary) -> RenderableType:
     from rich.text import Text
 
     unit = s.force_unit[0]
-    table = Table(title="force steps", title_justify="left", show_edge=False, pad_edge=False,
-                  caption="rise: 10–90 % of the change; over: overshoot; error: steady-state "
-                          "mean |F − F_d|; drift: position axes during a hold", caption_justify="left")
+    table = Table(
+        title="force steps", title_justify="left", show_edge=False, pad_edge=False,
+        caption="rise: 10–90 % of the change; over: overshoot; error: steady-state "
+                "mean |F − F_d|; drift: position axes during a hold",
+        caption_justify="left",
+    )
     table.add_column("line", justify="right")
     table.add_column("statement", no_wrap=True, max_width=26, overflow="ellipsis")
     table.add_column("axis", no_wrap=True)

@@ -308,3 +308,9 @@ class Script:
     statements: tuple[Stmt, ...]
     file: str
     text: str
+    partial: bool = False
+    """True when some statements did not parse and were left out (``parser.parse_partial``):
+    the compiler then checks what is left, for the errors to be reported together."""
+    unresolved: frozenset[str] = frozenset()
+    """Names (bindings, procedures) and setting words (``sensor``) defined by statements
+    that did not parse: the compiler reports nothing that only follows from them."""

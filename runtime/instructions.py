@@ -44,6 +44,18 @@ HOME_Q_RAD: Vec6 = (0.0, math.pi / 4, -math.pi, 0.0, -math.pi / 4, 0.0)
 The brief writes q3 = 180°; that is outside joint 3's range (−225°..45°), and
 −180° is the same pose inside it."""
 
+JOINT_LIMITS_DEG: tuple[tuple[float, float], ...] = (
+    (-160.0, 160.0), (-45.0, 225.0), (-225.0, 45.0), (-110.0, 170.0), (-100.0, 100.0),
+    (-266.0, 266.0),
+)  # fmt: skip
+"""(lower, upper) of joints 1..6 in degrees: the MATLAB model's limits (puma560.md; also
+in the MJCF). Here, in a module without heavy imports, so the compiler can check
+``move joints`` without loading pinocchio; ``runtime.model`` re-exports the arrays."""
+JOINT_LOWER_RAD: np.ndarray = np.radians([lo for lo, _ in JOINT_LIMITS_DEG])
+JOINT_UPPER_RAD: np.ndarray = np.radians([hi for _, hi in JOINT_LIMITS_DEG])
+JOINT_LOWER_RAD.setflags(write=False)
+JOINT_UPPER_RAD.setflags(write=False)
+
 
 class InstructionError(ValueError):
     """An instruction that violates its own invariants (a compiler bug, or a bad API call)."""
@@ -334,6 +346,9 @@ class Source:
     column: int = 1
     text: str = ""
     file: str = "<script>"
+    via: str = ""
+    """For an instruction compiled from a procedure body: the chain of calls down to the
+    body statement, e.g. ``"proc step, line 4"`` (line/column/text are the call site)."""
 
     def __str__(self) -> str:
         return f"{self.file}:{self.line}:{self.column}"

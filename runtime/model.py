@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from runtime.instructions import HOME_Q_RAD
+from runtime.instructions import HOME_Q_RAD, JOINT_LOWER_RAD, JOINT_UPPER_RAD
 from runtime.sensors import ToolSpec
 
 NV = 6
@@ -51,9 +51,6 @@ _PUBLISHED: dict[int, tuple[float, tuple[float, float, float], tuple[float, floa
     3: (4.8, (-0.0203, -0.0141, 0.070), (0.066, 0.086, 0.0125)),
 }
 
-JOINT_LOWER_RAD = np.radians([-160.0, -45.0, -225.0, -110.0, -100.0, -266.0])
-JOINT_UPPER_RAD = np.radians([160.0, 225.0, 45.0, 170.0, 100.0, 266.0])
-"""Joint limits of the MATLAB model (also in the MJCF)."""
 
 
 def _wrap_into_limits(q: tuple[float, ...]) -> np.ndarray:
