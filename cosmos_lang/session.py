@@ -158,6 +158,11 @@ class _SessionDriver:
     def current_source(self, value: Source | None) -> None:
         self.decoder.current_source = value
 
+    @property
+    def current_limits(self) -> Any:
+        """The running instruction's limits: the Simulation checks ``force_N`` every tick."""
+        return self.decoder.current_limits
+
     def begin(self, sim: Any) -> None:
         self.decoder.begin(sim)
 

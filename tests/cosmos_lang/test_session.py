@@ -106,3 +106,11 @@ def test_options_override_the_script_setup() -> None:
     assert cfg.latency_periods == 1
     assert cfg.plant.sensor is Sensor.WRIST and cfg.plant.friction is False
     assert cfg.plant.seed == 7
+
+
+def test_limit_force_is_checked_at_run_time() -> None:
+    # The impact at 4 in/s peaks near 80 oz, far over a 2 lb limit: the run must stop there.
+    s = Session()
+    res = s.execute("limit force 2lb\ncontact z at -4in/s with damping for 0.1s\nwait 0.2s")
+    assert res.fault is not None and res.fault.kind == "force_limit"
+    assert res.fault.source is not None and res.fault.source.line == 2
