@@ -1,10 +1,12 @@
 """Compiler throughput and `cosmos check` start-up time.
 
-    python3 bench/compile.py [--lines 10000] [--runs 5]
+    python3 bench/compile.py [--lines 10000] [--runs 5] [--compare-positions]
 
 Prints statements per second (parse, check+compile, total) on a generated
 script, and the wall time of `python -m cosmos_lang.cli check` on
-examples/figure5.cos (target: under 0.5 s).
+examples/figure5.cos (target: under 0.5 s). ``--compare-positions`` also times
+the lark parse alone with the parser's lean positions, with lark's own
+``propagate_positions=True`` (what the parser used before) and with none.
 """
 
 from __future__ import annotations
@@ -49,10 +51,34 @@ def statements(text: str) -> int:
     return sum(1 + line.count(";") for line in text.splitlines() if line.strip())
 
 
+def compare_positions(text: str, runs: int) -> None:
+    from lark import Lark
+
+    from cosmos_lang import parser as P  # noqa: N812
+
+    kw = dict(parser="lalr", lexer="contextual", start=["script", "line"],
+              maybe_placeholders=True, cache=True)  # fmt: skip
+    parsers = {
+        "lean positions (parser._positioned)": P._lark(),
+        "lark propagate_positions=True": Lark(P._grammar_text(), propagate_positions=True, **kw),
+        "no positions": Lark(P._grammar_text(), propagate_positions=False, **kw),
+    }
+    times: dict[str, list[float]] = {k: [] for k in parsers}
+    for _ in range(runs):  # interleaved: the machine's load hits all alike
+        for name, lark in parsers.items():
+            t0 = time.perf_counter()
+            lark.parse(text, start="script")
+            times[name].append(time.perf_counter() - t0)
+    for name, ts in times.items():
+        print(f"lark parse, {name:36s} median {statistics.median(ts) * 1e3:7.1f} ms, "
+              f"min {min(ts) * 1e3:7.1f} ms")  # fmt: skip
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--lines", type=int, default=10_000)
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--compare-positions", action="store_true")
     a = ap.parse_args()
     text = script(a.lines)
     n = statements(text)
@@ -74,6 +100,9 @@ def main() -> int:
     print(f"check + compile:  {(tt - tp) * 1e3:8.1f} ms  {n / (tt - tp):10.0f} statements/s")
     print(f"total:            {tt * 1e3:8.1f} ms  {n / tt:10.0f} statements/s (median of {a.runs};"
           f" best {n / best:.0f}/s)")  # fmt: skip
+
+    if a.compare_positions:
+        compare_positions(text, a.runs)
 
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     cmd = [sys.executable, "-m", "cosmos_lang.cli", "check", str(ROOT / "examples" / "figure5.cos")]

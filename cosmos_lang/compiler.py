@@ -10,6 +10,7 @@ line at a time); a call that fails changes nothing.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -29,8 +30,16 @@ from cosmos_lang.check import (
     dynamics_rate_choices,
     servo_rate_choices,
 )
-from cosmos_lang.errors import CompileError, Diagnostic, SourceFileError, Span, error, warning
-from cosmos_lang.parser import STATEMENT_WORDS, parse
+from cosmos_lang.errors import (
+    CompileError,
+    CosmosSyntaxError,
+    Diagnostic,
+    SourceFileError,
+    Span,
+    error,
+    warning,
+)
+from cosmos_lang.parser import STATEMENT_WORDS, parse_partial
 from runtime.instructions import (
     HOME_Q_RAD,
     IDENTITY3,
@@ -221,6 +230,8 @@ class Compiler:
         self._frame = _Frame()
         self._unresolved: set[str] = set()
         self._partial = False
+        self._want: U.Dim | None = None
+        """The dimension the expression being evaluated must have (for unit hints)."""
 
     @property
     def setup(self) -> Setup:
@@ -232,8 +243,21 @@ class Compiler:
         """Compile more text; returns its instructions. Raises ``CosmosSyntaxError`` or
         ``CompileError`` (with every diagnostic) and then leaves the state as it was."""
         pad = "\n" * max(first_line - 1, 0)
-        script = parse(pad + text, self.file)
+        script, syntax = parse_partial(pad + text, self.file)
+        if syntax or script is None:
+            raise CosmosSyntaxError(self._with_checks(script, syntax))
         return self.compile_script(script)
+
+    def _with_checks(self, script: S.Script | None, syntax: list[Diagnostic]
+                     ) -> list[Diagnostic]:  # fmt: skip
+        """The syntax errors and the semantic errors of the statements that did parse, by
+        position (warnings left out: they may only follow from a statement that failed)."""
+        found = list(syntax)
+        if script is not None:
+            with contextlib.suppress(RecursionError):  # the syntax errors still stand
+                found += [d for d in self._run(script)[2] if d.is_error]
+        key = lambda d: (d.span.line, d.span.column) if d.span else (0, 0)  # noqa: E731
+        return sorted(dict.fromkeys(found), key=key)
 
     def compile_script(self, script: S.Script) -> tuple[Instruction, ...]:
         try:
@@ -329,7 +353,14 @@ class Compiler:
             unit = e.text[m:]
             if e.text[m - 1] in "eE" and m > 1:
                 unit = e.text[m - 1 :]
-            hint = did_you_mean(unit, U.UNITS) or "units: " + ", ".join(U.UNITS)
+            # the units of the dimension due here, when the statement says which
+            dim = self._want
+            choices = U.units_of(dim) if dim is not None and U.units_of(dim) else tuple(U.UNITS)
+            hint = did_you_mean(unit, choices) or did_you_mean(unit, U.UNITS)
+            if hint is None:
+                hint = (f"{U.dim_name(dim)} is written in " + ", ".join(choices)
+                        if dim is not None and choices != tuple(U.UNITS)
+                        else "units: " + ", ".join(U.UNITS))  # fmt: skip
             raise _fail(f"unknown unit '{unit}' in '{e.text}'", e.span, hint)
         if isinstance(e, S.Name):
             v = env.get(e.name)
@@ -358,7 +389,11 @@ class Compiler:
 
     def _need(self, e: S.Expr, dim: U.Dim, env: _Env, what: str = "") -> float:
         """Evaluate ``e`` and insist on dimension ``dim``; returns SI."""
-        q = self._eval(e, env)
+        outer, self._want = self._want, dim
+        try:
+            q = self._eval(e, env)
+        finally:
+            self._want = outer
         if q.dim != dim:
             got = U.dim_name(q.dim)
             hint = None
@@ -384,13 +419,14 @@ class Compiler:
         outermost call in the script, with the chain of calls down to the body in ``via``."""
         frame = self._frame
         if frame.site is None:
-            return Source(line=span.line, column=span.column, text=span.text.strip(),
+            return Source(line=span.line, column=span.column, text=_statement_text(span),
                           file=span.file)  # fmt: skip
         # calls[k] = (name, line of that call); the body line of proc k is where call k+1
         # sits, or the statement itself for the innermost proc
         inner_lines = [line for _, line in frame.calls[1:]] + [span.line]
-        via = " → ".join(f"proc {name}, line {line}"
-                         for (name, _), line in zip(frame.calls, inner_lines, strict=True))  # fmt: skip
+        hops = zip(frame.calls, inner_lines, strict=True)
+        via = " → ".join(f"proc {name}, line {line}" for (name, _), line in hops)
+        via += f": {_statement_text(span)}"
         site = frame.site
         return Source(line=site.line, column=site.column, text=_statement_text(site),
                       file=site.file, via=via)  # fmt: skip
@@ -494,10 +530,9 @@ class Compiler:
             other = "the wrist sensor" if sensor is Sensor.FINGER else None
             wrist = U.fmt(SENSOR_TORQUE_RANGE_NM[Sensor.WRIST], "oz*in")
             raise _fail(
-                f"a torque of {U.fmt(abs(tau_Nm), 'oz*in')} ({U.fmt(abs(tau_Nm), 'N*m')}) is "
-                f"beyond the {sensor.value} sensor's torque range of {U.fmt(rng, 'oz*in')} "
-                f"({U.fmt(rng, 'N*m')})",
-                span, f"choose {other} ({wrist}) with 'sensor wrist' before any motion"
+                f"a torque of {U.fmt(abs(tau_Nm), 'oz*in')} is beyond the {sensor.value} "
+                f"sensor's torque range of {U.fmt(rng, 'oz*in')}",
+                span, f"choose {other}, range {wrist}, with 'sensor wrist' before any motion"
                 if other else None,
             )  # fmt: skip
 
@@ -509,13 +544,11 @@ class Compiler:
         ):
             lo_rad, hi_rad = math.radians(lo), math.radians(hi)
             if not lo_rad - 1e-9 <= q <= hi_rad + 1e-9:
-                if st.unit == "deg":
-                    rng = f"{lo:g}..{hi:g} deg"
-                else:
-                    rng = f"{lo_rad / unit.to_si:.4g}..{hi_rad / unit.to_si:.4g} {st.unit}"
+                rng = f"{lo_rad / unit.to_si:.4g}..{hi_rad / unit.to_si:.4g} {st.unit}"
+                hint = None if st.unit == "deg" else f"that is {lo:g}..{hi:g} deg"
                 raise _fail(
-                    f"joint {k} at {q / unit.to_si:g} {st.unit} is outside its range {rng}",
-                    item.span, f"the PUMA's joint {k} moves from {lo:g} to {hi:g} deg",
+                    f"joint {k} at {q / unit.to_si:.4g} {st.unit} is outside its range {rng}",
+                    item.span, hint,
                 )  # fmt: skip
 
     def _pace(self, p: S.Pace | None, env: _Env, rotation: bool = False,
@@ -758,7 +791,9 @@ class Compiler:
             raise _fail(f"expected a unit of {U.describe(dim)} for {what}, got '{unit}'",
                         unit_span, hint)  # fmt: skip
         if len(v.items) != n:
-            raise _fail(f"expected {n} numbers for {what}, got {len(v.items)}", v.span)
+            shape = "(x, y, z)" if n == 3 else "(q1, q2, q3, q4, q5, q6)"
+            raise _fail(f"expected {n} numbers for {what}, got {len(v.items)}", v.span,
+                        f"write {what} as {shape} followed by the unit")  # fmt: skip
         vals = tuple(self._need(x, U.NONE, env, f"{what} (the unit follows the parentheses)")
                      for x in v.items)  # fmt: skip
         if dim == U.LENGTH and self._s.length_unit is None:
@@ -799,7 +834,8 @@ class Compiler:
 
     def _ContactStmt(self, st: S.ContactStmt, env: _Env, frame: _Frame) -> None:
         if st.axis not in _TRANSLATION:
-            raise _fail(f"contact is made along x, y or z, got '{st.axis}'", st.span)
+            raise _fail(f"contact is made along x, y or z, got '{st.axis}'",
+                        st.axis_span or st.span)  # fmt: skip
         i = _AXIS_INDEX[st.axis]
         if st.velocity is None:
             v = DEFAULT_APPROACH_M_S
@@ -886,7 +922,12 @@ class Compiler:
     def _LetStmt(self, st: S.LetStmt, env: _Env, frame: _Frame) -> None:
         if st.name in self._s.procs:
             raise _fail(f"'{st.name}' is already a procedure", st.name_span)
-        env.vars[st.name] = self._eval(st.value, env)
+        try:
+            env.vars[st.name] = self._eval(st.value, env)
+        except _StatementError:
+            if env.get(st.name) is None:
+                self._unresolved.add(st.name)  # its uses would only repeat the error
+            raise
 
     def _RepeatStmt(self, st: S.RepeatStmt, env: _Env, frame: _Frame) -> None:
         n = self._need(st.count, U.NONE, env, "the repeat count")

@@ -128,6 +128,8 @@ def render_text(program: Program) -> str:
         lines.append("")
         lines.append(f"[{k}] line {src.line}: {ins.kind.value}, phase {ins.phase.value}"
                      f"    | {src.text}")  # fmt: skip
+        if src.via:
+            lines.append(f"    via         {src.via}")
         lines.append(f"    task axes   {_modes_text(ins)}")
         if not np.allclose(ins.spec.S_f, np.eye(3)):
             lines.append(f"    force frame S_f = {_vec(np.asarray(ins.spec.S_f).reshape(-1))}")
@@ -176,6 +178,7 @@ def instruction_dict(ins: Instruction) -> dict[str, Any]:
         "line": ins.source.line,
         "column": ins.source.column,
         "text": ins.source.text,
+        "via": ins.source.via,
         "kind": ins.kind.value,
         "phase": ins.phase.value,
         "modes": {a: md.value for a, md in zip(AXES, ins.spec.modes, strict=True)},

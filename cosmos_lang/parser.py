@@ -8,8 +8,11 @@ several mistakes are reported together.
 
 from __future__ import annotations
 
+import bisect
 import difflib
 import re
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -19,6 +22,7 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symbols
+from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.errors import CosmosSyntaxError, Diagnostic, Span, error
 from cosmos_lang.units import UNITS
 
@@ -41,6 +45,54 @@ def _grammar_text() -> str:
         return path.read_text(encoding="utf-8")
 
 
+def _positioned(build: Callable[[list[Any]], Any]) -> Callable[[list[Any]], Any]:
+    """A lean stand-in for lark's ``propagate_positions`` (it took a third of the parse
+    time): a new node spans from its first to its last child with a position, tokens
+    included (keywords and brackets leave the tree only after this looks). A node passed
+    up through brackets, ``(a + b)``, keeps its own span but remembers the brackets'
+    (``container_*``, as lark does) for the span of the node that holds it."""
+
+    def node(children: list[Any]) -> Any:
+        res = build(children)
+        if type(res) is not Tree:
+            return res
+        m = res._meta
+        if m is not None:  # a child passed up by a ?rule: already positioned
+            if len(children) > 1 and not m.empty:
+                a, b = children[0], children[-1]
+                if type(a) is Token:
+                    m.container_line, m.container_column = a.line, a.column  # type: ignore[attr-defined]
+                if type(b) is Token:
+                    m.container_end_line = b.end_line  # type: ignore[attr-defined]
+                    m.container_end_column = b.end_column  # type: ignore[attr-defined]
+            return res
+        m = res.meta
+        for c in children:
+            if type(c) is Token:
+                m.line, m.column = c.line or 1, c.column or 1
+                break
+            if type(c) is Tree and c._meta is not None and not c._meta.empty:
+                cm = c._meta
+                m.line = getattr(cm, "container_line", cm.line)
+                m.column = getattr(cm, "container_column", cm.column)
+                break
+        else:
+            return res  # empty: nothing written
+        for c in reversed(children):
+            if type(c) is Token:
+                m.end_line, m.end_column = c.end_line or 1, c.end_column or 1
+                break
+            if type(c) is Tree and c._meta is not None and not c._meta.empty:
+                cm = c._meta
+                m.end_line = getattr(cm, "container_end_line", cm.end_line)
+                m.end_column = getattr(cm, "container_end_column", cm.end_column)
+                break
+        m.empty = False
+        return res
+
+    return node
+
+
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
     # cache=True stores the LALR tables in the temp dir, keyed on the grammar and
@@ -49,13 +101,22 @@ def _lark() -> Lark:
         parser="lalr",
         lexer="contextual",
         start=["script", "line"],
-        propagate_positions=True,
+        propagate_positions=False,  # _positioned below does it for less
         maybe_placeholders=True,
     )
     try:
-        return Lark(_grammar_text(), cache=True, **kw)
+        lark = Lark(_grammar_text(), cache=True, **kw)
     except OSError:  # unwritable temp dir
+        lark = Lark(_grammar_text(), **kw)
+    # the parser holds this very dict (lark 1.x): wrap each rule's tree builder in place;
+    # should lark's internals differ, fall back to its own (slower) positions
+    callbacks = getattr(lark, "_callbacks", None)
+    if not isinstance(callbacks, dict) or not all(r in callbacks for r in lark.rules):
+        kw["propagate_positions"] = True
         return Lark(_grammar_text(), **kw)
+    for rule in lark.rules:
+        callbacks[rule] = _positioned(callbacks[rule])
+    return lark
 
 
 # --- error messages -----------------------------------------------------------------
@@ -73,6 +134,11 @@ _WORDS = {
     "$END": "the end of the script",
 }
 _EXPR_START = {"QUANTITY", "NUMBER", "NAME", "LPAR", "MINUS", "PLUS", "BAD_QUANTITY"}
+_VALUE_START = {"QUANTITY", "NUMBER"}
+"""In the expected set only where a value may start (not a name alone, not an operator)."""
+_AFTER_VALUE = {"STAR", "SLASH"}
+"""In the expected set only right after a complete value."""
+_CONDITION = "a condition (contact, settled, force AXIS OP F, torque AXIS OP M, position AXIS OP D)"
 
 
 def _describe_terminal(name: str) -> str:
@@ -110,12 +176,100 @@ def _expected_words(expected: set[str]) -> str:
     return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " or " + parts[-1]
 
 
-def _got(token: Token | None, chunk: bool = False) -> str:
+def _got(token: Token | None, chunk: _Chunk | None = None) -> str:
     if token is None or token.type == "$END":
-        return "the end of the statement" if chunk else "the end of the script"
+        return _got_after(chunk) if chunk is not None else "the end of the script"
     if token.type == "_NL":
         return "the end of the line"
     return f"'{token.value}'"
+
+
+def _value(what: str, dim: U.Dim | None, example: str) -> str:
+    if dim is None:
+        return f"{what}{example}"
+    ex, _, more = example.partition(", ")
+    tail = f", {more}" if more else ""
+    return f"{what}: a quantity with its unit ({', '.join(U.units_of(dim))}) such as {ex}{tail}"
+
+
+# What a user must write next, from the statement written so far (the text before the
+# error, one statement, one space between words): (pattern, words).
+_VALUE_CONTEXT: tuple[tuple[re.Pattern[str], str], ...] = tuple(
+    (re.compile(p), _value(w, d, x)) for p, w, d, x in (
+        (r"^force\s+(x|y|z)$", "the force", U.FORCE, "-20oz, or a name"),
+        (r"^torque\s+(rx|ry|rz)$", "the torque", U.TORQUE, "2oz*in, or a name"),
+        (r"^move\s+(x|y|z)$", "the distance", U.LENGTH, "2in"),
+        (r"^move\s+(rx|ry|rz)$", "the angle", U.ANGLE, "30deg"),
+        (r"\b(for|in|timeout)$", "a time", U.TIME, "0.5s"),
+        (r"\bat$", "a velocity", U.VELOCITY, "1in/s"),
+        (r"\bwithin$", "a distance", U.LENGTH, "2in"),
+        (r"^wait$", "a time", U.TIME, "250ms, or 'until'"),
+        (r"\b(servo|dynamics)$", "a rate", U.FREQUENCY, "200Hz"),
+        (r"^(speed|limit speed)$", "a speed", U.VELOCITY, "1in/s"),
+        (r"^limit force$", "a force", U.FORCE, "5lb"),
+        (r"^repeat$", "the repeat count, a whole number", None, ""),
+        (r"\brotate \w+$", "an angle", U.ANGLE, "45deg"),
+        (r"\bforce \w+ ?(<=|>=|<|>)$", "a force", U.FORCE, "-1N"),
+        (r"\btorque \w+ ?(<=|>=|<|>)$", "a torque", U.TORQUE, "2oz*in"),
+        (r"\bposition \w+ ?(<=|>=|<|>)$", "a position", U.LENGTH, "0.3m"),
+        (r"^gains\b.*\bk\w*$", "the gain's value, a bare number", None, ""),
+        (r"^let \w+ ?=$", "a value (a quantity such as 2in or -20oz, a number, or a name)",
+         None, ""),
+    )
+)  # fmt: skip
+_AXIS_CONTEXT: tuple[tuple[re.Pattern[str], str], ...] = tuple(
+    (re.compile(p), w) for p, w in (
+        (r"^contact$", "the approach axis: x, y or z"),
+        (r"(^|\buntil|\bor)\s*force$|^force$", "an axis: x, y or z (use 'torque' for rx, ry, rz)"),
+        (r"(^|\buntil|\bor)\s*torque$|^torque$", "an axis: rx, ry or rz"),
+        (r"\bposition$", "an axis: x, y or z"),
+        (r"\brotate$", "the axis to rotate about: x, y or z"),
+        (r"^free$", "one or more axes: x, y, z, rx, ry, rz"),
+    )
+)  # fmt: skip
+_NAME_CONTEXT: tuple[tuple[re.Pattern[str], str], ...] = tuple(
+    (re.compile(p), w) for p, w in (
+        (r"^sensor$", "the sensor: finger or wrist"),
+        (r"^gains$", "the gains to set: motion, orient, force or impact"),
+        (r"^gains\s+motion\b.*$", "a gain: kp or kv"),
+        (r"^gains\s+orient\b.*$", "a gain: kp or kv"),
+        (r"^gains\s+force\b.*$", "a gain: kf, kv or ki"),
+        (r"^gains\s+impact\b.*$", "a gain: kv"),
+        (r"^frame$", "the frame: force or torque"),
+        (r"^limit$", "what to limit: force or speed"),
+        (r"^let$", "the name to bind"),
+        (r"^proc$", "the procedure's name"),
+    )
+)  # fmt: skip
+_UNIT_CONTEXT: tuple[tuple[re.Pattern[str], str], ...] = tuple(
+    (re.compile(p), w) for p, w in (
+        (r"\borient\s*\(.*\)$", "the orientation's unit after ')': deg or rad"),
+        (r"^move\s+joints\s*\(.*\)$", "the joint angles' unit after ')': deg or rad"),
+        (r"^move\s+to\s*\(.*\)$", "the position's unit after ')': m, cm, mm or in"),
+    )
+)  # fmt: skip
+_KEYWORDS = frozenset(
+    ("for", "until", "at", "in", "with", "within", "timeout", "or", "damping", "orient", "to",
+     "joints", "settled", "contact")
+)  # fmt: skip
+"""Words that are never a value: a value missing before one is reported as such."""
+
+
+def _context(table: tuple[tuple[re.Pattern[str], str], ...], before: str) -> str | None:
+    for pattern, words in table:
+        if pattern.search(before):
+            return words
+    return None
+
+
+def _statement_before(src: _Source, line: int, col: int, chunk: _Chunk | None) -> str:
+    """The statement's text before (line, col), normalised (one space between words)."""
+    text = src.line_text(line)[: max(col - 1, 0)]
+    if chunk is not None and chunk.line == line:
+        text = text[chunk.column - 1 :]
+    else:
+        text = re.split(r"[;{}]", _code(text))[-1]
+    return " ".join(text.split())
 
 
 class _Source:
@@ -143,13 +297,21 @@ class _Source:
         return Span(self.file, line, column, end_line, end_column, self.line_text(line))
 
     def tok(self, t: Token) -> Span:
-        return self.span(t.line or 1, t.column or 1, t.end_line, t.end_column)
+        line = t.line
+        if not line or t.end_line is None or t.end_column is None or line > len(self.lines):
+            return self.span(line or 1, t.column or 1, t.end_line, t.end_column)
+        # the common case without the checks of span(): the builder's hot path
+        return Span(self.file, line, t.column or 1, t.end_line, t.end_column,
+                    self.lines[line - 1])  # fmt: skip
 
     def node(self, tree: Tree) -> Span:
         m = tree.meta
         if getattr(m, "empty", True):
             return self.span(1, 1)
-        return self.span(m.line, m.column, m.end_line, m.end_column)
+        line = m.line
+        if 0 < line <= len(self.lines):
+            return Span(self.file, line, m.column, m.end_line, m.end_column, self.lines[line - 1])
+        return self.span(line, m.column, m.end_line, m.end_column)
 
 
 def _accepted(e: UnexpectedToken) -> set[str]:
@@ -165,16 +327,15 @@ def _accepted(e: UnexpectedToken) -> set[str]:
     return set(e.expected)
 
 
-def _diagnostic(e: UnexpectedInput, src: _Source, chunk: tuple[int, int] | None = None
-                ) -> Diagnostic:  # fmt: skip
-    """``chunk``: (line, column) just past the statement re-parsed on its own."""
+def _diagnostic(e: UnexpectedInput, src: _Source, chunk: _Chunk | None = None) -> Diagnostic:
+    """``chunk``: the statement-sized piece re-parsed on its own (None: the whole script)."""
     if isinstance(e, UnexpectedToken):
         tok: Token = e.token
         expected = _accepted(e)
         line, col = tok.line or len(src.lines), tok.column or 1
         if tok.type == "$END":
-            line = chunk[0] if chunk else src.last_line()
-            col = chunk[1] if chunk else len(src.line_text(line).rstrip()) + 1
+            line = chunk.end_line if chunk else src.last_line()
+            col = chunk.end if chunk else len(src.line_text(line).rstrip()) + 1
         if tok.type == "_NL":
             # point just past the end of the offending line, not at the next line
             col = len(src.line_text(line).rstrip()) + 1
@@ -204,19 +365,55 @@ def _diagnostic(e: UnexpectedInput, src: _Source, chunk: tuple[int, int] | None 
             )
         if tok.type == "$END" and "RBRACE" in expected and chunk is None:
             return error("a block is not closed: expected '}', got the end of the script", span)
+        got = _got(tok, chunk)
+        stmt = _statement_before(src, line, col, chunk)
+        # a keyword where a value was due: 'force z for 1s' lexes 'for' as the value
+        if prev and prev.group(1) in _KEYWORDS and expected & _AFTER_VALUE:
+            head = " ".join(stmt.split()[:-1])
+            words = _context(_VALUE_CONTEXT, head)
+            if words:
+                start = prev.start(1) + 1
+                return error(f"expected {words}, got '{prev.group(1)}'",
+                             src.span(line, start, line, start + len(prev.group(1))),
+                             f"a value is missing before '{prev.group(1)}'")  # fmt: skip
+        if expected == {"LPAR"} and stmt.startswith("proc "):
+            return error(f"expected '(' and the parameters, got {got}", span,
+                         "a procedure without parameters is written proc NAME() { ... }")
+        if "LBRACE" in expected and not expected & {"LPAR", "COMMA", "RPAR"}:
+            what = "proc" if stmt.startswith("proc") else "repeat"
+            return error(f"expected '{{' to start the {what}'s block, got {got}", span,
+                         f"e.g. {_BLOCK_EXAMPLE[what]}")  # fmt: skip
+        words = None
+        if {"SETTLED", "POSITION"} <= expected:
+            words = _CONDITION
+        elif expected & _VALUE_START:
+            words = _context(_VALUE_CONTEXT, stmt)
+        elif "AXIS" in expected:
+            words = _context(_AXIS_CONTEXT, stmt)
+        elif "UNIT" in expected:
+            words = _context(_UNIT_CONTEXT, stmt)
+        elif "NAME" in expected and len(expected - {"_NL", "$END", "SEMICOLON"}) == 1:
+            words = _context(_NAME_CONTEXT, stmt)
         hint = None
         if tok.type in ("NAME", "UNIT", "AXIS"):
-            words = ["x", "y", "z", "rx", "ry", "rz"] if "AXIS" in expected else []
+            choices = ["x", "y", "z", "rx", "ry", "rz"] if "AXIS" in expected else []
             for n in expected:
                 d = _describe_terminal(n)
                 if n not in _WORDS and d.startswith("'") and d[1:-1].isalpha():
-                    words.append(d[1:-1])
+                    choices.append(d[1:-1])
             if "RATE" in expected:
-                words += ["servo", "dynamics"]
-            close = difflib.get_close_matches(str(tok.value), words, n=1)
+                choices += ["servo", "dynamics"]
+            if words == _CONDITION:
+                choices += ["contact", "settled", "force", "torque", "position"]
+            elif words and ":" in words:
+                choices += [w.strip(" ,") for w in re.split(r",|\bor\b", words.split(":")[1])]
+            close = difflib.get_close_matches(str(tok.value), choices, n=1)
             hint = f"did you mean '{close[0]}'?" if close else None
-        got = _got(tok, chunk is not None)
-        return error(f"expected {_expected_words(expected)}, got {got}", span, hint)
+        if words is None:
+            words = _expected_words(expected)
+        elif expected & {"_NL", "$END", "SEMICOLON"} and not expected & _EXPR_START:
+            words += ", or the end of the statement"
+        return error(f"expected {words}, got {got}", span, hint)
     if isinstance(e, UnexpectedCharacters):
         allowed = set(e.allowed or ())
         char = src.line_text(e.line)[e.column - 1 : e.column] if e.line > 0 else "?"
@@ -235,30 +432,198 @@ def _diagnostic(e: UnexpectedInput, src: _Source, chunk: tuple[int, int] | None 
 # --- recovery: one statement at a time -----------------------------------------------
 
 
-def _chunks(text: str) -> list[tuple[int, int, str]]:
-    """(line, column, text) of each statement-sized piece, split at ; { } and newlines."""
-    out: list[tuple[int, int, str]] = []
-    for n, raw in enumerate(text.split("\n"), start=1):
-        line = raw.split("#", 1)[0]
-        start = 0
-        for m in re.finditer(r"[;{}]|$", line):
-            piece = line[start : m.start()]
-            if piece.strip():
-                lead = len(piece) - len(piece.lstrip())
-                out.append((n, start + lead + 1, piece.strip()))
-            start = m.end()
+@dataclass(frozen=True)
+class _Chunk:
+    """A statement-sized piece of the text, split at ; { } and newlines."""
+
+    line: int
+    column: int
+    text: str
+    """Its text; it spans lines only where a line ends with a backslash."""
+    after: str
+    """The character that ends it: ';', '{', '}' or '' (the end of the line)."""
+    end_line: int
+    end: int
+    """Line and column just past its last character."""
+
+
+def _code(raw: str) -> str:
+    """A line without its comment (same length: positions stay)."""
+    k = raw.find("#")
+    return raw if k < 0 else raw[:k] + " " * (len(raw) - k)
+
+
+def _chunks(text: str) -> list[_Chunk]:
+    code = "\n".join(_code(raw) for raw in text.split("\n"))
+    starts = [0] + [m.end() for m in re.finditer("\n", code)]  # offset of each line
+
+    def where(offset: int) -> tuple[int, int]:
+        n = bisect.bisect_right(starts, offset)
+        return n, offset - starts[n - 1] + 1
+
+    out: list[_Chunk] = []
+    start = 0
+    for m in re.finditer(r"[;{}]|(?<!\\)\r?\n|\Z", code):
+        piece = code[start : m.start()]
+        stripped = piece.strip()
+        if stripped:
+            a = start + len(piece) - len(piece.lstrip())
+            line, column = where(a)
+            end_line, end = where(a + len(stripped))
+            after = m.group(0) if m.group(0) in (";", "{", "}") else ""
+            out.append(_Chunk(line, column, stripped, after, end_line, end))
+        start = m.end()
     return out
 
 
-def _collect_errors(text: str, src: _Source) -> list[Diagnostic]:
+def _braces(lines: list[str]) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """(line, column) of every '}' that closes nothing and of every '{' never closed."""
+    opened: list[tuple[int, int]] = []
+    stray: list[tuple[int, int]] = []
+    for n, raw in enumerate(lines, start=1):
+        for col, ch in enumerate(_code(raw), start=1):
+            if ch == "{":
+                opened.append((n, col))
+            elif ch == "}":
+                if opened:
+                    opened.pop()
+                else:
+                    stray.append((n, col))
+    return stray, opened
+
+
+_DEFINES = re.compile(r"\b(?:let|proc)\s+([A-Za-z_][A-Za-z0-9_]*)")
+
+
+def _blank(lines: list[str], line: int, col: int, end_line: int, end_col: int) -> None:
+    """Replace [line:col, end_line:end_col) by spaces (positions elsewhere stay)."""
+    for n in range(line, end_line + 1):
+        text = lines[n - 1]
+        a = col - 1 if n == line else 0
+        b = end_col - 1 if n == end_line else len(text)
+        lines[n - 1] = text[:a] + re.sub(r"[^\r]", " ", text[a:b]) + text[b:]
+
+
+def _block_end(lines: list[str], line: int, col: int) -> tuple[int, int]:
+    """Just past the '}' matching the '{' at (line, col), or the end of the text."""
+    depth = 0
+    for n in range(line, len(lines) + 1):
+        code = _code(lines[n - 1])
+        for c in range(col if n == line else 1, len(code) + 1):
+            ch = code[c - 1]
+            depth += ch == "{"
+            depth -= ch == "}"
+            if depth == 0:
+                return n, c + 1
+    return len(lines), len(lines[-1]) + 1
+
+
+def _next_brace(lines: list[str], line: int, col: int) -> tuple[int, int] | None:
+    """The '{' at or after (line, col) if it is the next thing in the text."""
+    for n in range(line, len(lines) + 1):
+        code = _code(lines[n - 1])
+        rest = code[col - 1 :] if n == line else code
+        stripped = rest.lstrip()
+        if stripped:
+            if stripped[0] != "{":
+                return None
+            return n, (col if n == line else 1) + len(rest) - len(stripped)
+    return None
+
+
+def _recover(text: str, src: _Source, first: UnexpectedInput
+             ) -> tuple[S.Script | None, list[Diagnostic]]:  # fmt: skip
+    """Every syntax error, and the script of the statements that did parse.
+
+    Each statement-sized chunk is parsed on its own (start rule ``line``); the chunks
+    that fail, and the blocks that hang off a failed head, are blanked out, stray and
+    missing braces fixed, and what is left parsed again: the compiler checks it so that
+    semantic errors are reported with the syntax errors. Names defined by a failed
+    statement are returned as ``unresolved`` (their uses are not reported)."""
     diags: list[Diagnostic] = []
-    for line, column, piece in _chunks(text):
-        padded = "\n" * (line - 1) + " " * (column - 1) + piece
+    lines = src.lines[:]
+    unresolved: set[str] = set()
+    heads: set[tuple[int, int]] = set()  # '{' positions that follow a head that parsed
+    failed: list[_Chunk] = []
+    for ch in _chunks(text):
+        padded = "\n" * (ch.line - 1) + " " * (ch.column - 1) + ch.text
         try:
-            _lark().parse(padded, start="line")
+            tree = _lark().parse(padded, start="line")
         except UnexpectedInput as e:
-            diags.append(_diagnostic(e, src, chunk=(line, column + len(piece))))
-    return diags
+            diags.append(_diagnostic(e, src, chunk=ch))
+            failed.append(ch)
+            continue
+        node = tree.children[0]
+        brace = _next_brace(lines, ch.end_line, ch.end)
+        if isinstance(node, Tree) and node.data in ("proc_head", "repeat_head"):
+            if brace is not None and brace[0] == ch.end_line:
+                heads.add(brace)
+                continue
+            what = "repeat" if node.data == "repeat_head" else "proc"
+            diags.append(error(
+                f"expected '{{' to start the {what}'s block on the same line, got "
+                + ("a '{' on the next line" if brace else _got_after(ch)),
+                src.span(ch.end_line, ch.end), f"e.g. {_BLOCK_EXAMPLE[what]}",
+            ))  # fmt: skip
+            failed.append(ch)
+    for ch in failed:
+        words = ch.text.split()
+        unresolved.update(m.group(1) for m in _DEFINES.finditer(ch.text))
+        if words:
+            unresolved.add(words[0])
+        _blank(lines, ch.line, ch.column, ch.end_line, ch.end)
+    # a block whose head failed (or that has no head) is left out whole
+    for n in range(1, len(lines) + 1):
+        c = 1
+        while True:
+            k = _code(lines[n - 1]).find("{", c - 1)
+            if k < 0:
+                break
+            if (n, k + 1) in heads:
+                c = k + 2
+                continue
+            end_line, end_col = _block_end(lines, n, k + 1)
+            body = "\n".join(lines[n - 1 : end_line])
+            unresolved.update(m.group(1) for m in _DEFINES.finditer(body))
+            _blank(lines, n, k + 1, end_line, end_col)
+            c = k + 2
+    stray, unclosed = _braces(src.lines)
+    for line, col in stray:
+        diags.append(error("'}' closes no block", src.span(line, col),
+                           "remove it, or open the block with '{' after 'repeat N' or a "
+                           "'proc' head"))  # fmt: skip
+    if unclosed:
+        line, col = unclosed[0]
+        end = src.last_line()
+        diags.append(error(
+            f"the block opened at line {line} is not closed: expected '}}' before the end "
+            f"of the script", src.span(end, len(src.line_text(end).rstrip()) + 1),
+            f"the '{{' at line {line}, column {col}",
+        ))  # fmt: skip
+    stray2, unclosed2 = _braces(lines)
+    for line, col in stray2:
+        _blank(lines, line, col, line, col + 1)
+    cleaned = "\n".join(lines) + "\n}" * len(unclosed2)
+    if not diags:
+        diags.append(_diagnostic(first, src))
+    diags = sorted(set(diags), key=_position)
+    try:
+        tree = _lark().parse(cleaned, start="script")
+        script = _Builder(src).script(tree, text)
+    except (UnexpectedInput, RecursionError):
+        return None, diags
+    return replace(script, partial=True, unresolved=frozenset(unresolved)), diags
+
+
+_BLOCK_EXAMPLE = {"repeat": "repeat 3 { wait 1s }", "proc": "proc press(f) { force z f for 1s }"}
+
+
+def _got_after(ch: _Chunk) -> str:
+    return {";": "';'", "}": "'}'", "": "the end of the line"}.get(ch.after, f"'{ch.after}'")
+
+
+def _position(d: Diagnostic) -> tuple[int, int, str]:
+    return (d.span.line, d.span.column, d.message) if d.span else (0, 0, d.message)
 
 
 # --- tree → syntax ----------------------------------------------------------------------
@@ -325,6 +690,9 @@ class _Builder:
         if t.data == "ending_for":
             return S.For(self.expr(t.children[0]), self.src.node(t))
         return self.until(t.children[0])
+
+    def script(self, tree: Tree, text: str) -> S.Script:
+        return S.Script(tuple(self.stmt(c) for c in tree.children), self.src.file, text)
 
     def block(self, t: Tree) -> tuple[S.Stmt, ...]:
         return tuple(self.stmt(c) for c in t.children)
@@ -399,7 +767,8 @@ class _Builder:
                         damping_time = self.expr(o.children[0])
                 else:
                     within = self.expr(o.children[0])
-            return S.ContactStmt(str(c[0]), velocity, damping, damping_time, within, span)
+            return S.ContactStmt(str(c[0]), velocity, damping, damping_time, within, span,
+                                 src.tok(c[0]))  # fmt: skip
         if d in ("force", "torque"):
             return S.ForceStmt(str(d), str(c[0]), src.tok(c[0]), self.expr(c[1]),
                                self.ending(c[2]), span)  # fmt: skip
@@ -427,17 +796,25 @@ class _Builder:
         raise TypeError(f"unexpected statement node {d}")  # pragma: no cover
 
 
-def parse(text: str, file: str = "<script>") -> S.Script:
-    """Parse a whole script. Raises ``CosmosSyntaxError`` listing every syntax error."""
+def parse_partial(text: str, file: str = "<script>"
+                  ) -> tuple[S.Script | None, list[Diagnostic]]:  # fmt: skip
+    """Parse a script, recovering from syntax errors: (script, syntax errors sorted by
+    position). With errors, the script holds the statements that did parse
+    (``partial=True``), or is None when recovery failed."""
     src = _Source(text, file)
     try:
         tree = _lark().parse(text, start="script")
     except UnexpectedInput as e:
-        diags = _collect_errors(text, src) or [_diagnostic(e, src)]
-        raise CosmosSyntaxError(diags) from None
-    builder = _Builder(src)
-    stmts: list[Any] = list(tree.children)
+        return _recover(text, src, e)
     try:
-        return S.Script(tuple(builder.stmt(c) for c in stmts), file, text)
+        return _Builder(src).script(tree, text), []
     except RecursionError:
-        raise CosmosSyntaxError([error("an expression is nested too deeply", None)]) from None
+        return None, [error("an expression is nested too deeply", None)]
+
+
+def parse(text: str, file: str = "<script>") -> S.Script:
+    """Parse a whole script. Raises ``CosmosSyntaxError`` listing every syntax error."""
+    script, diags = parse_partial(text, file)
+    if diags or script is None:
+        raise CosmosSyntaxError(diags)
+    return script

@@ -221,6 +221,7 @@ class ContactStmt:
     damping_time: Expr | None
     within: Expr | None
     span: Span
+    axis_span: Span | None = None
 
 
 @dataclass(frozen=True)

@@ -21,9 +21,12 @@ Shapes: q, q̇ (6,); J (6, 6); A, Λ (6, 6); g, b, b̃ (6,); B (6, 15); C (6, 6)
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -69,6 +72,54 @@ Q_HOME_RAD: np.ndarray = _wrap_into_limits(HOME_Q_RAD)
 (0, 45°, 180°, 0, −45°, 0) is the same pose, but +180° is outside joint 3's range
 (−225°..45°). The flange (tool axis) points straight down."""
 Q_HOME_RAD.setflags(write=False)
+
+
+def _raise_linalg_error(err: str, flag: int) -> None:
+    raise np.linalg.LinAlgError("singular matrix, or an eigen/singular value decomposition "
+                                "did not converge (is the state finite?)")
+
+
+def _linalg_errors() -> np.errstate:
+    """The floating-point error policy numpy.linalg applies around its gufuncs: LAPACK's
+    failures (flagged as 'invalid') raise LinAlgError."""
+    return np.errstate(call=_raise_linalg_error, invalid="call", over="ignore",
+                       divide="ignore", under="ignore")
+
+
+def _linalg_kernels() -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
+    """solve(A, B), eigh(S) -> (w, V) and singular_values(M) for float64 matrices: numpy's
+    own LAPACK gufuncs without numpy.linalg's Python wrappers (about 3 µs a call on 6×6;
+    the slow level makes three a tick). The same routines, so the same bits (tests check
+    it). Use them inside ``_linalg_errors()``. Falls back to the public functions if
+    numpy's private module is not there."""
+    try:
+        from numpy.linalg import _umath_linalg as ul
+
+        kernels = (
+            partial(ul.solve, signature="dd->d"),
+            partial(ul.eigh_lo, signature="d->dd"),
+            partial(ul.svd, signature="d->d"),
+        )
+        S = np.eye(NV) + 0.25
+        with _linalg_errors():
+            ok = (
+                np.array_equal(kernels[0](S, S[:, :2]), np.linalg.solve(S, S[:, :2]))
+                and all(np.array_equal(a, b) for a, b in zip(kernels[1](S), np.linalg.eigh(S),
+                                                              strict=True))
+                and np.array_equal(kernels[2](S), np.linalg.svd(S, compute_uv=False))
+            )
+        if ok:
+            return kernels
+    except (ImportError, AttributeError, TypeError, ValueError):  # pragma: no cover
+        pass
+    return (  # pragma: no cover - numpy without the private gufuncs
+        np.linalg.solve,
+        np.linalg.eigh,
+        partial(np.linalg.svd, compute_uv=False),
+    )
+
+
+_solve, _eigh, _singular_values = _linalg_kernels()
 
 
 def model_path() -> Path:
@@ -152,11 +203,30 @@ class RobotModel:
         self._zeros = np.zeros(NV)
         self._eye = np.eye(NV)
         self._lower = np.tril_indices(NV, -1)
+        self._lower_mask = np.tril(np.ones((NV, NV), dtype=bool), -1)
         self._D = np.array([1.0, 1.0, 1.0, *([CHARACTERISTIC_LENGTH_M] * 3)])
         self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        # Scratch for B_C.
+        # Views and scratch, preallocated: update() allocates as little as numpy lets it.
+        self._D_col, self._D_row = self._D[:, None], self._D[None, :]
+        self._unit_vectors = [self._eye[k].copy() for k in range(NV)]
         self._Cq = np.zeros((NV, NV, NV))  # C(q, e_k) for k = 0..5
         self._Jd = np.zeros((NV, 6, NV))  # J̇(q, e_k)
+        self._Cq_rows = self._Cq.reshape(NV * NV, NV)
+        self._Jd_rows = self._Jd.reshape(NV * 6, NV)
+        self._N = np.zeros((NV, NV, NV))  # N[k] = C(e_k) − JᵀΛ J̇(e_k)
+        self._N_flat = self._N.reshape(-1)
+        self._B_tmp = np.zeros((NV, N_PAIRS))
+        self._JT_Lambda = np.zeros((NV, 6))
+        self._JD = np.zeros((6, NV))
+        # Flat indices into N (k, i, l) of C[i, k] = N[k, i, k] and of the two halves of
+        # B[i, p] = N[k, i, l] + N[l, i, k], (k, l) = pair p: one gather each.
+        rows = np.arange(NV)[:, None]
+        cols = np.arange(NV)[None, :]
+        pk = np.array([k for k, _ in _PAIRS])[None, :]
+        pl = np.array([l for _, l in _PAIRS])[None, :]
+        self._C_index = (cols * NV * NV + rows * NV + cols).astype(np.intp)
+        self._B_index_kl = (pk * NV * NV + rows * NV + pl).astype(np.intp)
+        self._B_index_lk = (pl * NV * NV + rows * NV + pk).astype(np.intp)
 
     # -- kinematics --------------------------------------------------------------------
 
@@ -215,12 +285,25 @@ class RobotModel:
         return self._regularised_lambda(J, A)
 
     def _regularised_lambda(self, J: np.ndarray, A: np.ndarray) -> np.ndarray:
-        Lambda_inv = J @ np.linalg.solve(A, J.T)  # eq. 3
-        D = self._D
-        s, V = np.linalg.eigh(Lambda_inv * D[:, None] * D[None, :])
+        with _linalg_errors():
+            return self._regularised_lambda_kernel(J, A)
+
+    def _regularised_lambda_kernel(
+        self, J: np.ndarray, A: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """``_regularised_lambda`` without the error policy (the caller sets it); into
+        ``out`` if given."""
+        Lambda_inv = J @ _solve(A, J.T)  # eq. 3
+        D_col, D_row = self._D_col, self._D_row
+        Lambda_inv *= D_col
+        Lambda_inv *= D_row
+        s, V = _eigh(Lambda_inv)
         np.maximum(s, LAMBDA_INV_FLOOR_PER_KG, out=s)
         W = V * (1.0 / s)
-        return (W @ V.T) * D[:, None] * D[None, :]  # Λ = D (D Λ⁻¹ D)⁻¹ D
+        Lam = np.matmul(W, V.T, out=out)
+        Lam *= D_col
+        Lam *= D_row
+        return Lam  # Λ = D (D Λ⁻¹ D)⁻¹ D
 
     def b_tilde(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """b̃(q, q̇) = b − Jᵀ Λ J̇q̇ (6,), N m (eq. 8), with the regularised Λ."""
@@ -243,19 +326,26 @@ class RobotModel:
         """b̃ is a quadratic form in q̇: b̃ = Σ_kl q̇_k q̇_l N_k[:, l] with
         N_k = C(q, e_k) − JᵀΛ J̇(q, e_k) (pinocchio's Coriolis matrix and J̇ are linear in
         q̇). Six evaluations at unit vectors give every coefficient (eq. 10)."""
-        model, data = self.model, self.data
-        Cq, Jd = self._Cq, self._Jd
-        for k in range(NV):
-            e = self._eye[k]
-            Cq[k] = pin.computeCoriolisMatrix(model, data, q, e)
-            pin.computeJointJacobiansTimeVariation(model, data, q, e)
-            Jd[k] = pin.getFrameJacobianTimeVariation(model, data, self.frame_id, self._lwa)
+        model, data, fid, lwa = self.model, self.data, self.frame_id, self._lwa
+        coriolis, jdot = pin.computeCoriolisMatrix, pin.getFrameJacobianTimeVariation
+        Cs, Jds = [], []
+        for e in self._unit_vectors:
+            Cs.append(coriolis(model, data, q, e))  # a new array each call
+            # computeCoriolisMatrix leaves the joint Jacobians' time variation at q̇ = e_k
+            # in data (bit for bit what computeJointJacobiansTimeVariation gives).
+            Jds.append(jdot(model, data, fid, lwa))
+        Cq, Jd, N = self._Cq, self._Jd, self._N
+        np.concatenate(Cs, out=self._Cq_rows)  # Cq[k] = C(q, e_k)
+        np.concatenate(Jds, out=self._Jd_rows)  # Jd[k] = J̇(q, e_k)
         # N[k] = C(e_k) − JᵀΛ J̇(e_k), (6, 6) each.
-        N = Cq - np.einsum("ij,kjl->kil", JT_Lambda, Jd)
-        for k in range(NV):
-            C[:, k] = N[k, :, k]
-        for p, (k, l) in enumerate(_PAIRS):
-            B[:, p] = N[k, :, l] + N[l, :, k]
+        np.einsum("ij,kjl->kil", JT_Lambda, Jd, out=N)
+        np.subtract(Cq, N, out=N)
+        # C[:, k] = N[k, :, k]; B[:, p] = N[k, :, l] + N[l, :, k] (eq. 10's order).
+        N_flat = self._N_flat
+        N_flat.take(self._C_index, out=C)
+        N_flat.take(self._B_index_kl, out=B)
+        N_flat.take(self._B_index_lk, out=self._B_tmp)
+        B += self._B_tmp
 
     def B_C_polarisation(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The same B, C by polarisation: 21 evaluations of b̃ (for tests and the bench)."""
@@ -283,22 +373,26 @@ class RobotModel:
 
     def update(self, q: np.ndarray, out: Coefficients) -> None:
         """Fill ``out`` with every slow-level quantity at q, in one kinematic pass."""
-        model, data = self.model, self.data
+        model, data, fid = self.model, self.data, self.frame_id
         out.q[:] = q
         # One pass: kinematics, joint Jacobians, A (crba, upper triangle), g (nle at v = 0).
         pin.computeAllTerms(model, data, q, self._zeros)
-        pin.updateFramePlacement(model, data, self.frame_id)
-        oMf = data.oMf[self.frame_id]
+        J = out.J
+        J[:] = pin.getFrameJacobian(model, data, fid, self._lwa)  # also sets data.oMf[fid]
+        oMf = data.oMf[fid]
         out.x[:] = oMf.translation
         out.R[:] = oMf.rotation
-        out.J[:] = pin.getFrameJacobian(model, data, self.frame_id, self._lwa)
-        out.J_T[:] = out.J.T
-        out.A[:] = data.M
-        out.A[self._lower] = out.A.T[self._lower]
+        out.J_T[:] = J.T
+        A, M = out.A, data.M  # crba fills the upper triangle: mirror it
+        np.copyto(A, M)
+        np.copyto(A, M.T, where=self._lower_mask)
         out.g[:] = data.nle
-        out.Lambda[:] = self._regularised_lambda(out.J, out.A)
-        out.sigma_min = float(np.linalg.svd(out.J * self._D[:, None], compute_uv=False)[-1])
-        self._fill_B_C(q, out.J_T @ out.Lambda, out.B, out.C)
+        np.multiply(J, self._D_col, out=self._JD)
+        with _linalg_errors():
+            self._regularised_lambda_kernel(J, A, out=out.Lambda)
+            out.sigma_min = float(_singular_values(self._JD)[-1])
+        np.dot(out.J_T, out.Lambda, out=self._JT_Lambda)
+        self._fill_B_C(q, self._JT_Lambda, out.B, out.C)
 
 
 def pair_products(qd: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

@@ -192,6 +192,9 @@ def _add_table(spec: mujoco.MjSpec, centre: list[float]) -> None:
     spec.worldbody.add_light(pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0], diffuse=[0.8, 0.8, 0.8])
 
 
+_NO_FLAGS = bytes(NV)  # NV False flags, as bytes
+
+
 class Plant:
     """The simulated arm. ``q``, ``qd`` are live views of the six arm joints."""
 
@@ -258,7 +261,11 @@ class Plant:
         assert ts.adr[0] == fs.adr[0] + 3, "force and torque readings must be adjacent"
         self._ft = d.sensordata[fs.adr[0]:fs.adr[0] + 6].reshape(2, 3)
         self._R_tip = d.site_xmat[self._tip_site].reshape(3, 3)
+        self._R_tip_T = self._R_tip.T
         self._ctrl = d.ctrl
+        self._q = d.qpos[:NV]
+        self._qd = d.qvel[:NV]
+        self._clipped = np.zeros(NV, dtype=bool)
         self._reading = np.zeros(6)
         self._reading23 = self._reading.reshape(2, 3)
         # Tare: the weight of the mass past the sensor, m g (gravity is along base z), and
@@ -300,11 +307,11 @@ class Plant:
 
     @property
     def q(self) -> np.ndarray:
-        return self.data.qpos[:NV]
+        return self._q  # a live view of data.qpos (made once: MjData never reallocates)
 
     @property
     def qd(self) -> np.ndarray:
-        return self.data.qvel[:NV]
+        return self._qd
 
     @property
     def time_s(self) -> float:
@@ -337,7 +344,8 @@ class Plant:
         ctrl = self._ctrl
         np.maximum(tau, self._neg_limits, out=ctrl)  # (faster than np.clip on 6 numbers)
         np.minimum(ctrl, self.torque_limits_Nm, out=ctrl)
-        return bool((ctrl != tau).any())
+        np.not_equal(ctrl, tau, out=self._clipped)
+        return self._clipped.tobytes() != _NO_FLAGS  # any(), without a reduction
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps."""
@@ -354,7 +362,8 @@ class Plant:
         # torque about the site = the tip). Newton on that part: F_p + F_env + m g = m a.
         # The tared reading F_p + m g is then -F_env + m a: the force the tool exerts on
         # the environment plus the inertia of the mass past the sensor; 0 at rest in air.
-        np.matmul(self._ft, R.T, out=self._reading23)  # rows: (R F_p)ᵀ, (R τ_p)ᵀ
+        # rows: (R F_p)ᵀ, (R τ_p)ᵀ (np.dot: the same BLAS product as matmul, less overhead)
+        np.dot(self._ft, self._R_tip_T, out=self._reading23)
         out[2] += self._w_z
         out[3] += self._w_c * R[1, 2]
         out[4] -= self._w_c * R[0, 2]

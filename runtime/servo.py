@@ -37,11 +37,14 @@ from runtime.model import Coefficients, RobotModel
 
 Damping = Literal["projected", "full"]
 
-# Index pairs of [q̇q̇] (i < j, lexicographic, eq. 11) then [q̇²], into q̇ q̇ᵀ raveled.
-_VEL_PRODUCTS = np.array(
-    [i * 6 + j for i in range(6) for j in range(i + 1, 6)] + [i * 7 for i in range(6)],
-    dtype=np.intp,
-)
+# Index pairs (i, j) of [q̇q̇] (i < j, lexicographic, eq. 11) then of [q̇²] (i = j).
+_VEL_I = np.array([i for i in range(6) for _ in range(i + 1, 6)] + list(range(6)), dtype=np.intp)
+_VEL_J = np.array([j for i in range(6) for j in range(i + 1, 6)] + list(range(6)), dtype=np.intp)
+
+# The ufuncs of the fast level, bound once (no module attribute look-ups per tick).
+_add, _subtract, _multiply, _dot = np.add, np.subtract, np.multiply, np.dot
+_abs, _greater, _maximum, _minimum = np.abs, np.greater, np.maximum, np.minimum
+_NO_FLAGS = bytes(6)  # six False flags, as bytes
 
 # Column blocks of W and z.
 _AD, _E, _QD, _FA, _B, _C, _ONE = 0, 6, 12, 18, 24, 39, 45
@@ -167,8 +170,8 @@ class Servo:
         self._z_qd = self.z[_QD:_FA]
         self._z_fa = self.z[_FA:_B]
         self._z_vel = self.z[_B:_ONE]
-        self._qq = np.zeros((6, 6))
-        self._qq_flat = self._qq.reshape(-1)
+        self._vel_i = np.zeros(_VEL_I.size)
+        self._vel_j = np.zeros(_VEL_J.size)
         self._dq = np.zeros(6)
         self._dx = np.zeros(6)
         self._dx_pos, self._dx_ang = self._dx[:3], self._dx[3:]
@@ -271,48 +274,62 @@ class Servo:
 
         Returns the servo's own array (clipped to the torque limits); copy it to keep it.
         """
+        # Hot path (every servo tick): locals instead of attribute look-ups, ufuncs and
+        # array methods instead of numpy's Python-level wrappers; nothing is allocated.
         z = self.z
+        J = self.coef.J
         dx = self._dx
         self._tick_no += 1
         # Operational position estimator between slow updates.
-        np.subtract(q, self.q_slow, out=self._dq)
-        np.dot(self.coef.J, self._dq, out=dx)
-        np.add(self.x_slow, self._dx_pos, out=self.x)
-        np.dot(self.coef.J, qd, out=self.xdot)
+        _subtract(q, self.q_slow, out=self._dq)
+        _dot(J, self._dq, out=dx)
+        x = self.x
+        _add(self.x_slow, self._dx_pos, out=x)
+        _dot(J, qd, out=self.xdot)
         # e: position error and the rotation error log(R R_dᵀ) (base frame).
-        np.subtract(self.x, sp.x_d, out=self._z_epos)
-        np.dot(self.R_slow, sp.R_d.T, out=self._M)
-        ex, ey, ez = rotation_log(self._M)
+        _subtract(x, sp.x_d, out=self._z_epos)
+        M = self._M
+        _dot(self.R_slow, sp.R_d.T, out=M)
+        ex, ey, ez = rotation_log(M)
         wx, wy, wz = self._dx_ang.tolist()
         z[9] = ex + wx
         z[10] = ey + wy
         z[11] = ez + wz
         # a_d + K_v v_d (feed-forward of eq. 7).
-        np.multiply(self._kv6, sp.v_d, out=self._z_ad)
-        self._z_ad += sp.a_d
+        z_ad = self._z_ad
+        _multiply(self._kv6, sp.v_d, out=z_ad)
+        z_ad += sp.a_d
         self._z_qd[:] = qd
         # F_cmd = (1 + k_f) F_d − k_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
-        np.multiply(F_s, -self._kf, out=self._z_fa)
-        self._z_fa += self._Fd_term
+        z_fa = self._z_fa
+        _multiply(F_s, -self._kf, out=z_fa)
+        z_fa += self._Fd_term
         if self._integrate:
+            integral = self.integral_N
             if not self.saturated:  # anti-windup: hold the integral while saturated
-                np.subtract(self.F_d, F_s, out=self._tmp6)
-                np.dot(self._Omt_ki_T, self._tmp6, out=self._ferr)
-                self.integral_N += self._ferr
+                _subtract(self.F_d, F_s, out=self._tmp6)
+                _dot(self._Omt_ki_T, self._tmp6, out=self._ferr)
+                integral += self._ferr
                 lim = self.settings.integral_limit_N
-                np.clip(self.integral_N, -lim, lim, out=self.integral_N)
-            self._z_fa += self.integral_N
-        # Velocity products of eq. 10.
-        np.multiply.outer(qd, qd, out=self._qq)
-        np.take(self._qq_flat, _VEL_PRODUCTS, out=self._z_vel)
+                _maximum(integral, -lim, out=integral)
+                _minimum(integral, lim, out=integral)
+            z_fa += integral
+        # Velocity products of eq. 10: [q̇q̇] then [q̇²], q̇_i q̇_j for the index pairs.
+        qd.take(_VEL_I, out=self._vel_i)
+        qd.take(_VEL_J, out=self._vel_j)
+        _multiply(self._vel_i, self._vel_j, out=self._z_vel)
         # eq. 18 (everything folded into W at the slow rate).
         tau = self.tau
-        np.dot(self.W, z, out=tau)
-        np.abs(tau, out=self._tmp6)
-        np.greater(self._tmp6, self.torque_limits_Nm, out=self._sat)
-        self.saturated = bool(self._sat.any())
-        if self.saturated:
-            np.clip(tau, -self.torque_limits_Nm, self.torque_limits_Nm, out=tau)
+        _dot(self.W, z, out=tau)
+        tmp = self._tmp6
+        _abs(tau, out=tmp)
+        _greater(tmp, self.torque_limits_Nm, out=self._sat)
+        # any(): comparing the six flag bytes with zeros is cheaper than a reduction
+        self.saturated = saturated = self._sat.tobytes() != _NO_FLAGS
+        if saturated:
+            lim6 = self.torque_limits_Nm
+            _maximum(tau, np.negative(lim6, out=tmp), out=tau)
+            _minimum(tau, lim6, out=tau)
         return tau
 
     # --- estimates for the decoder and the trace --------------------------------

@@ -45,6 +45,11 @@ SATURATION_FRACTION = 0.8
 saturated (a saturated servo chatters in and out of the limit)."""
 
 
+def _within(x: float, lo: float, hi: float) -> bool:
+    """Not below lo and not above hi (NaN counts as within, like numpy's q < lo)."""
+    return not (x < lo or x > hi)
+
+
 class SimConfigError(CosmosError):
     """Rates or settings the simulation cannot run with."""
 
@@ -262,17 +267,20 @@ class Simulation:
         self.force_limit_N: float | None = None
         """An explicit force limit (the running instruction's ``limit force``), or None."""
         self.line = 0
+        self._latency = int(cfg.latency_periods)
+        self._trace_on = bool(cfg.trace)
         self._queue = np.zeros((cfg.latency_periods + 1, 6))
         self._sat_queue = np.zeros(cfg.latency_periods + 1, dtype=bool)
         self._primed = False
         self._sat_ticks = 0
         self._sensor_sat_ticks = 0
         self._sat_window = max(1, round(cfg.saturation_window_s / self.servo_period_s))
-        self._sat_ring = np.zeros(self._sat_window, dtype=bool)
+        self._sat_ring = [False] * self._sat_window  # a list: cheaper per tick than numpy
         self._sensor_window = max(1, round(cfg.sensor_saturation_window_s / self.servo_period_s))
         self._sensor_range_N = float(self.plant.sensor.range_N)
         self._sensor_res_N = float(self.plant.sensor.resolution_N)
         self._q_lo, self._q_hi = self._joint_limits()
+        self._q_lo_list, self._q_hi_list = self._q_lo.tolist(), self._q_hi.tolist()
         self._in_safe_stop = False
         self._max_speed = float(cfg.max_joint_speed_rad_s)
         self._max_speed_sq = self._max_speed**2
@@ -338,7 +346,8 @@ class Simulation:
 
     def _tick(self, driver: Driver | None) -> bool:
         """One servo tick (see the module docstring). Raises Fault from a monitor."""
-        plant, servo, cfg = self.plant, self.servo, self.config
+        # Hot path: the plant's q, q̇ are live views (fetched once), config read once.
+        plant, servo = self.plant, self.servo
         q, qd = plant.q, plant.qd
         F_s = self.F_s
         F_s[:] = plant.sensed_force()
@@ -350,13 +359,13 @@ class Simulation:
         if driver is not None and not driver.tick(self):
             return False  # the driver is done: this tick is not run
         tau = servo.tick(q, qd, F_s, self.setpoint)
-        queue = self._queue
-        L = cfg.latency_periods
+        L = self._latency
         # The servo clips to the limits and flags it; the flag travels with its torque.
         if L == 0:
             applied = tau
             sat = servo.saturated
         else:
+            queue = self._queue
             if not self._primed:
                 queue[:] = tau
                 self._sat_queue[:] = servo.saturated
@@ -366,10 +375,10 @@ class Simulation:
             applied = queue[(k + 1) % (L + 1)]  # written L ticks ago
             sat = bool(self._sat_queue[(k + 1) % (L + 1)])
         sat = plant.apply_torque(applied) or sat
-        if cfg.trace:
+        if self._trace_on:
             src = None if driver is None else driver.current_source
             self.trace.record(
-                self.t_s,
+                k * self.servo_period_s,  # = self.t_s
                 servo.x,
                 servo.rpy(),
                 servo.xdot,
@@ -391,10 +400,11 @@ class Simulation:
         return Fault(kind, message, src, self.t_s)
 
     def _slow_monitors(self, q: np.ndarray) -> None:
-        if not np.all(np.isfinite(self.servo.tau)):
+        # On Python floats: six numbers are cheaper compared one by one than by numpy.
+        if not all(map(math.isfinite, self.servo.tau.tolist())):
             raise Fault("diverged", "the command is not finite", self._driver_source, self.t_s)
-        lo, hi = self._q_lo, self._q_hi
-        if np.any(q < lo) or np.any(q > hi):
+        if not all(map(_within, q.tolist(), self._q_lo_list, self._q_hi_list)):
+            lo, hi = self._q_lo, self._q_hi
             j = int(np.argmax(np.maximum(lo - q, q - hi)))
             raise Fault(
                 "joint_limit",
@@ -414,7 +424,7 @@ class Simulation:
             )
 
     def _fast_monitors(self, driver: Driver | None, qd: np.ndarray, sat: bool) -> None:
-        fx, fy, fz = self.F_s[:3].tolist()
+        fx, fy, fz, _, _, _ = self.F_s.tolist()
         f_mag = math.sqrt(fx * fx + fy * fy + fz * fz)
         w2 = float(np.dot(qd, qd))  # |q̇|²; a NaN fails the comparison below
         if not (w2 <= self._max_speed_sq and f_mag < math.inf):
@@ -448,7 +458,7 @@ class Simulation:
         # saturated on at least SATURATION_FRACTION of the ticks of the last window
         ring, i = self._sat_ring, self.tick_count % self._sat_window
         self._sat_ticks += int(sat) - int(ring[i])
-        ring[i] = sat
+        ring[i] = bool(sat)
         if sat and self._sat_ticks >= SATURATION_FRACTION * self._sat_window:
             raise self._fault(
                 "saturation",
@@ -471,7 +481,7 @@ class Simulation:
         trace_start = len(self.trace)
         self._driver_source = None
         self._sat_ticks = self._sensor_sat_ticks = 0
-        self._sat_ring[:] = False
+        self._sat_ring[:] = [False] * self._sat_window
         end_tick = (
             None if max_time_s is None else start_tick + round(max_time_s / self.servo_period_s)
         )

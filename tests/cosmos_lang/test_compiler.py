@@ -104,7 +104,14 @@ def test_steps_expand_procedures_and_loops() -> None:
     prog = compile_file(ROOT / "examples" / "steps.cos")
     forces = [i.force_desired[2] / U.OZ_N for i in prog.instructions if i.kind is Kind.FORCE]
     assert forces == pytest.approx([-20, -40] * 3)
-    assert all(i.source.line == 4 for i in prog.instructions if i.kind is Kind.FORCE)
+    # each force points at its call in the script; the body line is kept in ``via``
+    calls = [(i.source.line, i.source.text, i.source.via) for i in prog.instructions
+             if i.kind is Kind.FORCE]  # fmt: skip
+    assert calls == [
+        (8, "step(press, 0.2s)", "proc step, line 4: force z f for t"),
+        (9, "step(2*press, 0.2s)", "proc step, line 4: force z f for t"),
+    ] * 3
+    assert prog.instructions[2].source.column == 3
 
 
 def test_contact_defaults_and_preload_mode() -> None:
@@ -162,7 +169,7 @@ def test_incremental_keeps_state_and_failure_changes_nothing() -> None:
     c.compile("proc lift(d) { move z d }")
     (lift,) = c.compile("lift(2in)")
     assert isinstance(lift.motion, MoveRelative) and lift.motion.delta[2] == pytest.approx(0.0508)
-    assert lift.source.text == "proc lift(d) { move z d }"  # the body's own line
+    assert lift.source.text == "lift(2in)" and lift.source.via == "proc lift, line 1: move z d"
     assert len(c.program().instructions) == 5
 
 
@@ -236,3 +243,120 @@ def test_first_line_and_analyse_leave_state() -> None:
     assert diags[0].message.startswith("'sensor' must come before any motion")
     assert "expected a force" in diags[1].message
     assert len(c.instructions) == 1 and c.setup.sensor is Sensor.FINGER
+
+
+# --- call sites, joint limits, torque range, errors together (polish of issue 4) -------
+
+
+def test_nested_calls_point_at_the_outermost_call() -> None:
+    text = (
+        "proc press(f) {\n  force z f for 0.1s\n}\n"
+        "proc twice(f) {\n  press(f)\n  wait 10ms; press(2*f)\n}\n"
+        "contact z\n  twice(-1N)\n"
+    )
+    prog = compile_source(text, "n.cos")
+    body = [i.source for i in prog.instructions[1:]]
+    assert [(s.line, s.column, s.text) for s in body] == [(9, 3, "twice(-1N)")] * 3
+    assert [s.via for s in body] == [
+        "proc twice, line 5 → proc press, line 2: force z f for 0.1s",
+        "proc twice, line 6: wait 10ms",
+        "proc twice, line 6 → proc press, line 2: force z f for 0.1s",
+    ]
+    assert prog.instructions[0].source.via == ""  # not from a procedure
+    from cosmos_lang.listing import render_text, to_json
+
+    assert "    via         proc twice, line 6: wait 10ms" in render_text(prog)
+    assert to_json(prog)[2]["via"] == "proc twice, line 6: wait 10ms"
+
+
+def test_a_setup_after_a_call_names_the_call_line() -> None:
+    with pytest.raises(CompileError, match=r"first moves at line 3"):
+        compile_source("proc w() {\n  wait 1s }\nw()\nsensor wrist\n")
+
+
+def test_joint_limits_are_checked_at_compile_time() -> None:
+    from runtime.instructions import JOINT_LIMITS_DEG, JOINT_LOWER_RAD, JOINT_UPPER_RAD
+
+    assert np.allclose(np.degrees(JOINT_LOWER_RAD), [lo for lo, _ in JOINT_LIMITS_DEG])
+    assert np.allclose(np.degrees(JOINT_UPPER_RAD), [hi for _, hi in JOINT_LIMITS_DEG])
+    home = [math.degrees(q) for q in HOME_Q_RAD]
+    for k, (lo, hi) in enumerate(JOINT_LIMITS_DEG):
+        for q, ok in ((lo, True), (hi, True), (lo - 0.5, False), (hi + 0.5, False)):
+            angles = list(home)
+            angles[k] = q
+            text = f"move joints ({', '.join(f'{a:g}' for a in angles)}) deg"
+            if ok:
+                assert compile_source(text).instructions[0].kind is Kind.MOVE_JOINTS
+                continue
+            with pytest.raises(CompileError) as info:
+                compile_source(text)
+            (d,) = info.value.errors
+            assert d.message == (f"joint {k + 1} at {q:g} deg is outside its range "
+                                 f"{lo:g}..{hi:g} deg")  # fmt: skip
+            assert d.span is not None
+            assert text[d.span.column - 1 : d.span.end_column - 1] == f"{q:g}"  # the caret
+    with pytest.raises(CompileError, match=r"joint 3 at 1 rad .* -3.927..0.7854 rad") as info:
+        compile_source("move joints (0, 0.5, 1, 0, 0, 0) rad")
+    assert info.value.errors[0].hint == "that is -225..45 deg"
+
+
+def test_model_takes_its_joint_limits_from_the_light_module() -> None:
+    import runtime.instructions as I  # noqa: N812
+
+    model = pytest.importorskip("runtime.model")
+    assert model.JOINT_LOWER_RAD is I.JOINT_LOWER_RAD
+    assert model.JOINT_UPPER_RAD is I.JOINT_UPPER_RAD
+
+
+def test_torque_range_is_the_sensors() -> None:
+    from runtime.sensors import sensor_spec
+
+    finger = sensor_spec(Sensor.FINGER).torque_range_Nm
+    wrist = sensor_spec(Sensor.WRIST).torque_range_Nm
+    ok = compile_source(f"contact z\ntorque rz {0.99 * finger}N*m for 0.1s")
+    assert ok.instructions[-1].force_desired[5] == pytest.approx(0.99 * finger)
+    with pytest.raises(CompileError, match=r"beyond the finger sensor's torque range") as info:
+        compile_source(f"contact z\ntorque rx -{1.01 * finger}N*m for 0.1s")
+    assert "sensor wrist" in (info.value.errors[0].hint or "")
+    compile_source(f"sensor wrist\ncontact z\ntorque ry {0.99 * wrist}N*m")
+    with pytest.raises(CompileError, match=r"wrist sensor's torque range"):
+        compile_source(f"sensor wrist\ncontact z\ntorque ry {1.01 * wrist}N*m")
+
+
+def test_syntax_and_semantic_errors_together_without_cascades() -> None:
+    text = (
+        "let press = -20 oz\n"        # 1 syntax (spaced unit): 'press' is unresolved
+        "contact z with damping\n"
+        "force z press for 0.2s\n"    # 3 not reported: only follows from line 1
+        "force z 3in\n"               # 4 semantic
+        "proc step(f, t {\n"          # 5 syntax: the block is left out
+        "  force z f for t\n"
+        "}\n"
+        "step(press, 0.2s)\n"         # 8 not reported
+        "move joints (0, 250, -90, 0, 0, 0) deg\n"  # 9 semantic (joint 2)
+        "frce z 1N\n"                 # 10 syntax
+        "force z -40lb\n"             # 11 semantic (finger range)
+    )  # fmt: skip
+    c = Compiler("t.cos")
+    before = c.state.copy()
+    with pytest.raises(CosmosSyntaxError) as info:
+        c.compile(text)
+    lines = [d.span.line for d in info.value.diagnostics if d.span]
+    assert lines == [1, 4, 5, 9, 10, 11]
+    assert all(d.is_error for d in info.value.diagnostics)
+    assert "unknown" not in " ".join(d.message for d in info.value.diagnostics[1:4])
+    assert c.state == before and c.instructions == []
+
+
+def test_a_failed_sensor_statement_does_not_cascade_into_range_errors() -> None:
+    with pytest.raises(CosmosSyntaxError) as info:
+        compile_source("sensor wrist wrist\ncontact z\nforce z -30lb for 1s\n")
+    assert [d.span.line for d in info.value.diagnostics if d.span] == [1]
+
+
+def test_a_failed_let_does_not_cascade_into_unknown_names() -> None:
+    with pytest.raises(CompileError) as info:
+        compile_source("let f = 2kg\ncontact z\nforce z f for 1s\nwait f\nforce z g\n")
+    assert [(d.span.line, d.message.split(" '")[0]) for d in info.value.errors if d.span] == [
+        (1, "unknown unit"), (5, "unknown name"),
+    ]  # fmt: skip

@@ -35,7 +35,7 @@ def _output(path: Path) -> tuple[bool, str]:
 
 
 @pytest.mark.parametrize("path", CASES, ids=[p.stem for p in CASES])
-def test_golden_case(path: Path, golden) -> None:  # type: ignore[no-untyped-def]
+def test_golden_case(path: Path, golden) -> None:
     ok, out = _output(path)
     must_fail = path.stem.startswith("err_")
     assert ok != must_fail, out
@@ -43,7 +43,7 @@ def test_golden_case(path: Path, golden) -> None:  # type: ignore[no-untyped-def
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
-def test_golden_example(path: Path, golden) -> None:  # type: ignore[no-untyped-def]
+def test_golden_example(path: Path, golden) -> None:
     ok, out = _output(path)
     assert ok, out
     golden.check(out, GOLDEN / f"{path.stem}.expected")

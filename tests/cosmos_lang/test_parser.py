@@ -56,7 +56,7 @@ def test_error_words_are_for_users() -> None:
     with pytest.raises(CosmosSyntaxError) as info:
         parse("move to (1, 2, 3)")
     msg = info.value.diagnostics[0].message
-    assert "a unit such as in, mm, m" in msg
+    assert "the position's unit after ')': m, cm, mm or in" in msg
     assert "UNIT" not in msg and "Expected one of" not in msg
 
 
@@ -66,3 +66,83 @@ def test_caret_under_the_span() -> None:
     text = str(info.value)
     assert text.splitlines()[0].startswith("f.cos:1:7: error: expected an axis")
     assert text.splitlines()[1:3] == ["    force w 2oz", "          ^"]
+
+
+# --- recovery, messages, positions (polish of issue 4) ---------------------------------
+
+
+def test_parse_partial_keeps_the_statements_that_parsed() -> None:
+    from cosmos_lang.parser import parse_partial
+
+    text = "let p = -2 oz\nwait 1s\nrepeat 2 wait 1s {\n  force z q\n}\nmove x 1in at\nhome\n}\n"
+    script, diags = parse_partial(text, "p.cos")
+    assert [d.span.line for d in diags if d.span] == [1, 3, 6, 8]  # by position
+    assert script is not None and script.partial
+    # the failed let, the block under the failed head and the failed move are left out
+    assert [type(s).__name__ for s in script.statements] == ["WaitStmt", "HomeStmt"]
+    assert [s.span.line for s in script.statements] == [2, 7]
+    assert {"p", "let", "repeat", "move"} <= script.unresolved
+    assert parse_partial("wait 1s", "ok.cos")[1] == []
+
+
+def test_recovery_follows_backslash_continuations() -> None:
+    with pytest.raises(CosmosSyntaxError) as info:
+        parse("move x \\\n  1in at\nforce z \\\n -1N for 1s\nfrce z 1N\n")
+    diags = info.value.diagnostics
+    assert [(d.span.line, d.span.column) for d in diags if d.span] == [(2, 9), (5, 1)]
+    assert "a velocity" in diags[0].message
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("repeat 3 wait 1s", "expected '{' to start the repeat's block, got 'wait'"),
+        ("force z", "expected the force: a quantity with its unit (N, oz, lb)"),
+        ("force z for 1s", "got 'for'"),
+        ("torque rx", "(N*m, oz*in, in*lb)"),
+        ("contact", "expected the approach axis: x, y or z"),
+        ("move to (1, 2, 3)", "the position's unit after ')': m, cm, mm or in"),
+        ("move joints (0, 0, 0, 0, 0, 0)", "the joint angles' unit after ')': deg or rad"),
+        ("sensor", "expected the sensor: finger or wrist"),
+        ("gains force", "expected a gain: kf, kv or ki"),
+        ("wait until", "expected a condition (contact, settled"),
+        ("rates servo", "a rate: a quantity with its unit (Hz)"),
+        ("wait 1s\n}", "'}' closes no block"),
+    ],
+)
+def test_messages_say_what_was_expected(text: str, words: str) -> None:
+    with pytest.raises(CosmosSyntaxError) as info:
+        parse(text)
+    message = info.value.diagnostics[0].message
+    assert words in message
+    assert "end of the statement" not in message or "repeat" not in text
+
+
+def test_lean_positions_match_larks_own() -> None:
+    """_positioned (the cheap stand-in) gives every node lark's propagate_positions span."""
+    from pathlib import Path
+
+    from lark import Lark
+
+    from cosmos_lang import parser as P  # noqa: N812
+
+    ref = Lark(P._grammar_text(), parser="lalr", lexer="contextual", start=["script", "line"],
+               propagate_positions=True, maybe_placeholders=True, cache=True)  # fmt: skip
+    root = Path(__file__).resolve().parents[2]
+    texts = [p.read_text() for p in sorted((root / "examples").glob("*.cos"))]
+    texts.append("let a = -(2in + 3in)\nmove x (a) at (1in/s)\nforce z -(-(2N)) until force z "
+                 "< (1N) timeout (2s)\nmove to ((1), 2, 3) m\nrepeat (2) { wait (1s) }\n"
+                 "proc p(f) { force z (f) }\np((2N))\nlet b = -((1N*2)/(3)); move; home\n")
+
+    def spans(tree: object) -> list[tuple[object, ...]]:
+        out: list[tuple[object, ...]] = []
+        for t in tree.iter_subtrees_topdown():  # type: ignore[attr-defined]
+            m = t.meta
+            out.append((t.data,) if m.empty else (t.data, m.line, m.column, m.end_line,
+                                                   m.end_column))  # fmt: skip
+        return out
+
+    for text in texts:
+        assert spans(P._lark().parse(text, start="script")) == spans(
+            ref.parse(text, start="script")
+        )

@@ -169,3 +169,26 @@ def test_any_text_raises_only_language_errors(text: str) -> None:
         compile_source(text)
     except LanguageError:
         pass
+
+
+_GOOD = st.lists(_statement, min_size=2, max_size=8)
+_BREAK = st.sampled_from(["frce z 1N", "move x 2 in", "force z", "repeat 2 wait 1s", "}",
+                          "let q = 2 oz", "contact", "rates servo"])  # fmt: skip
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_GOOD, st.data())
+def test_a_broken_line_reports_its_error_and_the_rest_still_checks(
+    lines: list[str], data: st.DataObject
+) -> None:
+    """A script that compiles, with one line broken and one force beyond the sensor:
+    both errors are reported, in order, and nothing else (no cascade)."""
+    k = data.draw(st.integers(0, len(lines)))
+    broken = [*lines[:k], data.draw(_BREAK), *lines[k:], "force z -50lb for 0.1s"]
+    try:
+        compile_source("\n".join(broken), "p.cos")
+    except LanguageError as e:
+        got = [d.span.line for d in e.diagnostics if d.span]
+        assert got == [k + 1, len(broken)], [d.message for d in e.diagnostics]
+    else:  # pragma: no cover - the broken line must be reported
+        raise AssertionError("no error reported")
