@@ -141,10 +141,14 @@ def compare(a_path: str, b_path: str) -> None:
         if x.shape != y.shape:
             print(f"{k:24s} shapes differ {x.shape} vs {y.shape}")
             continue
-        d = np.abs(x - y)
+        if not x.size:
+            print(f"{k:24s} empty")
+            continue
+        d = np.abs(np.nan_to_num(x) - np.nan_to_num(y))
         j = int(np.argmax(d.max(axis=0))) if d.size else 0
         rel = float(d.max() / max(np.abs(x[:, j]).max(), 1e-300)) if d.size else 0.0
-        print(f"{k:24s} rows {x.shape[0]:5d}  identical {np.array_equal(x, y)!s:5s}  "
+        same = np.array_equal(x, y, equal_nan=True)
+        print(f"{k:24s} rows {x.shape[0]:5d}  identical {same!s:5s}  "
               f"max |Δ| {d.max() if d.size else 0.0:.3g} (column {j}, relative {rel:.2g})")
 
 
@@ -175,6 +179,12 @@ def main() -> None:
     print("\n== examples/figure5.cos (200/100 Hz) ==")
     s, rtf, wall = figure5_session()
     traces["figure5_cos"] = s.trace.array().copy()
+    traces["figure5_outcomes"] = np.array([
+        [o.start_s, o.end_s, o.ticks, o.peak_force_N, o.pose_error_m, *o.force_end_N,
+         np.nan if o.travel_m is None else o.travel_m,
+         np.nan if o.contact_time_s is None else o.contact_time_s]
+        for o in (st.outcome for st in s.history[-1].statements) if o is not None
+    ])
     print(f"Session.execute, first run in process  RTF {rtf:5.1f}  ({wall * 1e3:.0f} ms wall)")
     rtfs2 = [figure5_session()[1] for _ in range(args.reps)]
     print(f"Session.execute, warm (median of {args.reps})    RTF "
@@ -184,7 +194,7 @@ def main() -> None:
         print(f"`cosmos run examples/figure5.cos` prints RTF {statistics.median(cold):5.1f}  "
               f"(runs: {', '.join(f'{r:.1f}' for r in cold)})")
     if args.dump:
-        np.savez(args.dump, **traces)
+        np.savez(args.dump, **traces)  # type: ignore[arg-type]
         print(f"\ntraces written to {args.dump}")
     if args.profile:
         print()

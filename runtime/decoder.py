@@ -216,6 +216,8 @@ class _Active:
     ramp_from: tuple[float, ...] | None = None
     ramp_done_k: int = 0
     settle_buf: np.ndarray | None = None
+    contact_dir: np.ndarray | None = None
+    lost_below_N: list[float] = field(default_factory=list)
     reach_ok_ticks: int = 0
     lost_ticks: list[int] = field(default_factory=list)
     peak_force_N: float = 0.0
@@ -559,18 +561,28 @@ class Decoder:
         k = a.k
         T = self._period_s
         F_s = self._sensed_force(sim)
-        f_mag = math.sqrt(float(F_s[0] ** 2 + F_s[1] ** 2 + F_s[2] ** 2))
-        a.peak_force_N = max(a.peak_force_N, f_mag)
+        # (Python floats: the same IEEE operations as on numpy scalars, cheaper per tick.)
+        f0, f1, f2, _, _, _ = F_s.tolist()
+        f_mag = math.sqrt(f0**2 + f1**2 + f2**2)
+        if f_mag > a.peak_force_N:  # = max(peak, f_mag)
+            a.peak_force_N = f_mag
         x, xdot = self._estimate(sim)
         nf = len(a.force_axes)
         # Force-axis samples for 'settled' and 'contact lost'.
-        f_axes = [float(u @ F_s) for u in a.force_axes]
-        if a.settle_buf is not None and nf:
-            a.settle_buf[k % a.settle_buf.shape[0], :] = f_axes
+        if nf == 1:  # the usual case, without a comprehension
+            f_axes = [float(a.force_axes[0] @ F_s)]
+            if a.settle_buf is not None:
+                a.settle_buf[k % a.settle_buf.shape[0], 0] = f_axes[0]
+        else:
+            f_axes = [float(u @ F_s) for u in a.force_axes]
+            if a.settle_buf is not None and nf:
+                a.settle_buf[k % a.settle_buf.shape[0], :] = f_axes
         # contact
         if term.contact is not None:
             g = term.contact
-            d = np.asarray(g.direction, dtype=float)
+            d = a.contact_dir
+            if d is None:  # the guard's direction as an array, once per instruction
+                d = a.contact_dir = np.asarray(g.direction, dtype=float)
             if float(F_s[:3] @ d) > g.threshold_N:
                 a.contact_time_s = float(sim.t_s)
                 a.travel_m = float(d @ (x - a.x0))
@@ -591,10 +603,17 @@ class Decoder:
                 for fd, fs in zip(a.force_axis_F_d, f_axes, strict=True)
             )
         if a.instr.phase is Phase.FORCE and self._contact_made:
-            for i, (fd, fs) in enumerate(zip(a.force_axis_F_d, f_axes, strict=True)):
+            lost_below = a.lost_below_N
+            if not lost_below:  # once per instruction: the thresholds of its axes
+                lost_below = a.lost_below_N = [
+                    max(s.contact_lost_min_N, s.contact_lost_rel * abs(fd))
+                    for fd in a.force_axis_F_d
+                ]
+            for i, fd in enumerate(a.force_axis_F_d):
                 if fd == 0.0:
                     continue
-                if abs(fs) < max(s.contact_lost_min_N, s.contact_lost_rel * abs(fd)):
+                fs = f_axes[i]
+                if abs(fs) < lost_below[i]:
                     a.lost_ticks[i] += 1
                     if a.lost_ticks[i] * T >= s.contact_lost_window_s:
                         raise Fault(

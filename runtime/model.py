@@ -89,7 +89,7 @@ def _linalg_errors() -> np.errstate:
 def _linalg_kernels() -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
     """solve(A, B), eigh(S) -> (w, V) and singular_values(M) for float64 matrices: numpy's
     own LAPACK gufuncs without numpy.linalg's Python wrappers (about 3 µs a call on 6×6;
-    the slow level makes three a tick). The same routines, so the same bits (tests check
+    three per slow update). The same routines, so the same bits (tests check
     it). Use them inside ``_linalg_errors()``. Falls back to the public functions if
     numpy's private module is not there."""
     try:

@@ -163,6 +163,11 @@ class Servo:
         self._integrate = False
         # Fast-level state, preallocated.
         self.W = np.zeros((6, _NZ))
+        W = self.W
+        self._W_blocks = (  # views of W's column blocks (made once)
+            W[:, _AD:_E], W[:, _E:_QD], W[:, _QD:_FA], W[:, _FA:_B], W[:, _B:_C],
+            W[:, _C:_ONE], W[:, _ONE],
+        )
         self.z = np.zeros(_NZ)
         self.z[_ONE] = 1.0
         self._z_ad = self.z[_AD:_E]
@@ -212,7 +217,6 @@ class Servo:
         J, JT, Lam = c.J, c.J_T, c.Lambda
         Om, Omt = self.spec.Omega, self.spec.Omega_tilde
         t1, t2, t3, M1, M2 = self._t66
-        W = self.W
         np.dot(Lam, Om, out=t1)
         np.dot(JT, t1, out=M1)  # JᵀΛΩ: eq. 18, motion part
         np.dot(JT, Omt, out=M2)  # JᵀΩ̃: eq. 18, force part (F*_a is a force: no Λ)
@@ -230,16 +234,17 @@ class Servo:
             t2 *= kv_a  # JᵀΩ̃ D
             t1 += t2
         np.dot(t1, J, out=t2)
-        np.negative(t2, out=W[:, _QD:_FA])  # −(JᵀΛΩ K_v J + JᵀΩ̃ D J)
-        W[:, _AD:_E] = M1
-        np.multiply(M1, self._neg_kp6, out=W[:, _E:_QD])  # −JᵀΛΩ K_p
+        W_ad, W_e, W_qd, W_fa, W_b, W_c, W_one = self._W_blocks
+        np.negative(t2, out=W_qd)  # −(JᵀΛΩ K_v J + JᵀΩ̃ D J)
+        W_ad[:] = M1
+        np.multiply(M1, self._neg_kp6, out=W_e)  # −JᵀΛΩ K_p
         if self.phase is Phase.IMPACT:
-            W[:, _FA:_B] = 0.0  # eq. 24: damping only
+            W_fa[:] = 0.0  # eq. 24: damping only
         else:
-            W[:, _FA:_B] = M2
-        W[:, _B:_C] = c.B
-        W[:, _C:_ONE] = c.C
-        W[:, _ONE] = c.g
+            W_fa[:] = M2
+        W_b[:] = c.B
+        W_c[:] = c.C
+        W_one[:] = c.g
 
     # --- task boundaries ----------------------------------------------------------
 
@@ -346,7 +351,7 @@ class Servo:
     def rpy(self) -> tuple[float, float, float]:
         """Roll, pitch, yaw (rad; R = Rz(yaw) Ry(pitch) Rx(roll)) of this tick's orientation
         estimate, to first order in J_ω (q − q_slow) (cheap: for the trace)."""
-        a, b, c = self._dx[3:].tolist()
+        a, b, c = self._dx_ang.tolist()
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R_slow_rows
         # R ≈ (I + [w]×) R_slow, only the five entries the angles need.
         R00 = r00 - c * r10 + b * r20

@@ -179,6 +179,7 @@ class ScriptedDriver:
         self._x0 = np.zeros(3)
         self._t0_tick = 0
         self._u = np.zeros(3)
+        self._v_d = np.zeros(3)
 
     def begin(self, sim: Simulation) -> None:
         self._i = -1
@@ -195,6 +196,7 @@ class ScriptedDriver:
         self._u = v / n if n > 0 else v
         sim.setpoint.v_d[:3] = v
         sim.setpoint.v_d[3:] = 0.0
+        self._v_d = sim.setpoint.v_d[:3]  # a view: what tick() integrates
         sim.setpoint.a_d[:] = 0.0
         sim.servo.set_task(
             seg.spec, seg.phase, np.asarray(seg.F_d), sim.resolve_gains(seg.gains, seg.spec)
@@ -209,8 +211,9 @@ class ScriptedDriver:
                 return False
             self._start(sim, self.segments[self._i])
         dt = (sim.tick_count - self._t0_tick) * sim.servo_period_s
-        np.multiply(sim.setpoint.v_d[:3], dt, out=sim.setpoint.x_d)
-        sim.setpoint.x_d += self._x0
+        x_d = sim.setpoint.x_d
+        np.multiply(self._v_d, dt, out=x_d)
+        x_d += self._x0
         return True
 
     def _contact(self, sim: Simulation) -> bool:
@@ -268,6 +271,9 @@ class Simulation:
         """An explicit force limit (the running instruction's ``limit force``), or None."""
         self.line = 0
         self._latency = int(cfg.latency_periods)
+        self._traced_phase: Phase | None = None
+        self._phase_code = 0
+        self._driver_has_limits = False
         self._trace_on = bool(cfg.trace)
         self._queue = np.zeros((cfg.latency_periods + 1, 6))
         self._sat_queue = np.zeros(cfg.latency_periods + 1, dtype=bool)
@@ -377,6 +383,9 @@ class Simulation:
         sat = plant.apply_torque(applied) or sat
         if self._trace_on:
             src = None if driver is None else driver.current_source
+            phase = servo.phase
+            if phase is not self._traced_phase:  # (an Enum's hash is a Python call)
+                self._traced_phase, self._phase_code = phase, PHASE_CODE[phase]
             self.trace.record(
                 k * self.servo_period_s,  # = self.t_s
                 servo.x,
@@ -384,7 +393,7 @@ class Simulation:
                 servo.xdot,
                 F_s,
                 servo.F_d,
-                PHASE_CODE[servo.phase],
+                self._phase_code,
                 0 if src is None else src.line,
                 sat,
                 q,
@@ -437,7 +446,8 @@ class Simulation:
                 driver,
             )
         lim = self.force_limit_N
-        cur = getattr(driver, "current_limits", None)
+        has = self._driver_has_limits and driver is not None
+        cur = getattr(driver, "current_limits") if has else None  # noqa: B009
         if isinstance(cur, Limits) and cur.force_N is not None:
             lim = cur.force_N if lim is None else min(lim, cur.force_N)
         if lim is not None and f_mag > lim:
@@ -480,6 +490,8 @@ class Simulation:
         start_tick = self.tick_count
         trace_start = len(self.trace)
         self._driver_source = None
+        # (looked up once: getattr with a default is slow when the attribute is missing)
+        self._driver_has_limits = hasattr(driver, "current_limits")
         self._sat_ticks = self._sensor_sat_ticks = 0
         self._sat_ring[:] = [False] * self._sat_window
         end_tick = (
