@@ -327,7 +327,6 @@ class Session:
             if on_statement is not None:
                 on_statement(rec)
 
-        instructions = adapt_contact_thresholds(instructions, sim)
         decoder = Decoder(instructions, on_instruction=finished)
         driver = _SessionDriver(decoder, self)
         tick_cb = self._tick_callback(on_tick)
@@ -416,34 +415,6 @@ class Session:
             return signal.signal(signal.SIGINT, on_sigint)
         except ValueError:  # not in the main interpreter
             return None
-
-
-INERTIAL_MARGIN = 3.0
-"""Contact threshold ≥ this × the reading the sensor's own payload gives while the
-approach accelerates (m_past · a): the wrist sensor carries 1.36 kg, whose inertia
-alone reads 0.7 N at 0.5 m/s² — above the language's 0.5 N, a false contact."""
-
-
-def adapt_contact_thresholds(
-    instructions: tuple[Instruction, ...], sim: Any
-) -> tuple[Instruction, ...]:
-    """The instructions with every contact guard's threshold raised, if needed, above
-    what the sensor in use reads from its payload's inertia during the approach
-    (only the run time knows the sensor: ``--sensor`` may override the script)."""
-    from dataclasses import replace
-
-    from runtime.decoder import DecoderSettings
-
-    m_past = float(getattr(sim.plant.sensor, "mass_past_kg", 0.0))
-    floor_N = INERTIAL_MARGIN * m_past * DecoderSettings().accel_m_s2
-    out = []
-    for ins in instructions:
-        g = ins.termination.contact
-        if g is not None and g.threshold_N < floor_N:
-            ins = replace(ins, termination=replace(
-                ins.termination, contact=replace(g, threshold_N=floor_N)))
-        out.append(ins)
-    return tuple(out)
 
 
 def _compiler_setup(compiler: Any) -> Setup:

@@ -78,6 +78,10 @@ class DecoderSettings:
     """Speed cap for moves given by duration when the instruction sets no speed limit."""
     max_angular_speed_rad_s: float = 1.5
     accel_m_s2: float = DEFAULT_ACCEL_M_S2
+    payload_inertia_margin: float = 3.0
+    """A contact threshold is at least this × the reading the sensor's own payload gives
+    while the approach accelerates (m_past · accel): the wrist sensor carries 1.36 kg,
+    whose inertia alone reads 0.7 N at 0.5 m/s², over the language's 0.5 N."""
     angular_accel_rad_s2: float = DEFAULT_ANGULAR_ACCEL_RAD_S2
     # reached: after the trajectory ends, settle the pose error (bounded in time)
     reach_tol_m: float = 2.0e-3
@@ -217,6 +221,7 @@ class _Active:
     ramp_done_k: int = 0
     settle_buf: np.ndarray | None = None
     contact_dir: np.ndarray | None = None
+    contact_threshold_N: float = 0.0
     lost_below_N: list[float] = field(default_factory=list)
     reach_ok_ticks: int = 0
     lost_ticks: list[int] = field(default_factory=list)
@@ -581,9 +586,14 @@ class Decoder:
         if term.contact is not None:
             g = term.contact
             d = a.contact_dir
-            if d is None:  # the guard's direction as an array, once per instruction
+            if d is None:  # the guard's direction and threshold, once per instruction
                 d = a.contact_dir = np.asarray(g.direction, dtype=float)
-            if float(F_s[:3] @ d) > g.threshold_N:
+                # Only the run time knows the sensor (--sensor may override the script).
+                m_past = float(sim.plant.sensor.mass_past_kg)
+                a.contact_threshold_N = max(
+                    g.threshold_N, self.settings.payload_inertia_margin * m_past
+                    * self.settings.accel_m_s2)
+            if float(F_s[:3] @ d) > a.contact_threshold_N:
                 a.contact_time_s = float(sim.t_s)
                 a.travel_m = float(d @ (x - a.x0))
                 return Ending.CONTACT

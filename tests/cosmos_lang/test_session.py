@@ -114,3 +114,14 @@ def test_limit_force_is_checked_at_run_time() -> None:
     res = s.execute("limit force 2lb\ncontact z at -4in/s with damping for 0.1s\nwait 0.2s")
     assert res.fault is not None and res.fault.kind == "force_limit"
     assert res.fault.source is not None and res.fault.source.line == 2
+
+
+def test_wrist_payload_inertia_is_no_contact() -> None:
+    # The wrist sensor's 1.36 kg payload reads ~0.7 N while the approach accelerates;
+    # the decoder raises the guard's 0.5 N so the contact is the table's, 10 mm below.
+    s = Session(SessionOptions(sensor=Sensor.WRIST, servo_rate_hz=500))
+    res = s.execute("contact z at -2in/s", handle_sigint=False)
+    assert res.ok
+    approach = res.statements[0]
+    assert approach.ended == "contact"
+    assert approach.travel_m is not None and approach.travel_m > 8e-3

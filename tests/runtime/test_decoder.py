@@ -34,10 +34,12 @@ from runtime.instructions import (
     MoveRelative,
     Phase,
     Quantity,
+    Sensor,
     Source,
     Spec,
     Termination,
 )
+from runtime.sensors import sensor_spec
 from runtime.servo import Setpoint
 from runtime.trajectory import orientation_error, rotvec_to_matrix
 
@@ -69,6 +71,7 @@ class _Model:
 
 class _Plant:
     q = np.zeros(6)
+    sensor = sensor_spec(Sensor.FINGER)
 
 
 class _Coef:
