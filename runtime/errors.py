@@ -16,7 +16,7 @@ class CosmosError(Exception):
 
 
 @dataclass
-class Fault(CosmosError):
+class Fault(CosmosError):  # noqa: N818 -- a fault is what the paper and users call it
     """A run-time fault: the arm was stopped safely.
 
     ``kind`` is a short machine-readable tag (``no_contact``, ``force_limit``,
