@@ -41,7 +41,8 @@ class StepSummary:
     start_N: float
     final_N: float
     rise_time_s: float | None
-    """10–90 % of the actual change; None when the set-point hardly changed (no step)."""
+    """10–90 % of the actual change; None when the set-point hardly changed (no step) or
+    was ramped in from an impact (a takeover, not a step)."""
     overshoot_pct: float | None
     steady_state_error_N: float
     settling_time_s: float | None
@@ -171,7 +172,10 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         k0 = int(at[0])
         ts, fs = t[sel][k0:], f_u[k0:]
         m = metrics.step_metrics(ts, fs, setpoint)
-        is_step = abs(setpoint - m.start_N) >= max(STEP_MIN_FRACTION * abs(setpoint), 0.2)
+        # A takeover after an impact (k0 > 0: F_d was ramped) is no step from a set-point:
+        # its rise and overshoot would be those of the ramp's small remainder.
+        is_step = k0 == 0 and (
+            abs(setpoint - m.start_N) >= max(STEP_MIN_FRACTION * abs(setpoint), 0.2))
         drift: float | None = None
         if isinstance(instr.motion, Hold):
             Om = instr.spec.Omega[:3, :3]
@@ -268,7 +272,8 @@ def render_table(s: RunSummary) -> RenderableType:
     table = Table(
         title="force steps", title_justify="left", show_edge=False, pad_edge=False,
         caption="rise: 10–90 % of the change; over: overshoot; error: steady-state "
-                "mean |F − F_d|; drift: position axes during a hold",
+                "mean |F − F_d|; drift: position axes during a hold; —: no step (the "
+                "set-point hardly changed, or was ramped in after an impact)",
         caption_justify="left",
     )
     table.add_column("line", justify="right")
