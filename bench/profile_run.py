@@ -53,13 +53,7 @@ def _bench_servo() -> Any:
 BS = _bench_servo()
 
 
-def median_us(fn: Callable[[], object], n: int) -> float:
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e6 * statistics.median(times)
+median_us = BS.median_us
 
 
 def level_costs(n: int) -> None:
