@@ -116,8 +116,9 @@ class Trace:
         return {n: self.column(n, start) for n in names}
 
     def to_csv(self, path: str | Path, start: int = 0) -> None:
-        """Write the trace as CSV: a header of ``name[unit]`` (SI, base frame), one row a tick."""
-        header = [f"{c}[{UNITS[c]}]" if UNITS[c] else c for c in COLUMNS]
+        """Write the trace as CSV: a header of bare column names (``t, x, y, z, …``; the
+        units are SI, base frame, listed in ``UNITS`` and docs/run.md), one row a tick."""
+        header = list(COLUMNS)
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)

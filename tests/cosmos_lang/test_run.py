@@ -63,7 +63,8 @@ def test_outputs_when_asked(tmp_path: Path, short: Path,
     header = [h.split("[")[0] for h in rows[0]]
     for col in ("t", "x", "y", "z", "fx", "fy", "fz", "fx_d", "fy_d", "fz_d", "phase", "line"):
         assert col in header
-    assert "t[s]" in rows[0] and "fz[N]" in rows[0]  # SI, with units
+    assert {"t", "x", "y", "z", "fx", "fy", "fz", "fx_d", "fy_d", "fz_d", "phase", "line"} <= set(
+        rows[0])
     ticks = len(rows) - 1
     data = json.loads(js.read_text())
     assert data["ticks"] == ticks

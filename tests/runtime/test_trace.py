@@ -60,8 +60,8 @@ def test_csv_round_trip(tmp_path: Path) -> None:
     path = tmp_path / "run.csv"
     tr.to_csv(path)
     header = path.read_text().splitlines()[0].split(",")
-    assert header[0] == "t[s]" and "fz[N]" in header and "tx[N*m]" in header
-    assert "phase" in header and "q1[rad]" in header
+    assert header[:4] == ["t", "x", "y", "z"] and "fz" in header and "tx" in header
+    assert "phase" in header and "q1" in header
     back = Trace.read_csv(path)
     for name in COLUMNS:
         np.testing.assert_array_equal(back[name], tr[name])  # repr() keeps every bit
