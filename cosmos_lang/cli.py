@@ -63,6 +63,9 @@ def _compile(args: argparse.Namespace) -> int:
     return 0
 
 
+_HELPS = {"run": "run a script on the simulated arm", "repl": "interactive session"}
+
+
 def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.ArgumentParser:
     """The argument parser; ``lazy`` holds the run/repl modules already imported (their
     sub-parsers come from their own ``add_arguments``), the others get a placeholder."""
@@ -73,9 +76,8 @@ def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.Argument
     pc.add_argument("--json", action="store_true", help="print the instructions as JSON")
     pk = sub.add_parser("check", help="check a script without running it")
     pk.add_argument("file")
-    helps = {"run": "run a script on the simulated arm", "repl": "interactive session"}
     for name in _LAZY:
-        sp = sub.add_parser(name, help=helps[name])
+        sp = sub.add_parser(name, help=_HELPS[name])
         mod = (lazy or {}).get(name)
         if mod is not None:
             mod.add_arguments(sp)
@@ -97,7 +99,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return 2
             lazy[argv[0]] = mod
         parser = build_parser(lazy)
-        args = parser.parse_args(argv)
+        if argv[0] in lazy:
+            # Its own parser, so a bad option is reported with `cosmos run`'s usage
+            # (through the top-level parser argparse blames `cosmos`).
+            own = argparse.ArgumentParser(prog=f"cosmos {argv[0]}",
+                                          description=_HELPS[argv[0]])
+            lazy[argv[0]].add_arguments(own)
+            args = own.parse_args(argv[1:])
+            args.command = argv[0]
+        else:
+            args = parser.parse_args(argv)
         if args.command is None:
             parser.print_help()
             return 2

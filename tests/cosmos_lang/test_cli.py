@@ -64,6 +64,15 @@ def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     capsys.readouterr()
 
 
+def test_bad_option_of_run_and_repl_shows_their_own_usage(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    for name in ("run", "repl"):
+        assert cli.main([name, "--bogus"]) == 2
+        err = capsys.readouterr().err
+        assert f"usage: cosmos {name}" in err and "--bogus" in err
+
+
 def test_internal_error_exit_3(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
