@@ -67,8 +67,8 @@ def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
 def test_bad_option_of_run_and_repl_shows_their_own_usage(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    for name in ("run", "repl"):
-        assert cli.main([name, "--bogus"]) == 2
+    for name, rest in (("run", ["examples/figure5.cos"]), ("repl", [])):
+        assert cli.main([name, *rest, "--bogus"]) == 2
         err = capsys.readouterr().err
         assert f"usage: cosmos {name}" in err and "--bogus" in err
 
