@@ -81,12 +81,16 @@ def default_gains(
     latency_periods: int = 0,
     *,
     m_z_kg: float | None = None,
+    damper_factor: float | None = None,
     overrides: Gains | None = None,
 ) -> ResolvedGains:
     """The default gains for servo period T, contact stiffness k_e (N/m), effective
     mass m_eff = 1/(uᵀΛ⁻¹u) (kg) along the force axis, and a computation delay of
     ``latency_periods`` whole periods. ``m_z_kg`` = uᵀΛu (the mass eq. 22 multiplies
-    k_v by; defaults to m_eff). ``overrides``: user gains that take precedence.
+    k_v by; defaults to m_eff). ``damper_factor``: the largest k_v·T multiplier of the
+    sampled damper over the force/free subspace (defaults to m_z/m_eff, the force
+    axis' own; see Simulation.resolve_gains). ``overrides``: user gains that take
+    precedence.
     """
     if servo_period_s <= 0 or k_e_N_m <= 0 or m_eff_kg <= 0 or latency_periods < 0:
         raise ValueError("default_gains needs T > 0, k_e > 0, m_eff > 0, latency >= 0")
@@ -99,7 +103,8 @@ def default_gains(
     omega_f = min(FORCE_OMEGA_T / T_eff, FORCE_OMEGA_MAX)
     kf = min(max(omega_f**2 / omega_0**2 - 1.0, 0.0), KF_MAX)
     omega_f = omega_0 * math.sqrt(1.0 + kf)
-    kv_cap = DAMPING_KVT * m_eff_kg / (m_z * T_eff)
+    factor = m_z / m_eff_kg if damper_factor is None else max(damper_factor, m_z / m_eff_kg)
+    kv_cap = DAMPING_KVT / (factor * T_eff)
     kv_force = min(2.0 * FORCE_ZETA * omega_f * m_eff_kg / m_z, kv_cap)
     ki_force = (1.0 + kf) * INTEGRAL_FRACTION * omega_f
     # Impact (eq. 24): critically damp the bare contact, within the same bound.

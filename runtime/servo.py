@@ -367,3 +367,15 @@ class Servo:
         Lam: np.ndarray = self.coef.Lambda
         u = np.asarray(u, dtype=float)
         return float(1.0 / (u @ np.linalg.solve(Lam, u))), float(u @ Lam @ u)
+
+    def damper_factor(self, Omega_tilde: np.ndarray) -> float:
+        """The largest eigenvalue of (UᵀΛ⁻¹U)(UᵀΛU) over the range U of Ω̃: the k_v·T
+        multiplier of the sampled force-axis damper (k_v Ω̃ΛΩ̃ on the true dynamics)
+        along its worst direction; for one axis u it is (uᵀΛu)(uᵀΛ⁻¹u) = m_z/m_eff."""
+        w, V = np.linalg.eigh(np.asarray(Omega_tilde, dtype=float))
+        U = V[:, w > 0.5]
+        if U.shape[1] == 0:
+            return 0.0
+        Lam: np.ndarray = self.coef.Lambda
+        M = (U.T @ np.linalg.solve(Lam, U)) @ (U.T @ Lam @ U)
+        return float(np.max(np.linalg.eigvals(M).real))

@@ -322,21 +322,32 @@ class Simulation:
 
     def resolve_gains(self, gains: Gains | None = None, spec: Spec | None = None) -> ResolvedGains:
         """The default gains for this simulation's rates, contact stiffness, current
-        effective mass (along the first force axis of ``spec``, or base z) and latency,
-        with every non-None field of ``gains`` taking precedence."""
+        effective mass and latency, with every non-None field of ``gains`` taking
+        precedence.
+
+        The force loop is designed along the spec's first FORCE axis (else its first
+        free translational axis, else base z). The damping gains are capped over the
+        whole force/free subspace (torque axes included): one k_v multiplies Ω̃ΛΩ̃, and
+        along a free ry, say, the sampled damper's factor (uᵀΛu)(uᵀΛ⁻¹u) is 3× z's.
+        """
         u = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
         if spec is not None:
-            for i in range(3):
-                if spec.modes[i].value != "position":
-                    u[:3] = np.asarray(spec.S_f)[i]
-                    break
+            modes = [m.value for m in spec.modes[:3]]
+            i = modes.index("force") if "force" in modes else (
+                modes.index("free") if "free" in modes else -1)
+            if i >= 0:
+                u[:3] = np.asarray(spec.S_f)[i]
         m_eff, m_z = self.effective_mass(u)
+        damper = m_z / m_eff
+        if spec is not None and spec.has_force_axes:
+            damper = max(damper, self.servo.damper_factor(spec.Omega_tilde))
         return default_gains(
             self.servo_period_s,
             float(self.plant.k_effective_N_m),
             m_eff,
             self.config.latency_periods,
             m_z_kg=m_z,
+            damper_factor=damper,
             overrides=gains,
         )
 
