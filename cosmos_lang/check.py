@@ -8,6 +8,7 @@ pass and returns every diagnostic without raising.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Iterable
 
 from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symbols
@@ -38,7 +39,8 @@ def dynamics_rate_choices(servo_hz: float) -> tuple[int, ...]:
 
 
 def divides(rate_hz: float, base_hz: float) -> bool:
-    if rate_hz <= 0:
+    """Whether ``rate_hz`` (1 Hz and up) divides ``base_hz`` a whole number of times."""
+    if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= base_hz):
         return False
     n = base_hz / rate_hz
     return abs(n - round(n)) < 1e-9 and round(n) >= 1

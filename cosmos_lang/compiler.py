@@ -641,11 +641,13 @@ class Compiler:
             seen[kind] = self._positive(e, U.FREQUENCY, env, f"the {kind} rate")
         setup = self._s.setup
         servo = seen.get("servo", setup.servo_rate_hz)
-        if "servo" in seen and not divides(seen["servo"], PHYSICS_RATE_HZ):
+        if "servo" in seen and not (
+            divides(seen["servo"], PHYSICS_RATE_HZ) and seen["servo"] >= min(servo_rate_choices())
+        ):
             e = next(e for k, e in st.items if k == "servo")
             raise _fail(
-                f"the servo rate must divide the {PHYSICS_RATE_HZ} Hz physics rate, "
-                f"got {seen['servo']:g} Hz",
+                f"the servo rate must be 10 Hz or more and divide the {PHYSICS_RATE_HZ} Hz "
+                f"physics rate, got {seen['servo']:g} Hz",
                 e.span, "choose one of " + ", ".join(f"{r}Hz" for r in servo_rate_choices()),
             )  # fmt: skip
         if "dynamics" in seen:

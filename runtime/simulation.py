@@ -50,6 +50,10 @@ def _within(x: float, lo: float, hi: float) -> bool:
     return not (x < lo or x > hi)
 
 
+MIN_SERVO_RATE_HZ = 10.0
+"""Slower servos are not a control loop (the language lists the same choices)."""
+
+
 class SimConfigError(CosmosError):
     """Rates or settings the simulation cannot run with."""
 
@@ -235,6 +239,12 @@ class Simulation:
         from runtime.plant import Plant
 
         self.config = cfg = config or SimConfig()
+        for name, rate, lo in (("servo", cfg.servo_rate_hz, MIN_SERVO_RATE_HZ),
+                               ("dynamics", cfg.dynamics_rate_hz, 1.0)):
+            if not (math.isfinite(rate) and lo <= rate <= 1.0e4):
+                raise SimConfigError(
+                    f"{name} rate {rate:g} Hz is out of range ({lo:g} Hz and up, "
+                    "dividing the 2000 Hz physics rate)")
         self.plant = Plant(cfg.plant)
         self.model = RobotModel(tool=self.plant.sensor.tool)
         dt = float(self.plant.model.opt.timestep)

@@ -200,7 +200,7 @@ def test_warning_for_force_without_contact() -> None:
         ("proc p(a) { wait a }\np()", "'p' expects 1 argument (a), got 0"),
         ("proc p() { p() }", "recursion"),
         ("move x 1in\nrates servo 200Hz", "must come before any motion"),
-        ("rates servo 300Hz", "must divide the 2000 Hz physics rate"),
+        ("rates servo 300Hz", "divide the 2000 Hz physics rate"),
         ("rates servo 200Hz dynamics 30Hz", "must divide the 200 Hz servo rate"),
         ("let f = 2oz\nforce z g", "unknown name 'g'"),
         ("gains force kf 2N", "gains are bare numbers"),

@@ -394,3 +394,9 @@ def test_a_free_rotation_axis_is_damped_stably_at_500hz() -> None:
     res = sim.run(ScriptedDriver([Segment(0.5, spec, Phase.FREE)]))
     assert res.status == "done", res.fault
     assert float(np.max(np.abs(sim.plant.qd))) < 0.05
+
+
+@pytest.mark.parametrize("servo, dyn", [(1e-7, 1e-7), (5.0, 5.0), (math.inf, 100.0), (500.0, 0.5)])
+def test_rates_out_of_range_are_a_config_error(servo: float, dyn: float) -> None:
+    with pytest.raises(SimConfigError):
+        Simulation(SimConfig(servo_rate_hz=servo, dynamics_rate_hz=dyn))
