@@ -35,17 +35,11 @@ def _color(stream: object) -> bool:
 
 
 def _compile(args: argparse.Namespace) -> int:
-    from cosmos_lang.compiler import Compiler
-    from cosmos_lang.errors import SourceFileError, error, render_all
+    from cosmos_lang.compiler import Compiler, read_script
+    from cosmos_lang.errors import render_all
     from cosmos_lang.listing import render_text, to_json
 
-    try:
-        with open(args.file, encoding="utf-8") as fh:
-            text = fh.read()
-    except FileNotFoundError:
-        raise SourceFileError([error(f"no such file: {args.file}", None)]) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SourceFileError([error(f"cannot read {args.file}: {e}", None)]) from None
+    text = read_script(args.file)
     c = Compiler(args.file)
     c.compile(text)
     if c.diagnostics:

@@ -1065,13 +1065,25 @@ def compile_source(text: str, file: str = "<script>") -> Program:
     return c.program()
 
 
-def compile_file(path: str | Path) -> Program:
-    """Compile a script file; a missing or unreadable file is a ``SourceFileError``."""
+def read_script(path: str | Path) -> str:
+    """The text of a script file (UTF-8, a BOM allowed); a missing, unreadable or
+    binary file is a ``SourceFileError`` that says which in words."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        return p.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
-        raise SourceFileError([error(f"no such file: {p}", None)]) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SourceFileError([error(f"cannot read {p}: {e}", None)]) from None
-    return compile_source(text, str(path))
+        why = "no such file"
+    except IsADirectoryError:
+        why = "it is a folder, not a script"
+    except PermissionError:
+        why = "permission denied"
+    except UnicodeDecodeError as e:
+        why = f"not a text file (byte {e.start} is not UTF-8)"
+    except OSError as e:
+        why = e.strerror or type(e).__name__
+    raise SourceFileError([error(f"cannot read {p}: {why}", None)])
+
+
+def compile_file(path: str | Path) -> Program:
+    """Compile a script file; a missing or unreadable file is a ``SourceFileError``."""
+    return compile_source(read_script(path), str(path))

@@ -31,6 +31,8 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any, Protocol, TextIO
 
+from cosmos_lang.compiler import read_script
+from cosmos_lang.errors import SourceFileError
 from cosmos_lang.repl_input import (
     META_COMMANDS,
     SessionNames,
@@ -360,9 +362,9 @@ class Repl:
             return False
         path = Path(arg)
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as e:
-            self.out.line(f"error: cannot read {arg}: {e.strerror or e}", "red")
+            text = read_script(path)
+        except SourceFileError as e:
+            self.out.line(f"error: {e.diagnostics[0].message}", "red")
             return False
         record = f"# :load {arg}\n{text.strip()}"
         if not self._statement(text, file=str(path), first_line=1, record=record):

@@ -82,7 +82,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="no per-statement lines (the summary still prints)")
     sim = p.add_argument_group("simulation (override the script's settings)")
     sim.add_argument("--servo-rate", type=_rate, metavar="HZ",
-                     help="servo (fast level) rate, Hz (default: the script's, else 1000)")
+                     help="servo (fast level) rate, Hz (default: the script's, else 500)")
     sim.add_argument("--dynamics-rate", type=_rate, metavar="HZ",
                      help="dynamics (slow level) rate, Hz (default: the script's, else 100)")
     sim.add_argument("--sensor", choices=[s.value for s in Sensor],
@@ -131,9 +131,12 @@ def _check_outputs(args: argparse.Namespace) -> None:
         path = getattr(args, opt)
         if path is None:
             continue
+        flag = f"--{opt.replace('_', '-')}"
+        if Path(path).is_dir():
+            raise UsageError(f"{flag} {path}: is a folder; give a file name")
         folder = Path(path).resolve().parent
         if not folder.is_dir():
-            raise UsageError(f"--{opt.replace('_', '-')} {path}: no such folder {folder}")
+            raise UsageError(f"{flag} {path}: no such folder {folder}")
 
 
 def _console(stream: Any) -> Console:
@@ -237,7 +240,7 @@ class _Display:
         row = Text()
         row.append(f"{st.source.line:4d}  ", style="dim")
         row.append(f"{st.source.text.strip()[:40]:<40}  ")
-        row.append(f"{st.kind.value:<9}", style="dim")
+        row.append(f"{st.kind.value:<11} ", style="dim")
         row.append(f"{st.ended:<9}", style=style)
         row.append(statement_figures(st, instr, session.force_unit, session.length_unit))
         self.console.print(row, overflow="ellipsis", no_wrap=True, crop=True)
@@ -350,17 +353,12 @@ def main(args: argparse.Namespace) -> int:
             err.print(f"cosmos run: {e}", style="red", markup=False)
             return EXIT_ERROR
 
-    from cosmos_lang.compiler import Compiler
-    from cosmos_lang.errors import LanguageError, SourceFileError, error, render_all
+    from cosmos_lang.compiler import Compiler, read_script
+    from cosmos_lang.errors import LanguageError, render_all
 
     color = err.is_terminal and "NO_COLOR" not in os.environ
     try:
-        try:
-            text = Path(args.file).read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise SourceFileError([error(f"no such file: {args.file}", None)]) from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise SourceFileError([error(f"cannot read {args.file}: {e}", None)]) from None
+        text = read_script(args.file)
         compiler = Compiler(args.file)
         compiler.compile(text)
         program = compiler.program()

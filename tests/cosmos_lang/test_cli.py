@@ -118,3 +118,17 @@ def test_run_and_repl_are_dispatched_lazily(
     monkeypatch.setattr(cli, "_optional", lambda name: None)
     assert cli.main(["run", "x.cos"]) == 2
     assert "cosmos run: not available yet" in capsys.readouterr().err
+
+
+def test_unreadable_scripts_are_user_errors_in_words(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    binary = tmp_path / "x.cos"
+    binary.write_bytes(b"\x9b\xff\x00garbage")
+    bom = tmp_path / "bom.cos"
+    bom.write_bytes(b"\xef\xbb\xbfmove z 1in\n")
+    assert cli.main(["check", str(tmp_path)]) == 1
+    assert "it is a folder, not a script" in capsys.readouterr().err
+    assert cli.main(["check", str(binary)]) == 1
+    assert "not a text file" in capsys.readouterr().err
+    assert cli.main(["check", str(bom)]) == 0  # a UTF-8 byte-order mark is fine
