@@ -615,9 +615,12 @@ class Decoder:
         if a.instr.phase is Phase.FORCE and self._contact_made:
             lost_below = a.lost_below_N
             if not lost_below:  # once per instruction: the thresholds of its axes
+                # Torque axes never count: a point contact carries no moment, so a
+                # commanded torque is not a contact that can be lost.
                 lost_below = a.lost_below_N = [
                     max(s.contact_lost_min_N, s.contact_lost_rel * abs(fd))
-                    for fd in a.force_axis_F_d
+                    if bool(np.any(u[:3])) else -math.inf
+                    for fd, u in zip(a.force_axis_F_d, a.force_axes, strict=True)
                 ]
             for i, fd in enumerate(a.force_axis_F_d):
                 if fd == 0.0:

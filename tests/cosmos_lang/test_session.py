@@ -125,3 +125,12 @@ def test_wrist_payload_inertia_is_no_contact() -> None:
     approach = res.statements[0]
     assert approach.ended == "contact"
     assert approach.travel_m is not None and approach.travel_m > 8e-3
+
+
+def test_a_torque_statement_is_no_lost_contact() -> None:
+    # The tip is a point contact: it carries no moment, so the sensed torque stays ~0.
+    s = Session(SessionOptions(servo_rate_hz=500))
+    res = s.execute("contact z with damping\nforce z -20oz for 0.2s\ntorque rz 2oz*in for 0.3s",
+                    handle_sigint=False)
+    assert res.ok, res.fault
+    assert res.statements[-1].ended == "duration"
