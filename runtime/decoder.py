@@ -91,7 +91,10 @@ class DecoderSettings:
     reach_settle_s: float = 0.010
     """The pose must stay within tolerance this long ..."""
     reach_settle_max_s: float = 0.25
-    """... but the instruction ends this long after the trajectory at the latest."""
+    """... but the instruction ends this long after the trajectory at the latest ..."""
+    reach_fault_m: float = 0.010
+    reach_fault_rad: float = 0.10
+    """... and faults (``not_reached``) if the pose is still this far off then."""
     # settled: force axes flat and near F_d over a window, position axes still
     settle_window_s: float = 0.050
     settle_spread_N: float = 0.5
@@ -723,14 +726,25 @@ class Decoder:
     ) -> bool:
         s = self.settings
         assert a.motion_end_k is not None
-        if (k - a.motion_end_k) * self._period_s >= s.reach_settle_max_s:
-            return True
         Om = a.instr.spec.Omega
         sp = self._sim.setpoint
         e = np.zeros(6)
         e[:3] = sp.x_d - x
         e[3:] = matrix_to_rotvec(sp.R_d @ self._estimate_R(self._sim).T)
         e = Om @ e
+        if (k - a.motion_end_k) * self._period_s >= s.reach_settle_max_s:
+            # Friction may leave a few mm (the motion servo has no integral); much more
+            # means the arm did not get there (zero gains, a hopeless rate, a wall).
+            e_m, e_rad = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            if e_m > s.reach_fault_m or e_rad > s.reach_fault_rad:
+                raise Fault(
+                    "not_reached",
+                    f"the move did not reach its target: {e_m * 1e3:.1f} mm, "
+                    f"{math.degrees(e_rad):.1f}° off {s.reach_settle_max_s:g} s after its "
+                    "trajectory ended",
+                    a.instr.source, float(self._sim.t_s),
+                )
+            return True
         v = Om @ xdot
         ok = (
             np.linalg.norm(e[:3]) < s.reach_tol_m

@@ -21,7 +21,7 @@ class Fault(CosmosError):  # noqa: N818 -- a fault is what the paper and users c
 
     ``kind`` is a short machine-readable tag (``no_contact``, ``force_limit``,
     ``contact_lost``, ``joint_limit``, ``singularity``, ``saturation``,
-    ``diverged``, ``timeout``, ``interrupted``); ``message`` says what happened in
+    ``diverged``, ``timeout``, ``not_reached``, ``interrupted``); ``message`` says what happened in
     words; ``source`` is the script line that was running; ``t_s`` the simulated
     time at which it was detected.
     """

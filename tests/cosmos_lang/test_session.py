@@ -134,3 +134,10 @@ def test_a_torque_statement_is_no_lost_contact() -> None:
                     handle_sigint=False)
     assert res.ok, res.fault
     assert res.statements[-1].ended == "duration"
+
+
+def test_a_move_that_never_gets_there_is_a_fault_not_reached() -> None:
+    s = Session(SessionOptions(servo_rate_hz=500))
+    res = s.execute("gains motion kp 0 kv 0\nmove x 1in", handle_sigint=False)
+    assert res.fault is not None and res.fault.kind == "not_reached"
+    assert res.fault.source is not None and res.fault.source.line == 2
