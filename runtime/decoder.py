@@ -92,6 +92,10 @@ class DecoderSettings:
     """The pose must stay within tolerance this long ..."""
     reach_settle_max_s: float = 0.25
     """... but the instruction ends this long after the trajectory at the latest ..."""
+    reach_check_samples: int = 24
+    """Points along a straight-line move checked for reach before it starts ..."""
+    reach_check_sigma_min_m: float = 0.03
+    """... each must keep σ_min at least this (1.5 × the loop's 0.02 m fault threshold)."""
     reach_fault_m: float = 0.010
     reach_fault_rad: float = 0.10
     """... and faults (``not_reached``) if the pose is still this far off then."""
@@ -410,6 +414,7 @@ class Decoder:
                     duration_s=m.duration_s,
                 )
                 a.stretched = a.cart.profile.stretched
+                self._check_reach(sim, a.cart)
             elif isinstance(m, MoveJoints):
                 q_meas = np.array(sim.plant.q, dtype=float)
                 a.joints = self._plan_joints(sim, q_meas, np.asarray(m.q_rad), m.duration_s, cap)
@@ -720,6 +725,21 @@ class Decoder:
             np.linalg.norm(v[:3]) < s.reach_speed_m_s
             and np.linalg.norm(v[3:]) < s.reach_angular_speed_rad_s
         )
+
+    def _check_reach(self, sim: Any, cart: CartesianTrajectory) -> None:
+        """Before a straight-line move starts: the model follows its line by inverse
+        kinematics from the measured joints; a TrajectoryError if a point is out of
+        reach, past a joint limit, or near a singularity. Found while moving, the loop's
+        monitors would stop an arm already moving fast (the joint speeds blow up near a
+        singularity): too late to stop short of a table."""
+        if cart.length_m == 0.0 and cart.angle_rad == 0.0:
+            return
+        s = self.settings
+        why = sim.model.follow_line(
+            np.array(sim.plant.q, dtype=float), cart.p0, cart.R0, cart.dp, cart.w,
+            samples=s.reach_check_samples, sigma_min_m=s.reach_check_sigma_min_m)
+        if why is not None:
+            raise TrajectoryError(f"the move {why}")
 
     def _reached(
         self, a: _Active, x: np.ndarray, xdot: np.ndarray, k: int

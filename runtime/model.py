@@ -236,6 +236,46 @@ class RobotModel:
         oMf = self.data.oMf[self.frame_id]
         return oMf.translation.copy(), oMf.rotation.copy()
 
+    def follow_line(
+        self,
+        q0: np.ndarray,
+        p0: np.ndarray,
+        R0: np.ndarray,
+        dp: np.ndarray,
+        w: np.ndarray,
+        *,
+        samples: int = 24,
+        sigma_min_m: float = 0.03,
+    ) -> str | None:
+        """Follow the straight line p0 + f·dp, exp(f[w]×) R0 of the tool tip, f = 1/samples
+        … 1, by damped least-squares inverse kinematics from q0 (base frame; m, rad).
+        None if every point is reached within the joint limits with ``singularity`` ≥
+        ``sigma_min_m``; otherwise where and why not, in words."""
+        q = np.array(q0, dtype=float)
+        lam2 = 1e-4 * np.eye(6)
+        for i in range(1, samples + 1):
+            f = i / samples
+            p_t = p0 + f * dp
+            R_t = pin.exp3(f * np.asarray(w, dtype=float)) @ R0
+            for _ in range(30):
+                x, R = self.pose(q)
+                e = np.concatenate([p_t - x, pin.log3(R_t @ R.T)])
+                if np.linalg.norm(e[:3]) < 1e-4 and np.linalg.norm(e[3:]) < 1e-3:
+                    break
+                J = self.jacobian(q)
+                q += J.T @ np.linalg.solve(J @ J.T + lam2, e)
+            else:
+                return (f"leaves the arm's reach {100 * f:.0f} % of the way, at "
+                        f"({p_t[0]:.3f}, {p_t[1]:.3f}, {p_t[2]:.3f}) m")
+            if np.any(q < JOINT_LOWER_RAD) or np.any(q > JOINT_UPPER_RAD):
+                j = int(np.argmax(np.maximum(JOINT_LOWER_RAD - q, q - JOINT_UPPER_RAD)))
+                return f"takes joint {j + 1} past its limit {100 * f:.0f} % of the way"
+            sv = self.singularity(q)
+            if sv < sigma_min_m:
+                return (f"passes near a singularity {100 * f:.0f} % of the way "
+                        f"(σ_min {sv * 1e3:.1f} mm < {sigma_min_m * 1e3:.0f} mm)")
+        return None
+
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian (6, 6) at the tool tip, base frame; rows x y z wx wy wz."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, self._lwa)

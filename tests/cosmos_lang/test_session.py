@@ -141,3 +141,10 @@ def test_a_move_that_never_gets_there_is_a_fault_not_reached() -> None:
     res = s.execute("gains motion kp 0 kv 0\nmove x 1in", handle_sigint=False)
     assert res.fault is not None and res.fault.kind == "not_reached"
     assert res.fault.source is not None and res.fault.source.line == 2
+
+
+def test_a_move_out_of_reach_faults_before_anything_moves() -> None:
+    s = Session(SessionOptions(servo_rate_hz=500))
+    res = s.execute("move x 1m", handle_sigint=False)
+    assert res.fault is not None and res.fault.kind == "trajectory"
+    assert "reach" in res.fault.message and res.fault.t_s == 0.0

@@ -68,6 +68,9 @@ class _Model:
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.sim.x_true.copy(), self.sim.R_true.copy()
 
+    def follow_line(self, *args: Any, **kwargs: Any) -> str | None:
+        return None  # the kinematic stand-in reaches everywhere
+
 
 class _Plant:
     q = np.zeros(6)

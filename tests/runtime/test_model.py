@@ -322,3 +322,15 @@ def test_fast_linalg_kernels_match_numpy_bit_for_bit() -> None:
     with pytest.raises(np.linalg.LinAlgError), model_module._linalg_errors():
         model_module._solve(np.zeros((6, 6)), np.eye(6))
 
+
+
+def test_follow_line_reaches_a_short_move_and_refuses_the_impossible(
+    finger: RobotModel,
+) -> None:
+    q0 = np.array(Q_HOME_RAD)
+    p0, R0 = finger.pose(q0)
+    w = np.array([0.0, 0.0, 0.3])  # and a turn about z
+    assert finger.follow_line(q0, p0, R0, np.array([0.05, 0.03, -0.02]), w) is None
+    # 1 m outwards: past the stretched elbow (upper arm + forearm ≈ 0.864 m)
+    why = finger.follow_line(q0, p0, R0, np.array([1.0, 0.0, 0.0]), np.zeros(3))
+    assert why is not None and "reach" in why
