@@ -218,8 +218,11 @@ class Compiler:
     nothing. ``diagnostics`` holds the warnings of the last successful call.
     """
 
-    def __init__(self, file: str = "<script>") -> None:
+    def __init__(self, file: str = "<script>", *, sensor: Sensor | None = None) -> None:
         self.file = file
+        self.sensor_override = sensor
+        """The sensor the run-time will use whatever the script says (``--sensor``):
+        the range checks use it."""
         self.state = State()
         self.instructions: list[Instruction] = []
         self.diagnostics: tuple[Diagnostic, ...] = ()
@@ -236,6 +239,19 @@ class Compiler:
     @property
     def setup(self) -> Setup:
         return self.state.setup
+
+    @property
+    def _how_wrist(self) -> str:
+        if self.sensor_override is not None:
+            return "--sensor wrist (the run's --sensor overrides the script)"
+        return "'sensor wrist' before any motion"
+
+    @property
+    def _sensor(self) -> Sensor:
+        """The sensor the range checks are against."""
+        if self.sensor_override is not None:
+            return self.sensor_override
+        return self._s.setup.sensor
 
     # --- public API --------------------------------------------------------------
 
@@ -501,7 +517,7 @@ class Compiler:
 
     def _check_force(self, f_N: float, span: Span) -> None:
         s = self._s
-        sensor = s.setup.sensor
+        sensor = self._sensor
         if self._partial and "sensor" in self._unresolved:
             sensor = Sensor.WRIST
         rng = SENSOR_RANGE_N[sensor]
@@ -510,7 +526,7 @@ class Compiler:
             raise _fail(
                 f"a force of {U.fmt(abs(f_N), 'lb')} is beyond the {sensor.value} sensor's "
                 f"range of {U.fmt(rng, 'lb')}",
-                span, f"choose {other} with 'sensor wrist' before any motion" if other else None,
+                span, f"choose {other} with {self._how_wrist}" if other else None,
             )  # fmt: skip
         lim = s.limits.force_N
         if lim is not None and abs(f_N) > lim * (1 + 1e-12):
@@ -522,7 +538,7 @@ class Compiler:
     def _check_torque(self, tau_Nm: float, span: Span) -> None:
         """A torque within the sensor's torque range (runtime.sensors: force range × 0.05 m);
         the language has no torque limit statement."""
-        sensor = self._s.setup.sensor
+        sensor = self._sensor
         if self._partial and "sensor" in self._unresolved:
             sensor = Sensor.WRIST
         rng = SENSOR_TORQUE_RANGE_NM[sensor]
@@ -532,7 +548,7 @@ class Compiler:
             raise _fail(
                 f"a torque of {U.fmt(abs(tau_Nm), 'oz*in')} is beyond the {sensor.value} "
                 f"sensor's torque range of {U.fmt(rng, 'oz*in')}",
-                span, f"choose {other}, range {wrist}, with 'sensor wrist' before any motion"
+                span, f"choose {other}, range {wrist}, with {self._how_wrist}"
                 if other else None,
             )  # fmt: skip
 
@@ -741,11 +757,11 @@ class Compiler:
     def _LimitStmt(self, st: S.LimitStmt, env: _Env, frame: _Frame) -> None:
         if st.what == "force":
             f = self._positive(st.value, U.FORCE, env, "the force limit")
-            rng = SENSOR_RANGE_N[self._s.setup.sensor]
+            rng = SENSOR_RANGE_N[self._sensor]
             if f > rng:
                 self._diags.append(warning(
                     f"the force limit {U.fmt(f, 'lb')} is above the "
-                    f"{self._s.setup.sensor.value} sensor's range {U.fmt(rng, 'lb')}",
+                    f"{self._sensor.value} sensor's range {U.fmt(rng, 'lb')}",
                     st.value.span))  # fmt: skip
             self._s.limits = replace(self._s.limits, force_N=f)
         elif st.what == "speed":

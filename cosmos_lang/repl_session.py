@@ -305,7 +305,7 @@ class SessionBackend:
         from cosmos_lang.compiler import Compiler
 
         self.session.reset()
-        self.session.compiler = Compiler(file=self.file)
+        self.session.compiler = Compiler(file=self.file, sensor=self.options.sensor)
         self.session.force_unit = ("N", 1.0)
         self.session.length_unit = ("m", 1.0)
         self._last = None

@@ -359,7 +359,7 @@ def main(args: argparse.Namespace) -> int:
     color = err.is_terminal and "NO_COLOR" not in os.environ
     try:
         text = read_script(args.file)
-        compiler = Compiler(args.file)
+        compiler = Compiler(args.file, sensor=Sensor(args.sensor) if args.sensor else None)
         compiler.compile(text)
         program = compiler.program()
     except LanguageError as e:

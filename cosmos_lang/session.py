@@ -182,7 +182,7 @@ class Session:
 
         self.options = options or SessionOptions()
         self.file = file
-        self.compiler = Compiler(file=file)
+        self.compiler = Compiler(file=file, sensor=self.options.sensor)
         self.force_unit: tuple[str, float] = ("N", 1.0)
         self.length_unit: tuple[str, float] = ("m", 1.0)
         self.history: list[ExecResult] = []

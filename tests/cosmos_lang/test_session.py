@@ -148,3 +148,14 @@ def test_a_move_out_of_reach_faults_before_anything_moves() -> None:
     res = s.execute("move x 1m", handle_sigint=False)
     assert res.fault is not None and res.fault.kind == "trajectory"
     assert "reach" in res.fault.message and res.fault.t_s == 0.0
+
+
+def test_sensor_option_sets_the_range_the_checks_use() -> None:
+    press = "contact z with damping\nforce z -10lb for 0.3s"  # 10 lb: over the finger's 5.5
+    with pytest.raises(LanguageError):
+        Session(SessionOptions(servo_rate_hz=500)).compiler.compile(press)
+    s = Session(SessionOptions(servo_rate_hz=500, sensor=Sensor.WRIST))
+    assert s.execute(press, handle_sigint=False).ok
+    finger = Session(SessionOptions(sensor=Sensor.FINGER))
+    with pytest.raises(LanguageError, match="--sensor wrist"):
+        finger.compiler.compile("sensor wrist\n" + press)
