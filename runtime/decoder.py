@@ -101,10 +101,10 @@ class DecoderSettings:
     """... and faults (``not_reached``) if the pose is still this far off then."""
     # settled: force axes flat and near F_d over a window, position axes still
     settle_window_s: float = 0.050
-    settle_spread_N: float = 0.5
+    settle_spread_N: float = 0.25
     settle_spread_rel: float = 0.05
-    settle_error_N: float = 1.0
-    settle_error_rel: float = 0.10
+    settle_error_N: float = 0.25
+    settle_error_rel: float = 0.05
     # smooth takeover impact/approach → force control
     smooth_takeover: bool = True
     """False: F_d steps at the switch (for comparison)."""
