@@ -940,8 +940,14 @@ class Compiler:
     def _LetStmt(self, st: S.LetStmt, env: _Env, frame: _Frame) -> None:
         if st.name in self._s.procs:
             raise _fail(f"'{st.name}' is already a procedure", st.name_span)
+        old = env.vars.get(st.name) if not (frame.in_block or frame.calls) else None
         try:
-            env.vars[st.name] = self._eval(st.value, env)
+            env.vars[st.name] = new = self._eval(st.value, env)
+            if old is not None:
+                self._diags.append(warning(
+                    f"'{st.name}' is bound again: it was {U.fmt_si(old.si, old.dim, old.unit)}, "
+                    f"now {U.fmt_si(new.si, new.dim, new.unit)}",
+                    st.name_span, "statements after this line see the new value"))
         except _StatementError:
             if env.get(st.name) is None:
                 self._unresolved.add(st.name)  # its uses would only repeat the error
@@ -972,6 +978,10 @@ class Compiler:
         except _StatementError:
             self._unresolved.add(st.name)  # its calls would only repeat the error
             raise
+        if st.name in self._s.procs:
+            self._diags.append(warning(
+                f"procedure '{st.name}' is defined again (line {self._s.procs[st.name].span.line}"
+                " before)", st.name_span, "calls after this line run the new body"))
         self._s.procs[st.name] = st
 
     def _check_body(self, proc: S.ProcStmt, body: tuple[S.Stmt, ...], known: set[str]) -> None:

@@ -360,3 +360,13 @@ def test_a_failed_let_does_not_cascade_into_unknown_names() -> None:
     assert [(d.span.line, d.message.split(" '")[0]) for d in info.value.errors if d.span] == [
         (1, "unknown unit"), (5, "unknown name"),
     ]  # fmt: skip
+
+
+def test_rebinding_a_name_or_redefining_a_proc_warns() -> None:
+    c = Compiler("t.cos")
+    c.compile("let a = 1in\nlet a = 2in\nproc p() {\n  wait 1ms\n}\nproc p() {\n  wait 2ms\n}\n"
+              "repeat 2 {\n  let b = 1s\n}")
+    msgs = [d.message for d in c.diagnostics]
+    assert any("'a' is bound again" in m and "(2 in)" in m for m in msgs)
+    assert any("procedure 'p' is defined again (line 3 before)" in m for m in msgs)
+    assert len(msgs) == 2  # a let inside a block is no rebinding
