@@ -56,13 +56,16 @@ class ServoSettings:
     """Options of the servo law.
 
     damping: "projected" (default, the meaning of eq. 22) or "full" (the literal
-    −K_v Λ ẋ of eq. 23/24). integral_limit_N: anti-windup clamp on the integral
-    term's magnitude per base axis (N); the integral also stops while the torque
+    −K_v Λ ẋ of eq. 23/24). integral_limit_N / _Nm: anti-windup clamp on the integral
+    term per TASK axis (force frame N, torque frame N·m: a rotated frame does not
+    widen it); the integral also stops while the torque
     saturates and is reset at every phase change.
     """
 
     damping: Damping = "projected"
     integral_limit_N: float = 30.0
+    integral_limit_Nm: float = 1.0
+    """The clamp on the torque axes' integral (N·m)."""
 
 
 class Setpoint:
@@ -154,7 +157,8 @@ class Servo:
         self.F_d = np.zeros(6)
         self._Fd_term = np.zeros(6)  # (1 + k_f) Ω̃ F_d
         self._kf = 0.0
-        self._Omt_ki_T = np.zeros((6, 6))  # k_i T Ω̃
+        self._Omt_ki_T = np.zeros((6, 6))  # k_i T diag(S_f, S_τ) Ω̃: the error, task frame
+        self._task_T = np.eye(6)  # diag(S_f, S_τ)ᵀ: task → base
         self._kv6 = np.zeros(6)
         self._kp6 = np.zeros(6)
         self._neg_kp6 = np.zeros(6)
@@ -183,6 +187,10 @@ class Servo:
         self._M = np.zeros((3, 3))
         self._ferr = np.zeros(6)
         self.integral_N = np.zeros(6)
+        """∫k_i(F_d − F_s) on the force axes, task frame (N, then N·m)."""
+        st = self.settings
+        self._int_hi = np.array([st.integral_limit_N] * 3 + [st.integral_limit_Nm] * 3)
+        self._int_lo = -self._int_hi
         self._tmp6 = np.zeros(6)
         self._sat = np.zeros(6, dtype=bool)
         self.x = np.zeros(3)
@@ -261,7 +269,9 @@ class Servo:
         self.F_d[:] = 0.0 if phase is Phase.FREE else Omt @ np.asarray(F_d, dtype=float)
         self._kf = gains.kf
         self._Fd_term[:] = (1.0 + gains.kf) * self.F_d
-        self._Omt_ki_T[:] = (gains.ki_force * self.period_s) * Omt
+        R6 = spec.task_rotation
+        self._Omt_ki_T[:] = R6 @ ((gains.ki_force * self.period_s) * Omt)
+        self._task_T[:] = R6.T
         self._integrate = phase is Phase.FORCE and gains.ki_force > 0.0
         self._kp6[:3], self._kp6[3:] = gains.kp_pos, gains.kp_ori
         np.negative(self._kp6, out=self._neg_kp6)
@@ -315,10 +325,10 @@ class Servo:
                 _subtract(self.F_d, F_s, out=self._tmp6)
                 _dot(self._Omt_ki_T, self._tmp6, out=self._ferr)
                 integral += self._ferr
-                lim = self.settings.integral_limit_N
-                _maximum(integral, -lim, out=integral)
-                _minimum(integral, lim, out=integral)
-            z_fa += integral
+                _maximum(integral, self._int_lo, out=integral)
+                _minimum(integral, self._int_hi, out=integral)
+            _dot(self._task_T, integral, out=self._tmp6)
+            z_fa += self._tmp6
         # Velocity products of eq. 10: [q̇q̇] then [q̇²], q̇_i q̇_j for the index pairs.
         qd.take(_VEL_I, out=self._vel_i)
         qd.take(_VEL_J, out=self._vel_j)

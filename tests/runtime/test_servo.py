@@ -279,3 +279,22 @@ def test_changing_only_the_desired_force_keeps_W_and_the_integral(model: RobotMo
     # a different gain does rebuild W
     s.set_task(spec, Phase.FORCE, np.array([0, 0, -10.0, 0, 0, 0]), gains(kv_force=99.0))
     assert not np.array_equal(s.W, W)
+
+
+def test_integral_clamps_per_task_axis_in_a_rotated_frame(model: RobotModel) -> None:
+    # A force frame tilted 20° about x: the clamp bounds the integral along z_f itself,
+    # not each base component (which would let it reach up to √3× the limit).
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, BIG, ServoSettings(integral_limit_N=2.0), servo_period_s=1e-3)
+    s.update_dynamics(q)
+    c, sn = math.cos(math.radians(20)), math.sin(math.radians(20))
+    S_f = ((1.0, 0.0, 0.0), (0.0, c, -sn), (0.0, sn, c))
+    spec = Spec(modes=Spec().with_mode(2, AxisMode.FORCE).modes, S_f=S_f)
+    z_f = np.array(S_f[2])
+    F_d = np.concatenate([-10.0 * z_f, np.zeros(3)])
+    s.set_task(spec, Phase.FORCE, F_d, gains(ki_force=100.0))
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    for _ in range(500):
+        s.tick(q, np.zeros(6), np.zeros(6), sp)
+    np.testing.assert_allclose(s.integral_N, [0, 0, -2.0, 0, 0, 0], atol=1e-12)
