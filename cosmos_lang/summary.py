@@ -210,6 +210,14 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         if st.ended == "contact":
             t_contact = st.end_s
         break
+    if t_contact is None:
+        # An unguarded touch: the payload past the sensor reads m·a while the arm
+        # accelerates (the wrist's 1.36 kg), which is no contact; the decoder's floor.
+        from runtime.decoder import DecoderSettings
+
+        ds = DecoderSettings()
+        m_past = float(session.simulation.plant.sensor.mass_past_kg)
+        threshold_N = max(threshold_N, ds.payload_inertia_margin * m_past * ds.accel_m_s2)
     f_imp = F @ u_imp if len(t) else np.zeros(0)
     # the impact begins a tick or two before the decoder detects it
     after = t >= t_contact - 0.02 if t_contact is not None else np.ones(len(t), bool)

@@ -236,3 +236,13 @@ def test_golden_summary(name: str, golden: object) -> None:
     result = session.execute(compiler.program(), handle_sigint=False)
     text = golden_text(summarize(session, result))
     golden.check(text, GOLDEN / (Path(name).stem + ".summary"))  # type: ignore[attr-defined]
+
+
+def test_impact_peak_of_an_unguarded_touch_ignores_the_payload_inertia() -> None:
+    # The wrist's 1.36 kg reads ~1 N while the arm accelerates: that is no contact, so
+    # the peak is the collision's (the sensor's full range), not an early m·a reading.
+    session = Session(SessionOptions(servo_rate_hz=500))
+    result = session.execute("sensor wrist\nmove z -2in", handle_sigint=False)
+    assert result.fault is not None
+    s = summarize(session, result)
+    assert s.impact_peak_N > 100.0
