@@ -971,6 +971,7 @@ class Compiler:
             raise _fail(f"'{st.name}' is a statement word", st.name_span)
         dup = {p for p in st.params if st.params.count(p) > 1}
         if dup:
+            self._unresolved.add(st.name)  # its calls would only repeat the error
             raise _fail(f"parameter '{sorted(dup)[0]}' is named twice", st.span)
         known = set(st.params) | set(env.names())
         try:

@@ -406,6 +406,7 @@ class Repl:
                     f"<stdin>:{reader.first_line}: error: input ended inside an open block "
                     "(a { without its })"
                 )
+                self.inputs += 1  # the unfinished block was an input too
                 self.failures += 1
         except Quit:
             pass
