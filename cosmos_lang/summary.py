@@ -197,16 +197,22 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
     u_imp = np.array([0.0, 0.0, -1.0])
     t_contact: float | None = None
     threshold_N = CONTACT_THRESHOLD_N
+    # The first guarded statement (a contact's approach, or `… until contact`).
     for st in result.statements:
-        if st.kind is not Kind.APPROACH or st.index >= len(result.instructions):
+        if st.index >= len(result.instructions):
             continue
         instr = result.instructions[st.index]
+        guard = instr.termination.contact
+        if guard is None and st.kind is not Kind.APPROACH:
+            continue
         if isinstance(instr.motion, Approach):
             v = np.asarray(instr.motion.velocity_m_s, dtype=float)
             if np.linalg.norm(v) > 0:
                 u_imp = v / np.linalg.norm(v)
-        if instr.termination.contact is not None:
-            threshold_N = instr.termination.contact.threshold_N
+        elif guard is not None:
+            u_imp = np.asarray(guard.direction, dtype=float)
+        if guard is not None:
+            threshold_N = guard.threshold_N
         if st.ended == "contact":
             t_contact = st.end_s
         break
