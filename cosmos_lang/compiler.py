@@ -251,6 +251,8 @@ class Compiler:
         """The sensor the range checks are against."""
         if self.sensor_override is not None:
             return self.sensor_override
+        if self._partial and "sensor" in self._unresolved:
+            return Sensor.WRIST  # a `sensor` line failed: the wider range, no cascade
         return self._s.setup.sensor
 
     # --- public API --------------------------------------------------------------
@@ -518,8 +520,6 @@ class Compiler:
     def _check_force(self, f_N: float, span: Span) -> None:
         s = self._s
         sensor = self._sensor
-        if self._partial and "sensor" in self._unresolved:
-            sensor = Sensor.WRIST
         rng = SENSOR_RANGE_N[sensor]
         if abs(f_N) > rng * (1 + 1e-12):
             other = "the wrist sensor (40 lb)" if sensor is Sensor.FINGER else None
@@ -539,8 +539,6 @@ class Compiler:
         """A torque within the sensor's torque range (runtime.sensors: force range × 0.05 m);
         the language has no torque limit statement."""
         sensor = self._sensor
-        if self._partial and "sensor" in self._unresolved:
-            sensor = Sensor.WRIST
         rng = SENSOR_TORQUE_RANGE_NM[sensor]
         if abs(tau_Nm) > rng * (1 + 1e-12):
             other = "the wrist sensor" if sensor is Sensor.FINGER else None
