@@ -36,6 +36,7 @@ from cosmos_lang.compiler import Compiler  # noqa: E402
 from cosmos_lang.run import write_plot  # noqa: E402
 from cosmos_lang.session import ExecResult, Session, SessionOptions  # noqa: E402
 from cosmos_lang.summary import RunSummary, summarize  # noqa: E402
+from cosmos_lang.units import OZ_N  # noqa: E402
 from runtime.instructions import AxisMode, Spec  # noqa: E402
 from runtime.servo import Servo  # noqa: E402
 from runtime.simulation import (  # noqa: E402
@@ -45,7 +46,7 @@ from runtime.simulation import (  # noqa: E402
     PAPER_SERVO_RATE_HZ,
 )
 
-OZ = 0.27801385
+OZ = OZ_N
 DOCS = ROOT / "docs"
 PAPER = {
     "figure5": {"rise_s": 0.018, "error_oz": 2.4, "sensor": "finger"},

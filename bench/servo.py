@@ -24,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from cosmos_lang.units import IN_M, OZ_N
 from runtime import metrics
 from runtime.gains import ResolvedGains
 from runtime.instructions import AxisMode, Gains, Phase, Spec
@@ -37,8 +38,8 @@ from runtime.simulation import (
     Simulation,
 )
 
-OZ = 0.27801385
-IN_S = 0.0254
+OZ = OZ_N
+IN_S = IN_M  # (in/s → m/s)
 FZ = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from runtime.sensors import POUND_FORCE_N  # pure data: light to import
+
 Dim = tuple[int, int, int, int]
 """Exponents of (length, force, time, angle)."""
 
@@ -25,8 +27,8 @@ FREQUENCY: Dim = (0, 0, -1, 0)
 
 OZ_N = 0.27801385
 """1 ounce-force in N (the brief's constant)."""
-LB_N = 4.4482216
-"""1 pound-force in N."""
+LB_N = POUND_FORCE_N
+"""1 pound-force in N (one definition, the run-time's: it sizes the sensors)."""
 IN_M = 0.0254
 """1 inch in m."""
 
