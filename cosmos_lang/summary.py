@@ -221,9 +221,8 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         # accelerates (the wrist's 1.36 kg), which is no contact; the decoder's floor.
         from runtime.decoder import DecoderSettings
 
-        ds = DecoderSettings()
-        m_past = float(session.simulation.plant.sensor.mass_past_kg)
-        threshold_N = max(threshold_N, ds.payload_inertia_margin * m_past * ds.accel_m_s2)
+        threshold_N = DecoderSettings().contact_threshold_N(
+            threshold_N, float(session.simulation.plant.sensor.mass_past_kg))
     f_imp = F @ u_imp if len(t) else np.zeros(0)
     # the impact begins a tick or two before the decoder detects it
     after = t >= t_contact - 0.02 if t_contact is not None else np.ones(len(t), bool)

@@ -114,6 +114,11 @@ class DecoderSettings:
     contact_lost_min_N: float = 0.25
     contact_lost_window_s: float = 0.100
 
+    def contact_threshold_N(self, threshold_N: float, mass_past_kg: float) -> float:
+        """A contact threshold raised, if need be, above the reading of the sensor's own
+        payload while the approach accelerates (``payload_inertia_margin`` · m · a)."""
+        return max(threshold_N, self.payload_inertia_margin * mass_past_kg * self.accel_m_s2)
+
 
 @dataclass(frozen=True)
 class Outcome:
@@ -597,10 +602,8 @@ class Decoder:
             if d is None:  # the guard's direction and threshold, once per instruction
                 d = a.contact_dir = np.asarray(g.direction, dtype=float)
                 # Only the run time knows the sensor (--sensor may override the script).
-                m_past = float(sim.plant.sensor.mass_past_kg)
-                a.contact_threshold_N = max(
-                    g.threshold_N, self.settings.payload_inertia_margin * m_past
-                    * self.settings.accel_m_s2)
+                a.contact_threshold_N = self.settings.contact_threshold_N(
+                    g.threshold_N, float(sim.plant.sensor.mass_past_kg))
             if float(F_s[:3] @ d) > a.contact_threshold_N:
                 a.contact_time_s = float(sim.t_s)
                 a.travel_m = float(d @ (x - a.x0))
