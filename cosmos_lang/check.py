@@ -8,42 +8,27 @@ pass and returns every diagnostic without raising.
 from __future__ import annotations
 
 import difflib
-import math
 from collections.abc import Iterable
 
 from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symbols
 from cosmos_lang.errors import Diagnostic
-from runtime.instructions import JOINT_LIMITS_DEG, Sensor
+from runtime import robots
+from runtime.instructions import Sensor
+from runtime.rates import (  # noqa: F401 - the checks' rate rules, re-exported
+    PHYSICS_RATE_HZ,
+    divides,
+    dynamics_rate_choices,
+    servo_rate_choices,
+)
 from runtime.sensors import sensor_spec  # pure data (no simulator): light to import
-
-PHYSICS_RATE_HZ = 2000
-"""The plant's physics rate; the servo rate must divide it."""
 
 SENSOR_RANGE_N: dict[Sensor, float] = {k: sensor_spec(k).range_N for k in Sensor}
 """Measuring range of each force sensor (puma560.md, section 8), as the plant defines it."""
 SENSOR_TORQUE_RANGE_NM: dict[Sensor, float] = {k: sensor_spec(k).torque_range_Nm for k in Sensor}
 """Torque range of each sensor, as the plant defines it (force range × 0.05 m, not published)."""
-JOINT_LIMITS = JOINT_LIMITS_DEG
-"""(lower, upper) of joints 1..6 in degrees (the MATLAB model's), for ``move joints``."""
-
-
-def servo_rate_choices() -> tuple[int, ...]:
-    """Servo rates that divide the physics rate (10 Hz and up)."""
-    return tuple(r for r in range(PHYSICS_RATE_HZ, 9, -1) if PHYSICS_RATE_HZ % r == 0)
-
-
-def dynamics_rate_choices(servo_hz: float) -> tuple[int, ...]:
-    """Dynamics rates that divide the servo rate (1 Hz and up)."""
-    s = round(servo_hz)
-    return tuple(r for r in range(s, 0, -1) if s % r == 0)
-
-
-def divides(rate_hz: float, base_hz: float) -> bool:
-    """Whether ``rate_hz`` (1 Hz and up) divides ``base_hz`` a whole number of times."""
-    if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= base_hz):
-        return False
-    n = base_hz / rate_hz
-    return abs(n - round(n)) < 1e-9 and round(n) >= 1
+JOINT_LIMITS: tuple[tuple[float, float], ...] = tuple(
+    zip(robots.PUMA560.lower_deg, robots.PUMA560.upper_deg, strict=True))
+"""(lower, upper) of the default arm's joints in degrees, for ``move joints``."""
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str | None:

@@ -40,8 +40,8 @@ from cosmos_lang.errors import (
     warning,
 )
 from cosmos_lang.parser import STATEMENT_WORDS, parse_partial
+from runtime import robots
 from runtime.instructions import (
-    HOME_Q_RAD,
     IDENTITY3,
     ZERO6,
     Approach,
@@ -836,14 +836,15 @@ class Compiler:
         _, duration = self._pace(st.pace, env, joints=True)
         self._all_position()
         self._s.contact.clear()
-        self._emit(Kind.MOVE_JOINTS, MoveJoints(q, duration),  # type: ignore[arg-type]
+        self._emit(Kind.MOVE_JOINTS, MoveJoints(q, duration),
                    Termination(on_reached=True), st.span)  # fmt: skip
 
     def _HomeStmt(self, st: S.HomeStmt, env: _Env, frame: _Frame) -> None:
         _, duration = self._pace(st.pace, env, joints=True)
         self._all_position()
         self._s.contact.clear()
-        self._emit(Kind.HOME, MoveJoints(HOME_Q_RAD, duration), Termination(on_reached=True),
+        home = robots.get(self._s.setup.robot).home_rad
+        self._emit(Kind.HOME, MoveJoints(home, duration), Termination(on_reached=True),
                    st.span)  # fmt: skip
 
     # --- contact and force ----------------------------------------------------------------

@@ -38,25 +38,6 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 IDENTITY3: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 ZERO6: Vec6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
-HOME_Q_RAD: Vec6 = (0.0, math.pi / 4, -math.pi, 0.0, -math.pi / 4, 0.0)
-"""The home pose (PUMA joint angles): tool pointing straight down over the table.
-
-The brief writes q3 = 180°; that is outside joint 3's range (−225°..45°), and
-−180° is the same pose inside it."""
-
-JOINT_LIMITS_DEG: tuple[tuple[float, float], ...] = (
-    (-160.0, 160.0), (-45.0, 225.0), (-225.0, 45.0), (-110.0, 170.0), (-100.0, 100.0),
-    (-266.0, 266.0),
-)  # fmt: skip
-"""(lower, upper) of joints 1..6 in degrees: the MATLAB model's limits (puma560.md; also
-in the MJCF). Here, in a module without heavy imports, so the compiler can check
-``move joints`` without loading pinocchio; ``runtime.model`` re-exports the arrays."""
-JOINT_LOWER_RAD: np.ndarray = np.radians([lo for lo, _ in JOINT_LIMITS_DEG])
-JOINT_UPPER_RAD: np.ndarray = np.radians([hi for _, hi in JOINT_LIMITS_DEG])
-JOINT_LOWER_RAD.setflags(write=False)
-JOINT_UPPER_RAD.setflags(write=False)
-
-
 class InstructionError(ValueError):
     """An instruction that violates its own invariants (a compiler bug, or a bad API call)."""
 
@@ -210,6 +191,8 @@ class Limits:
 
     force_N: float | None = None
     """Largest allowed magnitude of the sensed force."""
+    torque_Nm: float | None = None
+    """Largest allowed magnitude of the sensed torque (``limit torque``)."""
     speed_m_s: float | None = None
     """Largest allowed tool speed (and the cap on commanded speeds)."""
 
@@ -246,9 +229,10 @@ class MoveAbsolute:
 
 @dataclass(frozen=True)
 class MoveJoints:
-    """A joint-space move to ``q_rad`` (the PUMA's joint angles), smooth in time."""
+    """A joint-space move to ``q_rad`` (the arm's joint angles, one per joint), smooth
+    in time."""
 
-    q_rad: Vec6
+    q_rad: tuple[float, ...]
     duration_s: float | None = None
 
 
@@ -385,6 +369,9 @@ class Instruction:
     limits: Limits = field(default_factory=Limits)
     termination: Termination = field(default_factory=Termination)
     source: Source = field(default_factory=lambda: Source(line=0))
+    posture_rad: tuple[float, ...] | None = None
+    """The null-space posture of a redundant arm (one angle per joint, rad); None =
+    the arm's home. Ignored by arms without redundancy."""
 
     def __post_init__(self) -> None:
         # Normalise to floats so equal instructions compare (and serialise) equal.
@@ -408,6 +395,8 @@ class Setup:
     """Program-wide settings fixed before anything moves (they configure the plant)."""
 
     sensor: Sensor = Sensor.FINGER
+    robot: str = "puma560"
+    """A built-in arm's name or the path of a TOML descriptor (``runtime.robots.get``)."""
     servo_rate_hz: float | None = None
     """None: the run-time default."""
     dynamics_rate_hz: float | None = None

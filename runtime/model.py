@@ -20,7 +20,6 @@ Shapes: q, q̇ (6,); J (6, 6); A, Λ (6, 6); g, b, b̃ (6,); B (6, 15); C (6, 6)
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
@@ -31,7 +30,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from runtime.instructions import HOME_Q_RAD, JOINT_LOWER_RAD, JOINT_UPPER_RAD
+from runtime.robots import PUMA560
 from runtime.sensors import ToolSpec
 
 NV = 6
@@ -56,22 +55,17 @@ _PUBLISHED: dict[int, tuple[float, tuple[float, float, float], tuple[float, floa
 
 
 
-def _wrap_into_limits(q: tuple[float, ...]) -> np.ndarray:
-    """Each angle moved by a multiple of 2π into the joint range (same pose)."""
-    out = np.array(q, dtype=float)
-    for i in range(NV):
-        while out[i] > JOINT_UPPER_RAD[i]:
-            out[i] -= 2.0 * math.pi
-        while out[i] < JOINT_LOWER_RAD[i]:
-            out[i] += 2.0 * math.pi
-    return out
+def _readonly(values: tuple[float, ...]) -> np.ndarray:
+    a = np.array(values, dtype=float)
+    a.setflags(write=False)
+    return a
 
 
-Q_HOME_RAD: np.ndarray = _wrap_into_limits(HOME_Q_RAD)
-"""The home pose inside the joint limits: (0, 45°, −180°, 0, −45°, 0). The nominal
-(0, 45°, 180°, 0, −45°, 0) is the same pose, but +180° is outside joint 3's range
-(−225°..45°). The flange (tool axis) points straight down."""
-Q_HOME_RAD.setflags(write=False)
+Q_HOME_RAD: np.ndarray = _readonly(PUMA560.home_rad)
+"""The home pose (0, 45°, −180°, 0, −45°, 0) of the description (runtime.robots): the
+flange (tool axis) points straight down."""
+JOINT_LOWER_RAD: np.ndarray = _readonly(PUMA560.lower_rad)
+JOINT_UPPER_RAD: np.ndarray = _readonly(PUMA560.upper_rad)
 
 
 def _raise_linalg_error(err: str, flag: int) -> None:

@@ -33,13 +33,18 @@ import numpy as np
 from runtime.errors import CosmosError, Fault
 from runtime.gains import ResolvedGains, default_gains
 from runtime.instructions import Gains, Limits, Phase, Source, Spec
+from runtime.rates import (
+    DEFAULT_SERVO_RATE_HZ,
+    MIN_SERVO_RATE_HZ,
+    PAPER_DYNAMICS_RATE_HZ,
+    PAPER_SERVO_RATE_HZ,
+    default_dynamics_rate,
+)
 from runtime.servo import Servo, ServoSettings, Setpoint
 from runtime.trace import PHASE_CODE, Trace
 
-DEFAULT_SERVO_RATE_HZ = 500.0
-DEFAULT_DYNAMICS_RATE_HZ = 100.0
-PAPER_SERVO_RATE_HZ = 200.0
-PAPER_DYNAMICS_RATE_HZ = 100.0
+DEFAULT_DYNAMICS_RATE_HZ = default_dynamics_rate(DEFAULT_SERVO_RATE_HZ)
+__all__ = ["PAPER_DYNAMICS_RATE_HZ", "PAPER_SERVO_RATE_HZ"]
 SATURATION_FRACTION = 0.8
 """The torque-saturation monitor trips when this fraction of the last window's ticks
 saturated (a saturated servo chatters in and out of the limit)."""
@@ -50,8 +55,6 @@ def _within(x: float, lo: float, hi: float) -> bool:
     return not (x < lo or x > hi)
 
 
-MIN_SERVO_RATE_HZ = 10.0
-"""Slower servos are not a control loop (the language lists the same choices)."""
 
 
 class SimConfigError(CosmosError):
@@ -85,7 +88,8 @@ class SimConfig:
     """
 
     servo_rate_hz: float = DEFAULT_SERVO_RATE_HZ
-    dynamics_rate_hz: float = DEFAULT_DYNAMICS_RATE_HZ
+    dynamics_rate_hz: float | None = None
+    """None: follows the servo rate (``runtime.rates.default_dynamics_rate``)."""
     latency_periods: int = 0
     plant: Any = field(default_factory=_default_plant_config)
     servo: ServoSettings = field(default_factory=ServoSettings)
@@ -98,6 +102,11 @@ class SimConfig:
     safe_stop_settle_s: float = 0.3
     back_off_m: float = 0.002
     contact_N: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.dynamics_rate_hz is None:  # the documented rule (runtime.rates)
+            object.__setattr__(self, "dynamics_rate_hz",
+                               default_dynamics_rate(self.servo_rate_hz))
 
 
 @dataclass(frozen=True)
@@ -239,6 +248,7 @@ class Simulation:
         from runtime.plant import Plant
 
         self.config = cfg = config or SimConfig()
+        assert cfg.dynamics_rate_hz is not None  # resolved by SimConfig
         for name, rate, lo in (("servo", cfg.servo_rate_hz, MIN_SERVO_RATE_HZ),
                                ("dynamics", cfg.dynamics_rate_hz, 1.0)):
             if not (math.isfinite(rate) and lo <= rate <= 1.0e4):

@@ -23,7 +23,6 @@ from cosmos_lang.errors import CompileError, CosmosSyntaxError, LanguageError, S
 from cosmos_lang.parser import parse
 from runtime.errors import CosmosError
 from runtime.instructions import (
-    HOME_Q_RAD,
     Approach,
     AxisMode,
     Hold,
@@ -35,6 +34,7 @@ from runtime.instructions import (
     Quantity,
     Sensor,
 )
+from runtime.robots import PUMA560
 
 ROOT = Path(__file__).resolve().parents[2]
 P, F, FR = AxisMode.POSITION, AxisMode.FORCE, AxisMode.FREE
@@ -127,7 +127,7 @@ def test_contact_defaults_and_preload_mode() -> None:
 
 
 def test_moves_home_joints_free() -> None:
-    home_deg = ", ".join(f"{math.degrees(q):.12g}" for q in HOME_Q_RAD)
+    home_deg = ", ".join(f"{math.degrees(q):.12g}" for q in PUMA560.home_rad)
     prog = compile_source(
         f"move to (0.5, 0, 0.3) m orient (180, 0, 0) deg\nmove joints ({home_deg}) deg"
         "\nhome\ncontact z\nfree x y for 1s\nmove"
@@ -136,8 +136,8 @@ def test_moves_home_joints_free() -> None:
     assert isinstance(to.motion, MoveAbsolute)
     assert to.motion.orientation_rpy_rad == pytest.approx((math.pi, 0, 0))
     assert isinstance(joints.motion, MoveJoints) and joints.kind is Kind.MOVE_JOINTS
-    assert joints.motion.q_rad == pytest.approx(HOME_Q_RAD)
-    assert home.kind is Kind.HOME and home.motion == MoveJoints(HOME_Q_RAD)
+    assert joints.motion.q_rad == pytest.approx(PUMA560.home_rad)
+    assert home.kind is Kind.HOME and home.motion == MoveJoints(PUMA560.home_rad)
     assert free.spec.modes[:3] == (FR, FR, F) and free.termination.duration_s == 1.0
     assert move.spec.modes == (P,) * 6
 
@@ -275,11 +275,10 @@ def test_a_setup_after_a_call_names_the_call_line() -> None:
 
 
 def test_joint_limits_are_checked_at_compile_time() -> None:
-    from runtime.instructions import JOINT_LIMITS_DEG, JOINT_LOWER_RAD, JOINT_UPPER_RAD
+    from runtime.robots import PUMA560
 
-    assert np.allclose(np.degrees(JOINT_LOWER_RAD), [lo for lo, _ in JOINT_LIMITS_DEG])
-    assert np.allclose(np.degrees(JOINT_UPPER_RAD), [hi for _, hi in JOINT_LIMITS_DEG])
-    home = [math.degrees(q) for q in HOME_Q_RAD]
+    JOINT_LIMITS_DEG = list(zip(PUMA560.lower_deg, PUMA560.upper_deg, strict=True))
+    home = [math.degrees(q) for q in PUMA560.home_rad]
     for k, (lo, hi) in enumerate(JOINT_LIMITS_DEG):
         for q, ok in ((lo, True), (hi, True), (lo - 0.5, False), (hi + 0.5, False)):
             angles = list(home)
@@ -300,12 +299,10 @@ def test_joint_limits_are_checked_at_compile_time() -> None:
     assert info.value.errors[0].hint == "that is -225..45 deg"
 
 
-def test_model_takes_its_joint_limits_from_the_light_module() -> None:
-    import runtime.instructions as I  # noqa: N812
-
+def test_model_takes_its_joint_limits_from_the_robot_description() -> None:
     model = pytest.importorskip("runtime.model")
-    assert model.JOINT_LOWER_RAD is I.JOINT_LOWER_RAD
-    assert model.JOINT_UPPER_RAD is I.JOINT_UPPER_RAD
+    assert tuple(model.JOINT_LOWER_RAD) == PUMA560.lower_rad
+    assert tuple(model.JOINT_UPPER_RAD) == PUMA560.upper_rad
 
 
 def test_torque_range_is_the_sensors() -> None:
