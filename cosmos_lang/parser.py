@@ -38,11 +38,12 @@ _QUANTITY_RE = re.compile(r"^((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)(.*)$")
 
 
 def _grammar_text() -> str:
-    try:
-        return (resources.files("cosmos_lang.grammar") / "cosmos.lark").read_text(encoding="utf-8")
-    except (ModuleNotFoundError, FileNotFoundError, OSError):
-        path = Path(__file__).resolve().parents[1] / "grammar" / "cosmos.lark"
+    # A source checkout's own grammar first (an editable install's package mapping may
+    # point at another checkout), else the installed package's copy.
+    path = Path(__file__).resolve().parents[1] / "grammar" / "cosmos.lark"
+    if path.is_file():
         return path.read_text(encoding="utf-8")
+    return (resources.files("cosmos_lang.grammar") / "cosmos.lark").read_text(encoding="utf-8")
 
 
 def _positioned(build: Callable[[list[Any]], Any]) -> Callable[[list[Any]], Any]:
