@@ -44,6 +44,10 @@ INTEGRAL_FRACTION = 0.12
 MOTION_HZ_MAX = 10.0
 MOTION_RATE_RATIO = 40.0
 MOTION_ZETA = 1.0
+FORCE_LAWS: tuple[str, ...] = ("pi", "paper")
+"""The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
+eq. 22/23 with the integral on the force error; ``paper``, eq. 22/23 as published
+(no integral)."""
 
 
 @dataclass(frozen=True)
@@ -63,15 +67,19 @@ class ResolvedGains:
     kv_force: float
     ki_force: float
     kv_impact: float
+    force_law: str = FORCE_LAWS[0]
 
     def merged(self, overrides: Gains) -> ResolvedGains:
         """These gains with every non-None field of ``overrides`` taking precedence."""
-        changes = {
-            f.name: float(getattr(overrides, f.name))
-            for f in fields(overrides)
-            if getattr(overrides, f.name) is not None
-        }
-        return replace(self, **changes)
+        changes: dict[str, float | str] = {}
+        for f in fields(overrides):
+            v = getattr(overrides, f.name)
+            if v is not None:
+                changes[f.name] = v if isinstance(v, str) else float(v)
+        merged = replace(self, **changes)  # type: ignore[arg-type]
+        if merged.force_law == "paper":
+            merged = replace(merged, ki_force=0.0)
+        return merged
 
 
 def default_gains(

@@ -183,6 +183,8 @@ class Gains:
     kv_force: float | None = None
     ki_force: float | None = None
     kv_impact: float | None = None
+    force_law: str | None = None
+    """The force law's name (``gains force law NAME``; ``runtime.gains.FORCE_LAWS``)."""
 
 
 @dataclass(frozen=True)
