@@ -714,7 +714,7 @@ class Compiler:
             if not math.isfinite(q.si) or q.si < 0:
                 raise _fail(f"the gain {name} must be zero or positive", e.span)
             values[group[name]] = q.si
-        self._s.gains = replace(self._s.gains, **values)
+        self._s.gains = replace(self._s.gains, **values)  # type: ignore[arg-type]
 
     def _FrameStmt(self, st: S.FrameStmt, env: _Env, frame: _Frame) -> None:
         if st.which not in ("force", "torque"):

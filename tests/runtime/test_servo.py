@@ -252,7 +252,10 @@ def test_default_gains_overrides_take_precedence() -> None:
     g = default_gains(1e-3, K_E, M_EFF, 0, overrides=Gains(kf=2.5, ki_force=0.0))
     assert g.kf == 2.5 and g.ki_force == 0.0
     assert g.kp_pos == default_gains(1e-3, K_E, M_EFF, 0).kp_pos
-    assert all(isinstance(v, float) for v in vars(g).values())
+    assert all(isinstance(v, float) for k, v in vars(g).items() if k != "force_law")
+    assert g.force_law == "pi"
+    paper = default_gains(1e-3, K_E, M_EFF, 0, overrides=Gains(force_law="paper"))
+    assert paper.ki_force == 0.0 and paper.force_law == "paper"
 
 
 def test_default_gains_reject_nonsense() -> None:
