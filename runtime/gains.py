@@ -39,6 +39,9 @@ FORCE_ZETA = 0.45
 DAMPING_KVT = 1.0
 """Bound on k_v · T · m_z / m_eff (the sampled damper diverges at 2)."""
 KF_MAX = 30.0
+KF_FREE_MAX = 1.0
+"""Ceiling on the free axes' force gain: the sampled part, k_f times the surface's friction,
+must stay below the friction itself (the physical part, which sticks the tool)."""
 INTEGRAL_FRACTION = 0.12
 """The integral's zero sits at this fraction of ω_f: k_i = (1 + k_f) · fraction · ω_f."""
 MOTION_HZ_MAX = 10.0
@@ -68,6 +71,9 @@ class ResolvedGains:
     ki_force: float
     kv_impact: float
     force_law: str = FORCE_LAWS[0]
+    kf_free: float = 0.0
+    """The force gain on free axes (dimensionless): a free axis is regulated to zero
+    force through it, against the tangential stick spring and the surface's friction."""
 
     def merged(self, overrides: Gains) -> ResolvedGains:
         """These gains with every non-None field of ``overrides`` taking precedence."""
@@ -90,6 +96,8 @@ def default_gains(
     *,
     m_z_kg: float | None = None,
     damper_factor: float | None = None,
+    k_tangential_N_m: float | None = None,
+    m_free_kg: float | None = None,
     overrides: Gains | None = None,
 ) -> ResolvedGains:
     """The default gains for servo period T, contact stiffness k_e (N/m), effective
@@ -97,8 +105,10 @@ def default_gains(
     ``latency_periods`` whole periods. ``m_z_kg`` = uᵀΛu (the mass eq. 22 multiplies
     k_v by; defaults to m_eff). ``damper_factor``: the largest k_v·T multiplier of the
     sampled damper over the force/free subspace (defaults to m_z/m_eff, the force
-    axis' own; see Simulation.resolve_gains). ``overrides``: user gains that take
-    precedence.
+    axis' own; see Simulation.resolve_gains). ``k_tangential_N_m``: the stiffness a
+    free axis meets on the surface, sticking (defaults to k_e); ``m_free_kg``: the
+    effective mass along the free axis (defaults to m_eff). ``overrides``: user gains
+    that take precedence.
     """
     if servo_period_s <= 0 or k_e_N_m <= 0 or m_eff_kg <= 0 or latency_periods < 0:
         raise ValueError("default_gains needs T > 0, k_e > 0, m_eff > 0, latency >= 0")
@@ -115,6 +125,16 @@ def default_gains(
     kv_cap = DAMPING_KVT / (factor * T_eff)
     kv_force = min(2.0 * FORCE_ZETA * omega_f * m_eff_kg / m_z, kv_cap)
     ki_force = (1.0 + kf) * INTEGRAL_FRACTION * omega_f
+    # Free axes: what they touch is the surface's tangential stick spring (k_t, the
+    # table's own for the wrist, whose sensor complies along its axis only) and, once
+    # sliding, its friction, a relay on the velocity's sign that a sampled gain k_f
+    # turns into a (1 + k_f)-fold friction switching every tick. k_f,free ≤ 1 keeps the
+    # amplified part below the physical friction (which sticks the tool, implicitly);
+    # the stick spring's sampled loop takes the same ω T bound as the force axes.
+    k_t = k_e_N_m if k_tangential_N_m is None else k_tangential_N_m
+    m_t = m_eff_kg if m_free_kg is None else m_free_kg
+    omega_t = math.sqrt(k_t / m_t)
+    kf_free = min(KF_FREE_MAX, max((FORCE_OMEGA_T / (T_eff * omega_t)) ** 2 - 1.0, 0.0))
     # Impact (eq. 24): critically damp the bare contact, within the same bound.
     kv_impact = min(2.0 * omega_0 * m_eff_kg / m_z, kv_cap)
 
@@ -131,5 +151,6 @@ def default_gains(
         kv_force=kv_force,
         ki_force=ki_force,
         kv_impact=kv_impact,
+        kf_free=kf_free,
     )
     return g if overrides is None else g.merged(overrides)

@@ -378,6 +378,12 @@ class Plant:
         out *= self._res
         return out
 
+    def push(self, force_N: np.ndarray | tuple[float, float, float]) -> None:
+        """An external force (3,) N, base frame, on the tool past the sensor (at its COM),
+        held until changed (zeros remove it): a hand pushing the tool, for tests. The
+        sensor reads it (as the force the tool exerts on the hand, −force)."""
+        self.data.xfrc_applied[self._tool_body, :3] = np.asarray(force_N, dtype=float)
+
     # -- ground truth ------------------------------------------------------------------
 
     def contact_force(self) -> np.ndarray:

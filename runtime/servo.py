@@ -32,7 +32,7 @@ from typing import Literal
 import numpy as np
 
 from runtime.gains import ResolvedGains
-from runtime.instructions import Phase, Spec
+from runtime.instructions import AxisMode, Phase, Spec
 from runtime.model import Coefficients, RobotModel
 
 Damping = Literal["projected", "full"]
@@ -156,7 +156,7 @@ class Servo:
         self.gains: ResolvedGains | None = None
         self.F_d = np.zeros(6)
         self._Fd_term = np.zeros(6)  # (1 + k_f) Ω̃ F_d
-        self._kf = 0.0
+        self._Kf = np.zeros((6, 6))  # the force gain, base frame: R6ᵀ diag(k_f | k_f,free) R6
         self._Omt_ki_T = np.zeros((6, 6))  # k_i T diag(S_f, S_τ) Ω̃: the error, task frame
         self._task_T = np.eye(6)  # diag(S_f, S_τ)ᵀ: task → base
         self._kv6 = np.zeros(6)
@@ -267,10 +267,16 @@ class Servo:
         Omt = spec.Omega_tilde
         # FREE: force axes regulated to zero force.
         self.F_d[:] = 0.0 if phase is Phase.FREE else Omt @ np.asarray(F_d, dtype=float)
-        self._kf = gains.kf
         self._Fd_term[:] = (1.0 + gains.kf) * self.F_d
         R6 = spec.task_rotation
-        self._Omt_ki_T[:] = R6 @ ((gains.ki_force * self.period_s) * Omt)
+        # Force axes close the loop with k_f (designed on the normal contact); free axes
+        # with k_f,free (designed on what a free axis touches: the tangential stick spring
+        # and the table's friction, see runtime.gains) and no integral.
+        is_force = np.array([m is AxisMode.FORCE for m in spec.modes], dtype=float)
+        is_free = np.array([m is AxisMode.FREE for m in spec.modes], dtype=float)
+        kf6 = gains.kf * is_force + gains.kf_free * is_free
+        self._Kf[:] = R6.T @ (kf6[:, None] * R6)
+        self._Omt_ki_T[:] = (gains.ki_force * self.period_s) * (is_force[:, None] * R6)
         self._task_T[:] = R6.T
         self._integrate = phase is Phase.FORCE and gains.ki_force > 0.0
         self._kp6[:3], self._kp6[3:] = gains.kp_pos, gains.kp_ori
@@ -315,10 +321,10 @@ class Servo:
         _multiply(self._kv6, sp.v_d, out=z_ad)
         z_ad += sp.a_d
         self._z_qd[:] = qd
-        # F_cmd = (1 + k_f) F_d − k_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
+        # F_cmd = (1 + k_f) F_d − K_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
         z_fa = self._z_fa
-        _multiply(F_s, -self._kf, out=z_fa)
-        z_fa += self._Fd_term
+        _dot(self._Kf, F_s, out=z_fa)
+        _subtract(self._Fd_term, z_fa, out=z_fa)
         if self._integrate:
             integral = self.integral_N
             if not self.saturated:  # anti-windup: hold the integral while saturated

@@ -361,6 +361,12 @@ class Simulation:
         damper = m_z / m_eff
         if spec is not None and spec.has_force_axes:
             damper = max(damper, self.servo.damper_factor(spec.Omega_tilde))
+        # A free axis meets the surface's tangential stick spring (forceloop: gains.py).
+        m_free = m_eff
+        if spec is not None and "free" in (modes := [m.value for m in spec.modes[:3]]):
+            u_free = np.zeros(6)
+            u_free[:3] = np.asarray(spec.S_f)[modes.index("free")]
+            m_free = self.effective_mass(u_free)[0]
         return default_gains(
             self.servo_period_s,
             float(self.plant.k_effective_N_m),
@@ -368,6 +374,8 @@ class Simulation:
             self.config.latency_periods,
             m_z_kg=m_z,
             damper_factor=damper,
+            k_tangential_N_m=float(self.plant.contact_stiffness_N_m),
+            m_free_kg=m_free,
             overrides=gains,
         )
 

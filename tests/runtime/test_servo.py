@@ -25,7 +25,7 @@ def model() -> RobotModel:
 def gains(**kw: float) -> ResolvedGains:
     base = dict(
         kp_pos=400.0, kv_pos=40.0, kp_ori=300.0, kv_ori=35.0,
-        kf=3.0, kv_force=50.0, ki_force=0.0, kv_impact=80.0,
+        kf=3.0, kv_force=50.0, ki_force=0.0, kv_impact=80.0, kf_free=0.7,
     )  # fmt: skip
     base.update(kw)
     return ResolvedGains(**base)
@@ -67,7 +67,12 @@ def direct_eq18(
         Fa = -damp
     else:
         Fd = np.zeros(6) if phase is Phase.FREE else Ot @ F_d
-        Fa = Ot @ (Fd + g.kf * (Fd - F_s)) - damp
+        # k_f on the force axes, k_f,free on the free ones (task frame)
+        R6 = spec.task_rotation
+        kf6 = [g.kf if m is AxisMode.FORCE else g.kf_free if m is AxisMode.FREE else 0.0
+               for m in spec.modes]
+        Kf = R6.T @ np.diag(kf6) @ R6
+        Fa = Ot @ (Fd + g.kf * Fd - Kf @ F_s) - damp
     return J.T @ (Lam @ Om @ Fm + Ot @ Fa) + model.b_tilde(q, qd) + model.gravity(q)
 
 
@@ -301,3 +306,95 @@ def test_integral_clamps_per_task_axis_in_a_rotated_frame(model: RobotModel) -> 
     for _ in range(500):
         s.tick(q, np.zeros(6), np.zeros(6), sp)
     np.testing.assert_allclose(s.integral_N, [0, 0, -2.0, 0, 0, 0], atol=1e-12)
+
+
+def test_free_axes_use_their_own_force_gain_and_no_integral(model: RobotModel) -> None:
+    """A free axis closes the loop with k_f,free (not the normal contact's k_f) and
+    integrates nothing: the table's friction read on it is not amplified k_f-fold."""
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, BIG, servo_period_s=1e-3)
+    s.update_dynamics(q)
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE).with_mode(0, AxisMode.FREE)
+    g = gains(kf=20.0, kf_free=0.5, ki_force=100.0)
+    s.set_task(spec, Phase.FORCE, np.array([0, 0, -5.0, 0, 0, 0]), g)
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    F0 = np.array([0.0, 0.0, -5.0, 0.0, 0.0, 0.0])  # on the set-point: no error on z
+    a = s.tick(q, np.zeros(6), F0, sp).copy()
+    F1 = F0 + np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # friction read along free x
+    b = s.tick(q, np.zeros(6), F1, sp).copy()
+    expected = model.jacobian(q).T @ (spec.Omega_tilde @ np.array([-0.5 * 2.0, 0, 0, 0, 0, 0]))
+    np.testing.assert_allclose(b - a, expected, rtol=1e-9, atol=1e-9)
+    assert s.integral_N[0] == 0.0  # no integral on the free axis
+
+
+@pytest.mark.parametrize("rate", [200.0, 500.0, 1000.0])
+@pytest.mark.parametrize("k_t", [4.8e4, 1.0e6])
+def test_free_axis_gain_keeps_its_margins(rate: float, k_t: float) -> None:
+    g = default_gains(1.0 / rate, 4.8e4, 7.0, k_tangential_N_m=k_t, m_free_kg=10.0)
+    assert 0.0 <= g.kf_free <= 1.0
+    omega = math.sqrt((1.0 + g.kf_free) * k_t / 10.0)
+    assert g.kf_free == 0.0 or omega / rate <= FORCE_OMEGA_T + 1e-9
+
+
+def _free_in_contact(rate: float, sensor: str, push_N: float) -> dict[str, float]:
+    """contact z, force z, then free x y with a push along x (through the plant's
+    helper), then without it, then force z: the figures of the free phases."""
+    from cosmos_lang.session import Session, SessionOptions
+    from runtime.instructions import Sensor
+
+    s = Session(SessionOptions(servo_rate_hz=rate, sensor=Sensor(sensor)))
+    r = s.execute("contact z at -1in/s with damping for 0.1s\nforce z -20oz for 0.2s",
+                  handle_sigint=False)
+    assert r.ok, r.fault
+    sim = s.simulation
+    x0 = float(sim.servo.x[0])
+    sim.plant.push((push_N, 0.0, 0.0))
+    i0 = len(sim.trace)
+    r = s.execute("free x y for 0.4s", handle_sigint=False)
+    assert r.ok, r.fault
+    x1 = float(sim.servo.x[0])
+    sim.plant.push((0.0, 0.0, 0.0))
+    i1 = len(sim.trace)
+    r = s.execute("free x y for 0.3s\nforce z -20oz for 0.2s", handle_sigint=False)
+    assert r.ok, r.fault
+    tr = sim.trace
+    vx, fz, fz_d = tr.column("vx", i1), tr.column("fz", i0), tr.column("fz_d", i0)
+    moving = vx[np.abs(vx) > 1e-4]
+    return {
+        "moved_mm": (x1 - x0) * 1e3,
+        "sign_changes": float(np.sum(np.diff(np.sign(moving)) != 0)),
+        "fz_err_N": float(np.mean(np.abs(fz - fz_d)[len(fz) // 2:])),
+    }
+
+
+@pytest.mark.parametrize("sensor", ["finger", "wrist"])
+@pytest.mark.parametrize("rate", [100.0, 200.0, 500.0, 1000.0])
+def test_a_free_axis_in_contact_is_compliant_and_calm(rate: float, sensor: str) -> None:
+    """Issue 9.1: pushing along a free axis on a surface with friction moves the tool,
+    nothing chatters once the push is gone, and the normal force stays at its set-point."""
+    f = _free_in_contact(rate, sensor, push_N=10.0)
+    assert f["moved_mm"] > 0.2
+    assert f["sign_changes"] <= 4
+    # (the wrist at 100 Hz: k_f = 0, only the integral beats the joints' friction)
+    assert f["fz_err_N"] < (1.5 if rate < 200.0 and sensor == "wrist" else 0.5)
+
+
+@pytest.mark.parametrize("sensor", ["finger", "wrist"])
+def test_free_right_after_contact_does_not_chatter(sensor: str) -> None:
+    """Issue 9.1's scripts: 'free x y' right after the contact (1 N preload), then a
+    force. Before: the finger's x velocity flipped sign 230 times in 0.5 s and the force
+    faulted on saturation; the wrist faulted in the free statement."""
+    from cosmos_lang.session import Session, SessionOptions
+    from runtime.instructions import Sensor
+
+    s = Session(SessionOptions(servo_rate_hz=500.0, sensor=Sensor(sensor)))
+    r = s.execute("contact z at -1in/s with damping for 0.1s\nfree x y for 0.5s\n"
+                  "force z -20oz for 0.3s", handle_sigint=False)
+    assert r.ok, r.fault
+    tr = s.simulation.trace
+    free = tr.column("line") == 2
+    vx = tr.column("vx")[free]
+    moving = vx[np.abs(vx) > 1e-4]
+    assert np.sum(np.diff(np.sign(moving)) != 0) <= 6
+    assert not tr.column("saturated").any()
