@@ -47,10 +47,11 @@ INTEGRAL_FRACTION = 0.12
 MOTION_HZ_MAX = 10.0
 MOTION_RATE_RATIO = 40.0
 MOTION_ZETA = 1.0
-FORCE_LAWS: tuple[str, ...] = ("pi", "paper")
+FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
 eq. 22/23 with the integral on the force error; ``paper``, eq. 22/23 as published
-(no integral)."""
+(no integral); ``pi_fc``, ``pi`` plus a feed-forward of a fraction of the model's
+joint Coulomb friction (``ServoSettings.friction_fraction``; docs/servo.md)."""
 
 
 @dataclass(frozen=True)

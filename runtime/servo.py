@@ -66,6 +66,16 @@ class ServoSettings:
     integral_limit_N: float = 30.0
     integral_limit_Nm: float = 1.0
     """The clamp on the torque axes' integral (N·m)."""
+    friction_fraction: float = 0.8
+    """The force law ``pi_fc`` (runtime.gains.FORCE_LAWS): the fraction of the model's
+    Coulomb friction fed forward at the joints, in [0, 1). Below 1, the compensation
+    alone can never break the joints' stiction (no limit cycle of its own)."""
+    friction_speed_rad_s: float = 0.02
+    """``pi_fc``: the joint speed at which a joint's compensation follows its velocity's
+    sign in full."""
+    friction_torque_band: float = 0.1
+    """``pi_fc``: at rest, the compensation reaches c F_c when the law's own torque at the
+    joint reaches this fraction of F_c (linear below: no switch at zero)."""
 
 
 class Setpoint:
@@ -174,6 +184,7 @@ class Servo:
         )
         self.z = np.zeros(_NZ)
         self.z[_ONE] = 1.0
+        self._W_task, self._z_task = W[:, :_B], self.z[:_B]  # Jᵀ[ΛΩF*_m + Ω̃F*_a] (pi_fc)
         self._z_ad = self.z[_AD:_E]
         self._z_epos = self.z[_E : _E + 3]
         self._z_qd = self.z[_QD:_FA]
@@ -192,6 +203,16 @@ class Servo:
         self._int_hi = np.array([st.integral_limit_N] * 3 + [st.integral_limit_Nm] * 3)
         self._int_lo = -self._int_hi
         self._tmp6 = np.zeros(6)
+        # Friction compensation (force law pi_fc): the model's joint Coulomb friction.
+        coulomb = np.asarray(getattr(getattr(model, "model", None), "friction", np.zeros(6)),
+                             dtype=float).reshape(-1)[:6]
+        self._fc_Nm = st.friction_fraction * coulomb  # c F_c per joint (N·m)
+        band = st.friction_torque_band * coulomb
+        self._inv_fc = np.divide(1.0, band, out=np.zeros(6), where=band > 0)
+        self._inv_vs = 1.0 / st.friction_speed_rad_s
+        self._compensate = False
+        self._tau_task = np.zeros(6)
+        self._fc_s = np.zeros(6)
         self._sat = np.zeros(6, dtype=bool)
         self.x = np.zeros(3)
         self.xdot = np.zeros(6)
@@ -279,6 +300,8 @@ class Servo:
         self._Omt_ki_T[:] = (gains.ki_force * self.period_s) * (is_force[:, None] * R6)
         self._task_T[:] = R6.T
         self._integrate = phase is Phase.FORCE and gains.ki_force > 0.0
+        # pi_fc: Coulomb feed-forward, off in the impact phase (eq. 24 only damps).
+        self._compensate = gains.force_law == "pi_fc" and phase is not Phase.IMPACT
         self._kp6[:3], self._kp6[3:] = gains.kp_pos, gains.kp_ori
         np.negative(self._kp6, out=self._neg_kp6)
         self._has_force_axes = spec.has_force_axes
@@ -342,6 +365,8 @@ class Servo:
         # eq. 18 (everything folded into W at the slow rate).
         tau = self.tau
         _dot(self.W, z, out=tau)
+        if self._compensate:
+            self._friction_feedforward(qd, z, tau)
         tmp = self._tmp6
         _abs(tau, out=tmp)
         _greater(tmp, self.torque_limits_Nm, out=self._sat)
@@ -352,6 +377,22 @@ class Servo:
             _maximum(tau, np.negative(lim6, out=tmp), out=tau)
             _minimum(tau, lim6, out=tau)
         return tau
+
+    def _friction_feedforward(self, qd: np.ndarray, z: np.ndarray, tau: np.ndarray) -> None:
+        """Force law pi_fc: τ += c F_c ∘ s, s = clip(q̇/v_s + τ_task/(b F_c), −1, 1), with
+        τ_task = Jᵀ[ΛΩF*_m + Ω̃F*_a] the law's own torque (no gravity, no b̃): a moving
+        joint is helped along its velocity, a joint at rest in the direction the law
+        pushes it, fully once the push reaches b F_c (b = friction_torque_band)."""
+        tt = self._tau_task
+        _dot(self._W_task, self._z_task, out=tt)
+        s = self._fc_s
+        _multiply(tt, self._inv_fc, out=s)
+        _multiply(qd, self._inv_vs, out=tt)
+        s += tt
+        _maximum(s, -1.0, out=s)
+        _minimum(s, 1.0, out=s)
+        s *= self._fc_Nm
+        tau += s
 
     # --- estimates for the decoder and the trace --------------------------------
 

@@ -4,6 +4,7 @@ equations from the model, and the gain rule. No simulation here."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -398,3 +399,62 @@ def test_free_right_after_contact_does_not_chatter(sensor: str) -> None:
     moving = vx[np.abs(vx) > 1e-4]
     assert np.sum(np.diff(np.sign(moving)) != 0) <= 6
     assert not tr.column("saturated").any()
+
+
+def test_friction_feedforward_follows_the_law_and_stays_below_the_friction(
+    model: RobotModel,
+) -> None:
+    """pi_fc adds c F_c ∘ clip(q̇/v_s + τ_task/(b F_c), −1, 1): at rest in the direction
+    the law pushes, never more than c F_c (< F_c) per joint; off in the impact phase."""
+    q = Q_HOME_RAD.copy()
+    st = ServoSettings()
+    s = Servo(model, BIG, st, servo_period_s=1e-3)
+    s.update_dynamics(q)
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    F_d = np.array([0, 0, -5.0, 0, 0, 0])
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    F_s = np.array([0, 0, -1.0, 0, 0, 0])
+    s.set_task(spec, Phase.FORCE, F_d, gains())
+    plain = s.tick(q, np.zeros(6), F_s, sp).copy()
+    s.set_task(spec, Phase.FORCE, F_d, gains(force_law="pi_fc"))
+    fc = s.tick(q, np.zeros(6), F_s, sp).copy()
+    coulomb = np.asarray(model.model.friction, dtype=float)
+    task = plain - model.gravity(q)  # at rest b̃ = 0
+    expected = st.friction_fraction * coulomb * np.clip(
+        task / (st.friction_torque_band * coulomb), -1.0, 1.0)
+    np.testing.assert_allclose(fc - plain, expected, atol=1e-9)
+    assert np.all(np.abs(fc - plain) < coulomb)
+    s.set_task(spec, Phase.IMPACT, F_d, gains(force_law="pi_fc"))
+    a = s.tick(q, np.zeros(6), F_s, sp).copy()
+    s.set_task(spec, Phase.IMPACT, F_d, gains())
+    np.testing.assert_allclose(a, s.tick(q, np.zeros(6), F_s, sp), atol=1e-12)
+
+
+def _figure(name: str, rate: float, law: str) -> list[Any]:
+    import dataclasses
+    from pathlib import Path
+
+    from cosmos_lang.session import Session, SessionOptions
+    from runtime import metrics
+
+    path = Path(__file__).resolve().parents[2] / "examples" / f"{name}.cos"
+    s = Session(SessionOptions(servo_rate_hz=rate), file=str(path))
+    prog = [dataclasses.replace(i, gains=dataclasses.replace(i.gains, force_law=law))
+            for i in s.compile(path.read_text())]
+    r = s.execute(prog, handle_sigint=False)
+    assert r.ok, r.fault
+    tr = s.simulation.trace
+    assert metrics.bounces(tr.column("fz"), tr.column("phase")) == 0
+    return metrics.trace_force_steps(tr)
+
+
+def test_figure6_at_the_paper_rates_with_friction_compensation() -> None:
+    """Issue 11.2: the wrist at 200/100 Hz, friction on. Before (pi): rise 84 ms (the
+    force waited in the joints' stiction, then crept). With pi_fc: rise ≤ 20 ms and
+    error ≤ 3.2 oz, no bounce."""
+    from cosmos_lang.units import OZ_N
+
+    steps = _figure("figure6", 200.0, "pi_fc")
+    assert max(st.rise_time_s for st in steps[1:] if st.rise_time_s) <= 0.020
+    assert max(st.steady_state_error_N for st in steps) <= 3.2 * OZ_N
