@@ -73,6 +73,9 @@ class ResolvedGains:
     kv_impact: float
     force_law: str = FORCE_LAWS[0]
     kf_free: float = 0.0
+    force_prefilter_s: float = 0.0
+    """``pi_fc``: the time constant of the desired force's first-order pre-filter (s);
+    the default is 1/ω_f, the force loop's own time scale."""
     """The force gain on free axes (dimensionless): a free axis is regulated to zero
     force through it, against the tangential stick spring and the surface's friction."""
 
@@ -153,5 +156,6 @@ def default_gains(
         ki_force=ki_force,
         kv_impact=kv_impact,
         kf_free=kf_free,
+        force_prefilter_s=1.0 / omega_f,
     )
     return g if overrides is None else g.merged(overrides)

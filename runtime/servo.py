@@ -165,7 +165,10 @@ class Servo:
         self.phase = Phase.FREE
         self.gains: ResolvedGains | None = None
         self.F_d = np.zeros(6)
-        self._Fd_term = np.zeros(6)  # (1 + k_f) Ω̃ F_d
+        self._Fd_term = np.zeros(6)  # (1 + k_f) Ω̃ F_d (pre-filtered with pi_fc)
+        self._Fd_f = np.zeros(6)  # the pre-filtered Ω̃ F_d (= F_d without pi_fc)
+        self._kf1 = 1.0
+        self._alpha = 0.0
         self._Kf = np.zeros((6, 6))  # the force gain, base frame: R6ᵀ diag(k_f | k_f,free) R6
         self._Omt_ki_T = np.zeros((6, 6))  # k_i T diag(S_f, S_τ) Ω̃: the error, task frame
         self._task_T = np.eye(6)  # diag(S_f, S_τ)ᵀ: task → base
@@ -288,7 +291,14 @@ class Servo:
         Omt = spec.Omega_tilde
         # FREE: force axes regulated to zero force.
         self.F_d[:] = 0.0 if phase is Phase.FREE else Omt @ np.asarray(F_d, dtype=float)
-        self._Fd_term[:] = (1.0 + gains.kf) * self.F_d
+        # pi_fc: the desired force through a first-order pre-filter (restarted at F_d on a
+        # new phase or spec, so the decoder's takeover stays continuous).
+        self._kf1 = 1.0 + gains.kf
+        tau_p = gains.force_prefilter_s if gains.force_law == "pi_fc" else 0.0
+        self._alpha = 1.0 - math.exp(-self.period_s / tau_p) if tau_p > 0.0 else 0.0
+        if new_phase or self._alpha == 0.0:
+            self._Fd_f[:] = self.F_d
+        self._Fd_term[:] = self._kf1 * self._Fd_f
         R6 = spec.task_rotation
         # Force axes close the loop with k_f (designed on the normal contact); free axes
         # with k_f,free (designed on what a free axis touches: the tangential stick spring
@@ -346,12 +356,18 @@ class Servo:
         self._z_qd[:] = qd
         # F_cmd = (1 + k_f) F_d − K_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
         z_fa = self._z_fa
+        if self._alpha:  # pi_fc's pre-filter: Fd_f += α (F_d − Fd_f)
+            Fd_f = self._Fd_f
+            _subtract(self.F_d, Fd_f, out=self._tmp6)
+            self._tmp6 *= self._alpha
+            Fd_f += self._tmp6
+            _multiply(Fd_f, self._kf1, out=self._Fd_term)
         _dot(self._Kf, F_s, out=z_fa)
         _subtract(self._Fd_term, z_fa, out=z_fa)
         if self._integrate:
             integral = self.integral_N
             if not self.saturated:  # anti-windup: hold the integral while saturated
-                _subtract(self.F_d, F_s, out=self._tmp6)
+                _subtract(self._Fd_f, F_s, out=self._tmp6)
                 _dot(self._Omt_ki_T, self._tmp6, out=self._ferr)
                 integral += self._ferr
                 _maximum(integral, self._int_lo, out=integral)

@@ -458,3 +458,14 @@ def test_figure6_at_the_paper_rates_with_friction_compensation() -> None:
     steps = _figure("figure6", 200.0, "pi_fc")
     assert max(st.rise_time_s for st in steps[1:] if st.rise_time_s) <= 0.020
     assert max(st.steady_state_error_N for st in steps) <= 3.2 * OZ_N
+
+
+def test_figure6_at_the_default_rates_with_friction_compensation() -> None:
+    """Issue 11.2 at 500/100 Hz: rise ≤ 6 ms, error ≤ 0.5 oz, overshoot ≤ 25 % (pi: 0.85
+    oz and 31 %)."""
+    from cosmos_lang.units import OZ_N
+
+    steps = _figure("figure6", 500.0, "pi_fc")
+    assert max(st.rise_time_s for st in steps[1:] if st.rise_time_s) <= 0.006
+    assert max(st.steady_state_error_N for st in steps) <= 0.5 * OZ_N
+    assert max(st.overshoot_pct for st in steps[1:]) <= 25.0
