@@ -422,6 +422,10 @@ class Decoder:
                 self._check_reach(sim, a.cart)
             elif isinstance(m, MoveJoints):
                 q_meas = np.array(sim.plant.q, dtype=float)
+                if len(m.q_rad) != q_meas.size:
+                    raise TrajectoryError(
+                        f"a joint move needs {q_meas.size} angles for this arm, got "
+                        f"{len(m.q_rad)}")
                 a.joints = self._plan_joints(sim, q_meas, np.asarray(m.q_rad), m.duration_s, cap)
                 if m.duration_s is not None and a.joints.duration_s > m.duration_s + 1e-12:
                     a.stretched = True

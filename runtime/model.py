@@ -1,58 +1,50 @@
-"""The controller's model of the PUMA 560: kinematics and dynamics by Pinocchio.
+"""The controller's model of an arm: kinematics and dynamics by Pinocchio.
 
-The only module importing pinocchio. It is built from the same MJCF file as the plant
-(``models/puma560.xml``), then:
+The only module importing pinocchio. It is built from the same model file as the plant
+(the arm's ``runtime.robots`` description: an MJCF, or a URDF prepared by
+``runtime.robots.urdf`` exactly as the plant reads it), then:
 
-- the two inertias MuJoCo rejects are restored to their published values (link 1:
-  m = 0, I = diag(0, 0.35, 0); link 3: I = diag(0.066, 0.086, 0.0125)), unless
+- the description's ``model_inertias`` replace the file's (the PUMA 560: the two
+  inertias MuJoCo rejects are restored to their published values, link 1: m = 0,
+  I = diag(0, 0.35, 0); link 3: I = diag(0.066, 0.086, 0.0125)), unless
   ``published_inertias=False`` (then the model equals the plant's arm exactly);
-- the tool (``runtime.sensors.ToolSpec``) is added as ONE rigid payload on link 6
-  (sensor body + part past the sensor; the controller does not model the sensor's
+- the description's armature (when it gives one) is the joint-side rotor inertia;
+- the tool (``runtime.sensors.ToolSpec``) is added as ONE rigid payload on the flange's
+  joint (sensor body + part past the sensor; the controller does not model the sensor's
   compliance), with an operational frame at the tool tip.
 
 Conventions: base frame on the floor, z up, SI. Operational velocity rows are
 ``x y z wx wy wz`` (linear velocity of the tool tip, then angular velocity), both in
 the base frame (pinocchio's LOCAL_WORLD_ALIGNED). Joint-space quantities include the
-motor armature (G² Jm).
+motor armature.
 
-Shapes: q, q̇ (6,); J (6, 6); A, Λ (6, 6); g, b, b̃ (6,); B (6, 15); C (6, 6).
+Shapes, n joints (``RobotModel.nv``), P = n(n−1)/2 velocity pairs: q, q̇ (n,);
+J (6, n); A (n, n); Λ (6, 6); g, b, b̃ (n,); B (n, P); C (n, n).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from functools import partial
-from importlib import resources
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from runtime.robots import PUMA560
+from runtime.robots import PUMA560, RobotDescription, RobotError
+from runtime.robots.urdf import prepared_urdf
 from runtime.sensors import ToolSpec
 
-NV = 6
-N_PAIRS = NV * (NV - 1) // 2  # 15 products q̇_k q̇_l, k < l
+NV = PUMA560.n_joints
+"""The default arm's joint count (6); an arm's own is ``RobotModel.nv``."""
+N_PAIRS = NV * (NV - 1) // 2  # 15 products q̇_k q̇_l, k < l (the default arm)
 
-CHARACTERISTIC_LENGTH_M = 0.4318
-"""a2 = d4 of the PUMA: scales rotational rows so that all six rows are in metres."""
+CHARACTERISTIC_LENGTH_M = PUMA560.characteristic_length_m
+"""The default arm's (a2 = d4 of the PUMA); each arm's is in its description."""
 
 LAMBDA_INV_FLOOR_PER_KG = 1.0e-4
 """s_min: floor on the eigenvalues of the length-scaled Λ⁻¹ (1/kg). It caps every
-effective mass of the regularised Λ at 10⁴ kg (inertia at 10⁴·L² = 1864 kg m²), about
-15× the largest effective mass seen over 3000 random poses with σ_min > 0.05 m
-(633 kg), so it only acts at or next to a singularity."""
-
-_MODEL_FILE = "puma560.xml"
-
-# Published inertias (Armstrong-Khatib-Burdick 1986) of the two links the plant changes.
-_PUBLISHED: dict[int, tuple[float, tuple[float, float, float], tuple[float, float, float]]] = {
-    1: (0.0, (0.0, 0.0, 0.0), (0.0, 0.35, 0.0)),
-    3: (4.8, (-0.0203, -0.0141, 0.070), (0.066, 0.086, 0.0125)),
-}
-
+effective mass of the regularised Λ at 10⁴ kg (inertia at 10⁴·L²; the PUMA: 1864 kg m²),
+about 15× the largest effective mass seen over 3000 random PUMA poses with σ_min >
+0.05 m (633 kg), so it only acts at or next to a singularity."""
 
 
 def _readonly(values: tuple[float, ...]) -> np.ndarray:
@@ -62,117 +54,96 @@ def _readonly(values: tuple[float, ...]) -> np.ndarray:
 
 
 Q_HOME_RAD: np.ndarray = _readonly(PUMA560.home_rad)
-"""The home pose (0, 45°, −180°, 0, −45°, 0) of the description (runtime.robots): the
-flange (tool axis) points straight down."""
+"""The default arm's home pose (the PUMA's (0, 45°, −180°, 0, −45°, 0): the flange points
+straight down). Each arm's is ``RobotModel.q_home_rad``."""
 JOINT_LOWER_RAD: np.ndarray = _readonly(PUMA560.lower_rad)
 JOINT_UPPER_RAD: np.ndarray = _readonly(PUMA560.upper_rad)
 
 
-def _raise_linalg_error(err: str, flag: int) -> None:
-    raise np.linalg.LinAlgError("singular matrix, or an eigen/singular value decomposition "
-                                "did not converge (is the state finite?)")
-
-
-def _linalg_errors() -> np.errstate:
-    """The floating-point error policy numpy.linalg applies around its gufuncs: LAPACK's
-    failures (flagged as 'invalid') raise LinAlgError."""
-    return np.errstate(call=_raise_linalg_error, invalid="call", over="ignore",
-                       divide="ignore", under="ignore")
-
-
-def _linalg_kernels() -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
-    """solve(A, B), eigh(S) -> (w, V) and singular_values(M) for float64 matrices: numpy's
-    own LAPACK gufuncs without numpy.linalg's Python wrappers (about 3 µs a call on 6×6;
-    three per slow update). The same routines, so the same bits (tests check
-    it). Use them inside ``_linalg_errors()``. Falls back to the public functions if
-    numpy's private module is not there."""
-    try:
-        from numpy.linalg import _umath_linalg as ul
-
-        kernels = (
-            partial(ul.solve, signature="dd->d"),
-            partial(ul.eigh_lo, signature="d->dd"),
-            partial(ul.svd, signature="d->d"),
-        )
-        S = np.eye(NV) + 0.25
-        with _linalg_errors():
-            ok = (
-                np.array_equal(kernels[0](S, S[:, :2]), np.linalg.solve(S, S[:, :2]))
-                and all(np.array_equal(a, b) for a, b in zip(kernels[1](S), np.linalg.eigh(S),
-                                                              strict=True))
-                and np.array_equal(kernels[2](S), np.linalg.svd(S, compute_uv=False))
-            )
-        if ok:
-            return kernels
-    except (ImportError, AttributeError, TypeError, ValueError):  # pragma: no cover
-        pass
-    return (  # pragma: no cover - numpy without the private gufuncs
-        np.linalg.solve,
-        np.linalg.eigh,
-        partial(np.linalg.svd, compute_uv=False),
-    )
-
-
-_solve, _eigh, _singular_values = _linalg_kernels()
-
-
 def model_path() -> Path:
-    """Path of the bare-arm MJCF file shipped with the package."""
-    return Path(str(resources.files("runtime") / "models" / _MODEL_FILE))
+    """Path of the default arm's (the PUMA's) bare-arm MJCF file."""
+    return PUMA560.model_path
 
 
-def pair_index() -> list[tuple[int, int]]:
-    """The order of [q̇q̇] in eq. 10: (0,1), (0,2), …, (4,5)."""
-    return [(k, l) for k in range(NV) for l in range(k + 1, NV)]
+def pair_index(n: int = NV) -> list[tuple[int, int]]:
+    """The order of [q̇q̇] in eq. 10 for n joints: (0,1), (0,2), …, (n−2,n−1)."""
+    return [(k, l) for k in range(n) for l in range(k + 1, n)]
 
 
-_PAIRS = pair_index()
-
-
-@dataclass
 class Coefficients:
-    """Slow-level quantities at one configuration, preallocated and filled in place by
-    ``RobotModel.update``. Arrays keep their identity across updates (safe to hold)."""
+    """Slow-level quantities at one configuration of an n-joint arm, preallocated and
+    filled in place by ``RobotModel.update``. Arrays keep their identity across updates
+    (safe to hold)."""
 
-    q: np.ndarray = field(default_factory=lambda: np.zeros(NV))
-    x: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    """Tool tip position, base frame (m)."""
-    R: np.ndarray = field(default_factory=lambda: np.eye(3))
-    """Tool frame orientation, base frame (columns: tool axes; column 2 = tool axis)."""
-    J: np.ndarray = field(default_factory=lambda: np.zeros((6, NV)))
-    J_T: np.ndarray = field(default_factory=lambda: np.zeros((NV, 6)))
-    A: np.ndarray = field(default_factory=lambda: np.zeros((NV, NV)))
-    Lambda: np.ndarray = field(default_factory=lambda: np.zeros((6, 6)))
-    g: np.ndarray = field(default_factory=lambda: np.zeros(NV))
-    B: np.ndarray = field(default_factory=lambda: np.zeros((NV, N_PAIRS)))
-    C: np.ndarray = field(default_factory=lambda: np.zeros((NV, NV)))
-    sigma_min: float = 0.0
-    """``RobotModel.singularity`` at q (m)."""
+    def __init__(self, n: int = NV) -> None:
+        self.n = n
+        self.q = np.zeros(n)
+        self.x = np.zeros(3)
+        """Tool tip position, base frame (m)."""
+        self.R = np.eye(3)
+        """Tool frame orientation, base frame (columns: tool axes; column 2 = tool axis)."""
+        self.J = np.zeros((6, n))
+        self.J_T = np.zeros((n, 6))
+        self.A = np.zeros((n, n))
+        self.Lambda = np.zeros((6, 6))
+        self.g = np.zeros(n)
+        self.B = np.zeros((n, n * (n - 1) // 2))
+        self.C = np.zeros((n, n))
+        self.sigma_min = 0.0
+        """``RobotModel.singularity`` at q (m)."""
+
+
+def _load(description: RobotDescription) -> pin.Model:
+    """The arm's Pinocchio model from its model file (a URDF prepared as the plant
+    reads it). RobotError if its joints are not the description's."""
+    path = description.model_path
+    if not path.is_file():
+        raise RobotError(f"robot {description.name}: no model file {path}")
+    if description.is_urdf:
+        model = pin.buildModelFromXML(prepared_urdf(str(path), description.removed_links))
+    else:
+        model = pin.buildModelFromMJCF(str(path))
+    names = tuple(model.names[i] for i in range(1, model.njoints))
+    if names != description.joint_names or model.nv != description.n_joints:
+        raise RobotError(f"robot {description.name}: the model file's joints {names} are "
+                         f"not the description's {description.joint_names}")
+    return model
 
 
 class RobotModel:
-    """Kinematics and dynamics of the PUMA 560 with its tool (Pinocchio).
+    """Kinematics and dynamics of one arm with its tool (Pinocchio).
 
     Not thread-safe: one pinocchio ``Data`` is reused by every call.
     """
 
-    nv: int = NV
-
-    def __init__(self, tool: ToolSpec | None = None, published_inertias: bool = True) -> None:
-        model = pin.buildModelFromMJCF(str(model_path()))
-        if model.nv != NV:
-            raise RuntimeError(f"expected a 6-joint arm, the MJCF has nv = {model.nv}")
+    def __init__(
+        self,
+        description: RobotDescription | None = None,
+        tool: ToolSpec | None = None,
+        published_inertias: bool = True,
+    ) -> None:
+        self.description = desc = PUMA560 if description is None else description
+        model = _load(desc)
+        self.nv = NVa = model.nv
+        self.n_pairs = NVa * (NVa - 1) // 2
+        self.q_home_rad = _readonly(desc.home_rad)
+        self.lower_rad = _readonly(desc.lower_rad)
+        self.upper_rad = _readonly(desc.upper_rad)
+        if desc.armature_kg_m2:
+            model.armature = np.array(desc.armature_kg_m2, dtype=float)
         self.tool = tool
         self.published_inertias = published_inertias
         if published_inertias:
-            for joint, (m, r, I) in _PUBLISHED.items():
-                body = model.frames[model.getFrameId(f"link{joint}", pin.BODY)]
-                # Inertia given in DH frame i (the body frame); pinocchio's joint frame may
-                # sit at the joint anchor, so express it there.
-                model.inertias[joint] = body.placement.act(
-                    pin.Inertia(m, np.array(r), np.diag(I))
+            for li in desc.model_inertias:
+                body = model.frames[model.getFrameId(li.body, pin.BODY)]
+                # Inertia given in the body frame; pinocchio's joint frame may sit at the
+                # joint anchor, so express it there.
+                model.inertias[body.parentJoint] = body.placement.act(
+                    pin.Inertia(li.mass_kg, np.array(li.com_m), np.diag(li.diag_inertia_kg_m2))
                 )
-        flange = model.frames[model.getFrameId("flange")]
+        if not model.existFrame(desc.flange_frame):
+            raise RobotError(f"robot {desc.name}: no frame {desc.flange_frame} in the model")
+        flange = model.frames[model.getFrameId(desc.flange_frame)]
         if tool is None:
             tip_in_joint = flange.placement
         else:
@@ -181,7 +152,7 @@ class RobotModel:
                 com = np.array([0.0, 0.0, part.com_z_m])
                 inertia_flange = pin.Inertia(part.mass_kg, com, I_part)
                 model.appendBodyToJoint(
-                    6, flange.placement.act(inertia_flange), pin.SE3.Identity()
+                    flange.parentJoint, flange.placement.act(inertia_flange), pin.SE3.Identity()
                 )
             tip = np.array([0.0, 0.0, tool.tip_z_m])
             tip_in_joint = flange.placement * pin.SE3(np.eye(3), tip)
@@ -194,33 +165,41 @@ class RobotModel:
         self._model_ng = model.copy()
         self._model_ng.gravity = pin.Motion.Zero()
         self._data_ng = self._model_ng.createData()
-        self._zeros = np.zeros(NV)
-        self._eye = np.eye(NV)
-        self._lower = np.tril_indices(NV, -1)
-        self._lower_mask = np.tril(np.ones((NV, NV), dtype=bool), -1)
-        self._D = np.array([1.0, 1.0, 1.0, *([CHARACTERISTIC_LENGTH_M] * 3)])
+        n, P = NVa, self.n_pairs
+        self._pairs = pair_index(n)
+        self._zeros = np.zeros(n)
+        self._eye = np.eye(n)
+        self._lower = np.tril_indices(n, -1)
+        self._lower_mask = np.tril(np.ones((n, n), dtype=bool), -1)
+        L = desc.characteristic_length_m
+        self.characteristic_length_m = L
+        self._D = np.array([1.0, 1.0, 1.0, L, L, L])
         self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         # Views and scratch, preallocated: update() allocates as little as numpy lets it.
         self._D_col, self._D_row = self._D[:, None], self._D[None, :]
-        self._unit_vectors = [self._eye[k].copy() for k in range(NV)]
-        self._Cq = np.zeros((NV, NV, NV))  # C(q, e_k) for k = 0..5
-        self._Jd = np.zeros((NV, 6, NV))  # J̇(q, e_k)
-        self._Cq_rows = self._Cq.reshape(NV * NV, NV)
-        self._Jd_rows = self._Jd.reshape(NV * 6, NV)
-        self._N = np.zeros((NV, NV, NV))  # N[k] = C(e_k) − JᵀΛ J̇(e_k)
+        self._unit_vectors = [self._eye[k].copy() for k in range(n)]
+        self._Cq = np.zeros((n, n, n))  # C(q, e_k) for k = 0..n−1
+        self._Jd = np.zeros((n, 6, n))  # J̇(q, e_k)
+        self._Cq_rows = self._Cq.reshape(n * n, n)
+        self._Jd_rows = self._Jd.reshape(n * 6, n)
+        self._N = np.zeros((n, n, n))  # N[k] = C(e_k) − JᵀΛ J̇(e_k)
         self._N_flat = self._N.reshape(-1)
-        self._B_tmp = np.zeros((NV, N_PAIRS))
-        self._JT_Lambda = np.zeros((NV, 6))
-        self._JD = np.zeros((6, NV))
+        self._B_tmp = np.zeros((n, P))
+        self._JT_Lambda = np.zeros((n, 6))
+        self._JD = np.zeros((6, n))
         # Flat indices into N (k, i, l) of C[i, k] = N[k, i, k] and of the two halves of
         # B[i, p] = N[k, i, l] + N[l, i, k], (k, l) = pair p: one gather each.
-        rows = np.arange(NV)[:, None]
-        cols = np.arange(NV)[None, :]
-        pk = np.array([k for k, _ in _PAIRS])[None, :]
-        pl = np.array([l for _, l in _PAIRS])[None, :]
-        self._C_index = (cols * NV * NV + rows * NV + cols).astype(np.intp)
-        self._B_index_kl = (pk * NV * NV + rows * NV + pl).astype(np.intp)
-        self._B_index_lk = (pl * NV * NV + rows * NV + pk).astype(np.intp)
+        rows = np.arange(n)[:, None]
+        cols = np.arange(n)[None, :]
+        pk = np.array([k for k, _ in self._pairs], dtype=np.intp)[None, :]
+        pl = np.array([l for _, l in self._pairs], dtype=np.intp)[None, :]
+        self._C_index = (cols * n * n + rows * n + cols).astype(np.intp)
+        self._B_index_kl = (pk * n * n + rows * n + pl).astype(np.intp)
+        self._B_index_lk = (pl * n * n + rows * n + pk).astype(np.intp)
+
+    def coefficients(self) -> Coefficients:
+        """A new ``Coefficients`` sized for this arm."""
+        return Coefficients(self.nv)
 
     # -- kinematics --------------------------------------------------------------------
 
@@ -261,8 +240,9 @@ class RobotModel:
             else:
                 return (f"leaves the arm's reach {100 * f:.0f} % of the way, at "
                         f"({p_t[0]:.3f}, {p_t[1]:.3f}, {p_t[2]:.3f}) m")
-            if np.any(q < JOINT_LOWER_RAD) or np.any(q > JOINT_UPPER_RAD):
-                j = int(np.argmax(np.maximum(JOINT_LOWER_RAD - q, q - JOINT_UPPER_RAD)))
+            lo, hi = self.lower_rad, self.upper_rad
+            if np.any(q < lo) or np.any(q > hi):
+                j = int(np.argmax(np.maximum(lo - q, q - hi)))
                 return f"takes joint {j + 1} past its limit {100 * f:.0f} % of the way"
             sv = self.singularity(q)
             if sv < sigma_min_m:
@@ -271,7 +251,7 @@ class RobotModel:
         return None
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Geometric Jacobian (6, 6) at the tool tip, base frame; rows x y z wx wy wz."""
+        """Geometric Jacobian (6, n) at the tool tip, base frame; rows x y z wx wy wz."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, self._lwa)
 
     def jdot_qdot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -282,28 +262,29 @@ class RobotModel:
         return a.vector.copy()
 
     def singularity(self, q: np.ndarray) -> float:
-        """Closeness to a singularity: the smallest singular value σ_min (m) of J with its
-        rotational rows scaled by L = 0.4318 m (so all rows are velocities in m/s per
-        rad/s). About 0.18 m at home; 0 at a singularity: q5 = 0 (wrist), q3 = −87.3°
-        (elbow stretched, q3 = atan2(a3, d4) − 90°), wrist centre at d3 = 0.15005 m from
-        the joint-1 axis (shoulder)."""
+        """Closeness to a singularity: the smallest singular value σ_min (m) of the 6×n J
+        with its rotational rows scaled by the arm's characteristic length L (so all rows
+        are velocities in m/s per rad/s); for n > 6, the sixth (the task's rank). The
+        PUMA (L = 0.4318 m): about 0.18 m at home; 0 at a singularity: q5 = 0 (wrist),
+        q3 = −87.3° (elbow stretched, q3 = atan2(a3, d4) − 90°), wrist centre at
+        d3 = 0.15005 m from the joint-1 axis (shoulder)."""
         J = self.jacobian(q)
         return float(np.linalg.svd(J * self._D[:, None], compute_uv=False)[-1])
 
     # -- dynamics ----------------------------------------------------------------------
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """A(q) (6, 6), kg m², armature included."""
+        """A(q) (n, n), kg m², armature included."""
         M = pin.crba(self.model, self.data, q).copy()  # upper triangle filled
         M[self._lower] = M.T[self._lower]
         return M
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
-        """g(q) (6,), N m: the joint torques that hold the arm still."""
+        """g(q) (n,), N m: the joint torques that hold the arm still."""
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """b(q, q̇) (6,), N m: Coriolis and centrifugal torques, no gravity."""
+        """b(q, q̇) (n,), N m: Coriolis and centrifugal torques, no gravity."""
         return pin.rnea(self._model_ng, self._data_ng, q, qd, self._zeros).copy()
 
     def Lambda(self, q: np.ndarray) -> np.ndarray:
@@ -319,19 +300,17 @@ class RobotModel:
         return self._regularised_lambda(J, A)
 
     def _regularised_lambda(self, J: np.ndarray, A: np.ndarray) -> np.ndarray:
-        with _linalg_errors():
-            return self._regularised_lambda_kernel(J, A)
+        return self._regularised_lambda_kernel(J, A)
 
     def _regularised_lambda_kernel(
         self, J: np.ndarray, A: np.ndarray, out: np.ndarray | None = None
     ) -> np.ndarray:
-        """``_regularised_lambda`` without the error policy (the caller sets it); into
-        ``out`` if given."""
-        Lambda_inv = J @ _solve(A, J.T)  # eq. 3
+        """``_regularised_lambda`` into ``out`` if given."""
+        Lambda_inv = J @ np.linalg.solve(A, J.T)  # eq. 3
         D_col, D_row = self._D_col, self._D_row
         Lambda_inv *= D_col
         Lambda_inv *= D_row
-        s, V = _eigh(Lambda_inv)
+        s, V = np.linalg.eigh(Lambda_inv)
         np.maximum(s, LAMBDA_INV_FLOOR_PER_KG, out=s)
         W = V * (1.0 / s)
         Lam = np.matmul(W, V.T, out=out)
@@ -340,26 +319,26 @@ class RobotModel:
         return Lam  # Λ = D (D Λ⁻¹ D)⁻¹ D
 
     def b_tilde(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """b̃(q, q̇) = b − Jᵀ Λ J̇q̇ (6,), N m (eq. 8), with the regularised Λ."""
+        """b̃(q, q̇) = b − Jᵀ Λ J̇q̇ (n,), N m (eq. 8), with the regularised Λ."""
         Lam = self.Lambda(q)
         J = self.jacobian(q)
         return self.bias(q, qd) - J.T @ (Lam @ self.jdot_qdot(q, qd))
 
     def B_C(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """B (6, 15) and C (6, 6) of eq. 10, from q alone: b̃(q, q̇) = B [q̇q̇] + C [q̇²],
-        [q̇q̇] = (q̇1q̇2, q̇1q̇3, …, q̇5q̇6) (see ``pair_index``), [q̇²] = (q̇1², …, q̇6²)."""
+        """B (n, P) and C (n, n) of eq. 10, from q alone: b̃(q, q̇) = B [q̇q̇] + C [q̇²],
+        [q̇q̇] = (q̇1q̇2, q̇1q̇3, …, q̇ₙ₋₁q̇ₙ) (see ``pair_index``), [q̇²] = (q̇1², …, q̇ₙ²)."""
         J = self.jacobian(q)
         A = self.mass_matrix(q)
         Lam = self._regularised_lambda(J, A)
-        B = np.empty((NV, N_PAIRS))
-        C = np.empty((NV, NV))
+        B = np.empty((self.nv, self.n_pairs))
+        C = np.empty((self.nv, self.nv))
         self._fill_B_C(q, J.T @ Lam, B, C)
         return B, C
 
     def _fill_B_C(self, q: np.ndarray, JT_Lambda: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
         """b̃ is a quadratic form in q̇: b̃ = Σ_kl q̇_k q̇_l N_k[:, l] with
         N_k = C(q, e_k) − JᵀΛ J̇(q, e_k) (pinocchio's Coriolis matrix and J̇ are linear in
-        q̇). Six evaluations at unit vectors give every coefficient (eq. 10)."""
+        q̇). n evaluations at unit vectors give every coefficient (eq. 10)."""
         model, data, fid, lwa = self.model, self.data, self.frame_id, self._lwa
         coriolis, jdot = pin.computeCoriolisMatrix, pin.getFrameJacobianTimeVariation
         Cs, Jds = [], []
@@ -371,7 +350,7 @@ class RobotModel:
         Cq, Jd, N = self._Cq, self._Jd, self._N
         np.concatenate(Cs, out=self._Cq_rows)  # Cq[k] = C(q, e_k)
         np.concatenate(Jds, out=self._Jd_rows)  # Jd[k] = J̇(q, e_k)
-        # N[k] = C(e_k) − JᵀΛ J̇(e_k), (6, 6) each.
+        # N[k] = C(e_k) − JᵀΛ J̇(e_k), (n, n) each.
         np.einsum("ij,kjl->kil", JT_Lambda, Jd, out=N)
         np.subtract(Cq, N, out=N)
         # C[:, k] = N[k, :, k]; B[:, p] = N[k, :, l] + N[l, :, k] (eq. 10's order).
@@ -382,7 +361,7 @@ class RobotModel:
         B += self._B_tmp
 
     def B_C_polarisation(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The same B, C by polarisation: 21 evaluations of b̃ (for tests and the bench)."""
+        """The same B, C by polarisation: n(n+1)/2 evaluations of b̃ (tests and the bench)."""
         J = self.jacobian(q)
         A = self.mass_matrix(q)
         JT_Lambda = J.T @ self._regularised_lambda(J, A)
@@ -395,11 +374,12 @@ class RobotModel:
             ).vector
             return b - JT_Lambda @ h
 
-        C = np.empty((NV, NV))
-        B = np.empty((NV, N_PAIRS))
-        for k in range(NV):
+        n = self.nv
+        C = np.empty((n, n))
+        B = np.empty((n, self.n_pairs))
+        for k in range(n):
             C[:, k] = bt(self._eye[k])
-        for p, (k, l) in enumerate(_PAIRS):
+        for p, (k, l) in enumerate(self._pairs):
             B[:, p] = bt(self._eye[k] + self._eye[l]) - C[:, k] - C[:, l]
         return B, C
 
@@ -422,16 +402,16 @@ class RobotModel:
         np.copyto(A, M.T, where=self._lower_mask)
         out.g[:] = data.nle
         np.multiply(J, self._D_col, out=self._JD)
-        with _linalg_errors():
-            self._regularised_lambda_kernel(J, A, out=out.Lambda)
-            out.sigma_min = float(_singular_values(self._JD)[-1])
+        self._regularised_lambda_kernel(J, A, out=out.Lambda)
+        out.sigma_min = float(np.linalg.svd(self._JD, compute_uv=False)[5])
         np.dot(out.J_T, out.Lambda, out=self._JT_Lambda)
         self._fill_B_C(q, self._JT_Lambda, out.B, out.C)
 
 
 def pair_products(qd: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """[q̇q̇] of eq. 10 (15,), in the order of ``pair_index``."""
-    res = np.empty(N_PAIRS) if out is None else out
-    for p, (k, l) in enumerate(_PAIRS):
+    """[q̇q̇] of eq. 10 (n(n−1)/2,), in the order of ``pair_index(n)``."""
+    n = len(qd)
+    res = np.empty(n * (n - 1) // 2) if out is None else out
+    for p, (k, l) in enumerate(pair_index(n)):
         res[p] = qd[k] * qd[l]
     return res

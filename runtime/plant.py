@@ -1,8 +1,11 @@
-"""The simulated PUMA 560: MuJoCo arm + tool + force sensor + table.
+"""The simulated arm: MuJoCo arm + tool + force sensor + table.
 
-The only module importing mujoco. The scene is composed at load time around the bare
-arm file ``models/puma560.xml`` (which stays checkable alone) with ``mujoco.MjSpec``:
-the tool of the chosen sensor is attached at the ``flange`` site and a table is put
+The only module importing mujoco. The scene is composed at load time around the arm's
+bare model file (its ``runtime.robots`` description: ``models/puma560.xml`` for the
+PUMA, which stays checkable alone, or a URDF prepared by ``runtime.robots.urdf``, to
+which torque motors at the effort limits are added) with ``mujoco.MjSpec``: the
+description's friction and armature are set on the joints, the tool of the chosen
+sensor is attached at the flange frame (an MJCF site or a URDF link) and a table is put
 ``table_gap_m`` below the tool tip at the home pose.
 
 Sensor compliance is physical (eq. 19: the arm sees k_e = (1/k_s + 1/k_env)⁻¹):
@@ -41,7 +44,8 @@ import numpy as np
 
 from runtime.errors import CosmosError
 from runtime.instructions import Sensor
-from runtime.model import NV, Q_HOME_RAD, model_path
+from runtime.robots import DEFAULT_ROBOT, RobotDescription, RobotError, get
+from runtime.robots.urdf import prepared_urdf
 from runtime.sensors import SensorSpec, ToolSpec, sensor_spec
 
 SOLIMP_D = 0.01
@@ -54,6 +58,10 @@ SENSOR_DAMPING_RATIO = 0.05
 TABLE_HALF_SIZE_M = (0.30, 0.30, 0.02)
 TABLE_FRICTION = 0.5
 """Sliding friction coefficient, tool tip on the table (chosen)."""
+FRICTIONLOSS_SOLREF = (0.001, 1.0)
+FRICTIONLOSS_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+"""Stiff friction-loss constraints on a URDF arm's joints, as in the PUMA's MJCF: time
+constant 2 physics steps, high impedance, so frictionloss sticks instead of creeping."""
 
 
 class PlantError(CosmosError):
@@ -62,8 +70,11 @@ class PlantError(CosmosError):
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """What the simulated arm is: sensor, stiffnesses, friction, time step, noise, table."""
+    """What the simulated arm is: the arm, sensor, stiffnesses, friction, time step,
+    noise, table."""
 
+    robot: str = DEFAULT_ROBOT
+    """A built-in arm's name or the path of a TOML descriptor (``runtime.robots.get``)."""
     sensor: Sensor = Sensor.FINGER
     k_sensor_N_m: float | None = None
     """Sensor stiffness k_s; None = the sensor's default (finger 5e4, wrist 2e5 N/m)."""
@@ -75,8 +86,9 @@ class PlantConfig:
     noise_N: float = 0.0
     """Standard deviation of Gaussian noise on the force reading (torques: ×0.05 m)."""
     seed: int = 0
-    table_gap_m: float = 0.010
-    """Distance from the tool tip at the home pose down to the table top."""
+    table_gap_m: float | None = None
+    """Distance from the tool tip at the home pose down to the table top; None = the
+    arm's description's."""
 
     def __post_init__(self) -> None:
         if self.k_sensor_N_m is not None and not self.k_sensor_N_m > 0:
@@ -87,19 +99,66 @@ class PlantConfig:
             raise PlantError(f"physics time step must be in (0, 10 ms], got {self.timestep_s}")
         if self.noise_N < 0:
             raise PlantError(f"noise must be >= 0 N, got {self.noise_N}")
-        if not math.isfinite(self.table_gap_m):
+        if self.table_gap_m is not None and not math.isfinite(self.table_gap_m):
             raise PlantError("table gap must be finite")
 
 
-def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool) -> None:
+def _arm_spec(desc: RobotDescription) -> mujoco.MjSpec:
+    """The bare arm: the MJCF as is, or the prepared URDF with a torque motor per joint
+    (at the effort limit), the description's friction and armature, and collisions off
+    (only the tool's tip touches the table)."""
+    path = desc.model_path
+    if not path.is_file():
+        raise RobotError(f"robot {desc.name}: no model file {path}")
+    if not desc.is_urdf:
+        spec = mujoco.MjSpec.from_file(str(path))
+    else:
+        spec = mujoco.MjSpec.from_string(prepared_urdf(str(path), desc.removed_links))
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 720
+        for name, limit in zip(desc.joint_names, desc.torque_limit_Nm, strict=True):
+            j = spec.joint(name)
+            j.solref_friction = list(FRICTIONLOSS_SOLREF)
+            j.solimp_friction = list(FRICTIONLOSS_SOLIMP)
+            spec.add_actuator(
+                name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE, ctrlrange=[-limit, limit],
+            )
+        for g in spec.geoms:
+            g.contype, g.conaffinity = 0, 0
+            g.rgba = [0.85, 0.85, 0.82, 1.0]
+    for field_name, values in (("damping", desc.viscous_Nm_s_rad),
+                               ("frictionloss", desc.coulomb_Nm),
+                               ("armature", desc.armature_kg_m2)):
+        for name, v in zip(desc.joint_names, values, strict=False):
+            j = spec.joint(name)
+            if field_name == "damping":  # MuJoCo 4: (linear, higher-order terms)
+                j.damping = [float(v), *list(j.damping)[1:]]
+            else:
+                setattr(j, field_name, float(v))
+    return spec
+
+
+def _flange(spec: mujoco.MjSpec, frame: str) -> tuple[mujoco.MjsBody, list[float], list[float]]:
+    """The body carrying the flange frame and the frame's pose in it (an MJCF site, or a
+    URDF link kept as a body by fusestatic="false")."""
+    site = spec.site(frame)
+    if site is not None:
+        return site.parent, list(site.pos), list(site.quat)
+    body = spec.body(frame)
+    if body is None:
+        raise RobotError(f"the arm has no site or body '{frame}' for the flange")
+    return body, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
+
+
+def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool, flange_frame: str) -> None:
     """Sensor body on the flange, the part past the sensor, the tip site and sphere."""
-    flange = spec.site("flange")
-    link6 = spec.body("link6")
+    parent, pos, quat = _flange(spec, flange_frame)
     sb = tool.sensor_body
-    sensor_body = link6.add_body(
+    sensor_body = parent.add_body(
         name="sensor_body",
-        pos=list(flange.pos),
-        quat=list(flange.quat),
+        pos=pos,
+        quat=quat,
         mass=sb.mass_kg,
         ipos=[0.0, 0.0, sb.com_z_m],
         inertia=[sb.Ixx_kg_m2, sb.Ixx_kg_m2, sb.Izz_kg_m2],
@@ -192,39 +251,47 @@ def _add_table(spec: mujoco.MjSpec, centre: list[float]) -> None:
     spec.worldbody.add_light(pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0], diffuse=[0.8, 0.8, 0.8])
 
 
-_NO_FLAGS = bytes(NV)  # NV False flags, as bytes
-
-
 class Plant:
-    """The simulated arm. ``q``, ``qd`` are live views of the six arm joints."""
+    """The simulated arm. ``q``, ``qd`` are live views of the n arm joints."""
 
     def __init__(self, config: PlantConfig | None = None) -> None:
         self.config = config = PlantConfig() if config is None else config
+        self.description: RobotDescription = get(config.robot)
+        desc = self.description
+        self.nv = NV = desc.n_joints
+        self._q_home = np.array(desc.home_rad, dtype=float)
+        self._no_flags = bytes(NV)  # NV False flags, as bytes
+        gap = desc.table_gap_m if config.table_gap_m is None else config.table_gap_m
+        self.table_gap_m: float = gap
         self.sensor: SensorSpec = sensor_spec(config.sensor, config.k_sensor_N_m)
         wrist = config.sensor is Sensor.WRIST
         k_s, k_env = self.sensor.k_sensor_N_m, config.k_env_N_m
         self.k_effective_N_m: float = 1.0 / (1.0 / k_s + 1.0 / k_env)  # eq. 19
 
-        spec = mujoco.MjSpec.from_file(str(model_path()))
+        spec = _arm_spec(desc)
         spec.option.timestep = config.timestep_s
         # Elliptic friction cones: the normal force has its own constraint row, so the
         # direct-form solref maps exactly onto a normal stiffness (a pyramid spreads it
         # over 2(dim-1) edges with R scaled by 2 mu^2).
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-        _add_tool(spec, self.sensor.tool, wrist)
+        _add_tool(spec, self.sensor.tool, wrist, desc.flange_frame)
         # The tip at home (sensor spring at rest) fixes the table: compile once without it.
         # (Moving a world geom after compiling is not seen by the collision detector.)
         m0 = spec.compile()
         d0 = mujoco.MjData(m0)
-        d0.qpos[:NV] = Q_HOME_RAD
+        d0.qpos[:NV] = self._q_home
         mujoco.mj_kinematics(m0, d0)
         tip_home = d0.site_xpos[m0.site("tool_tip").id].copy()
-        self.table_height_m: float = float(tip_home[2] - config.table_gap_m)
+        self.table_height_m: float = float(tip_home[2] - gap)
         _add_table(spec, [tip_home[0], tip_home[1], self.table_height_m - TABLE_HALF_SIZE_M[2]])
         self.model: mujoco.MjModel = spec.compile()
         self.data: mujoco.MjData = mujoco.MjData(self.model)
         m, d = self.model, self.data
 
+        if m.nu != NV or m.njnt < NV or any(
+                m.joint(i).name != n for i, n in enumerate(desc.joint_names)):
+            raise RobotError(f"robot {desc.name}: the model file's joints are not "
+                             f"{desc.joint_names} (with one motor each)")
         if not config.friction:
             m.dof_damping[:NV] = 0.0
             m.dof_frictionloss[:NV] = 0.0
@@ -295,7 +362,7 @@ class Plant:
     def _effective_mass_home_kg(self) -> float:
         """1 / (uᵀ J A⁻¹ Jᵀ u) along base z at the tip, home pose (MuJoCo's own model)."""
         m, d = self.model, self.data
-        d.qpos[:NV] = Q_HOME_RAD
+        d.qpos[:self.nv] = self._q_home
         mujoco.mj_forward(m, d)
         jp = np.zeros((3, m.nv))
         mujoco.mj_jacSite(m, d, jp, None, self._tip_site)
@@ -322,11 +389,12 @@ class Plant:
         starts at its static deflection (no ringing)."""
         m, d = self.model, self.data
         # A copy first: q may be a view of data.qpos (plant.q), which mj_resetData zeroes.
-        q0 = np.array(Q_HOME_RAD if q is None else q, dtype=float)
-        if q0.shape != (NV,) or not np.all(np.isfinite(q0)):
-            raise PlantError(f"reset needs 6 finite joint angles, got {q0!r}")
+        n = self.nv
+        q0 = np.array(self._q_home if q is None else q, dtype=float)
+        if q0.shape != (n,) or not np.all(np.isfinite(q0)):
+            raise PlantError(f"reset needs {n} finite joint angles, got {q0!r}")
         mujoco.mj_resetData(m, d)
-        d.qpos[:NV] = q0
+        d.qpos[:n] = q0
         if self.config.sensor is Sensor.WRIST:
             mujoco.mj_kinematics(m, d)
             slide = m.joint("sensor_slide")
@@ -345,7 +413,7 @@ class Plant:
         np.maximum(tau, self._neg_limits, out=ctrl)  # (faster than np.clip on 6 numbers)
         np.minimum(ctrl, self.torque_limits_Nm, out=ctrl)
         np.not_equal(ctrl, tau, out=self._clipped)
-        return self._clipped.tobytes() != _NO_FLAGS  # any(), without a reduction
+        return self._clipped.tobytes() != self._no_flags  # any(), without a reduction
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps."""

@@ -2,11 +2,12 @@
 
 Slow level (``update_dynamics``, the dynamics rate): the model's coefficients
 J, Λ, B, C, g and the pose at q_slow, and from them everything the fast level
-needs for the current task, folded into one 6×46 matrix ``W``.
+needs for the current task, folded into one n × (6+6+n+6+P+n+1) matrix ``W`` for an
+n-joint arm, P = n(n−1)/2 (the PUMA: 6×46).
 
 Fast level (``tick``, the servo rate): one product Γ = W z with
 
-    z = [ a_d + k_v∘v_d | e | q̇ | F_cmd | [q̇q̇] | [q̇²] | 1 ]          (6+6+6+6+15+6+1)
+    z = [ a_d + k_v∘v_d | e | q̇ | F_cmd | [q̇q̇] | [q̇²] | 1 ]          (6+6+n+6+P+n+1)
     W = [ JᵀΛΩ | −JᵀΛΩ K_p | −(JᵀΛΩ K_v J + JᵀΩ̃ D J) | JᵀΩ̃ | B | C | g ]
 
 which is eq. 18, Γ = Jᵀ[Λ Ω F*_m + Ω̃ F*_a] + b̃ + g, with
@@ -37,18 +38,28 @@ from runtime.model import Coefficients, RobotModel
 
 Damping = Literal["projected", "full"]
 
-# Index pairs (i, j) of [q̇q̇] (i < j, lexicographic, eq. 11) then of [q̇²] (i = j).
-_VEL_I = np.array([i for i in range(6) for _ in range(i + 1, 6)] + list(range(6)), dtype=np.intp)
-_VEL_J = np.array([j for i in range(6) for j in range(i + 1, 6)] + list(range(6)), dtype=np.intp)
+
+def _velocity_index(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j) of [q̇q̇] (i < j, lexicographic, eq. 11) then of [q̇²] (i = j)."""
+    vi = [i for i in range(n) for _ in range(i + 1, n)] + list(range(n))
+    vj = [j for i in range(n) for j in range(i + 1, n)] + list(range(n))
+    return np.array(vi, dtype=np.intp), np.array(vj, dtype=np.intp)
+
 
 # The ufuncs of the fast level, bound once (no module attribute look-ups per tick).
 _add, _subtract, _multiply, _dot = np.add, np.subtract, np.multiply, np.dot
 _abs, _greater, _maximum, _minimum = np.abs, np.greater, np.maximum, np.minimum
-_NO_FLAGS = bytes(6)  # six False flags, as bytes
 
-# Column blocks of W and z.
-_AD, _E, _QD, _FA, _B, _C, _ONE = 0, 6, 12, 18, 24, 39, 45
-_NZ = 46
+
+def column_blocks(n: int) -> tuple[int, int, int, int, int, int, int, int]:
+    """Starts of W's and z's column blocks for n joints, and the width:
+    (a_d, e, q̇, F_cmd, [q̇q̇], [q̇²], 1, width); the PUMA: 0, 6, 12, 18, 24, 39, 45, 46."""
+    AD, E, QD = 0, 6, 12
+    FA = QD + n
+    B = FA + 6
+    C = B + n * (n - 1) // 2
+    ONE = C + n
+    return AD, E, QD, FA, B, C, ONE, ONE + 1
 
 
 @dataclass(frozen=True)
@@ -144,8 +155,14 @@ class Servo:
         self.settings = settings or ServoSettings()
         self.period_s = float(servo_period_s)
         self.torque_limits_Nm = np.array(torque_limits_Nm, dtype=float)
-        self.coef = Coefficients() if coefficients is None else coefficients
-        self.q_slow = np.zeros(6)
+        self.n = n = int(model.nv)
+        if self.torque_limits_Nm.shape != (n,):
+            raise ValueError(f"{n} torque limits needed, got {self.torque_limits_Nm.shape}")
+        self.coef = Coefficients(n) if coefficients is None else coefficients
+        self._no_flags = bytes(n)  # n False flags, as bytes
+        _AD, _E, _QD, _FA, _B, _C, _ONE, _NZ = column_blocks(n)
+        self._vel_index_i, self._vel_index_j = _velocity_index(n)
+        self.q_slow = np.zeros(n)
         self.x_slow = np.zeros(3)
         self.R_slow = np.eye(3)
         self._R_slow_rows: list[list[float]] = self.R_slow.tolist()
@@ -163,10 +180,13 @@ class Servo:
         self._kp6 = np.zeros(6)
         self._neg_kp6 = np.zeros(6)
         self._has_force_axes = False
-        self._t66 = tuple(np.zeros((6, 6)) for _ in range(5))
+        # Scratch of _rebuild: two 6×6, four n×6, one n×n.
+        self._s66 = (np.zeros((6, 6)), np.zeros((6, 6)))
+        self._tn6 = tuple(np.zeros((n, 6)) for _ in range(4))
+        self._tnn = np.zeros((n, n))
         self._integrate = False
         # Fast-level state, preallocated.
-        self.W = np.zeros((6, _NZ))
+        self.W = np.zeros((n, _NZ))
         W = self.W
         self._W_blocks = (  # views of W's column blocks (made once)
             W[:, _AD:_E], W[:, _E:_QD], W[:, _QD:_FA], W[:, _FA:_B], W[:, _B:_C],
@@ -179,9 +199,9 @@ class Servo:
         self._z_qd = self.z[_QD:_FA]
         self._z_fa = self.z[_FA:_B]
         self._z_vel = self.z[_B:_ONE]
-        self._vel_i = np.zeros(_VEL_I.size)
-        self._vel_j = np.zeros(_VEL_J.size)
-        self._dq = np.zeros(6)
+        self._vel_i = np.zeros(self._vel_index_i.size)
+        self._vel_j = np.zeros(self._vel_index_j.size)
+        self._dq = np.zeros(n)
         self._dx = np.zeros(6)
         self._dx_pos, self._dx_ang = self._dx[:3], self._dx[3:]
         self._M = np.zeros((3, 3))
@@ -192,11 +212,12 @@ class Servo:
         self._int_hi = np.array([st.integral_limit_N] * 3 + [st.integral_limit_Nm] * 3)
         self._int_lo = -self._int_hi
         self._tmp6 = np.zeros(6)
-        self._sat = np.zeros(6, dtype=bool)
+        self._tmp_n = np.zeros(n)
+        self._sat = np.zeros(n, dtype=bool)
         self.x = np.zeros(3)
         self.xdot = np.zeros(6)
         self.rot_err = np.zeros(3)
-        self.tau = np.zeros(6)
+        self.tau = np.zeros(n)
         self.saturated = False
         self._tick_no = 0
         self._R_tick = -1
@@ -224,9 +245,10 @@ class Servo:
         c = self.coef
         J, JT, Lam = c.J, c.J_T, c.Lambda
         Om, Omt = self.spec.Omega, self.spec.Omega_tilde
-        t1, t2, t3, M1, M2 = self._t66
-        np.dot(Lam, Om, out=t1)
-        np.dot(JT, t1, out=M1)  # JᵀΛΩ: eq. 18, motion part
+        s1, s2 = self._s66
+        t1, t2, M1, M2 = self._tn6
+        np.dot(Lam, Om, out=s1)
+        np.dot(JT, s1, out=M1)  # JᵀΛΩ: eq. 18, motion part
         np.dot(JT, Omt, out=M2)  # JᵀΩ̃: eq. 18, force part (F*_a is a force: no Λ)
         np.multiply(M1, self._kv6, out=t1)  # JᵀΛΩ K_v
         if self._has_force_axes:
@@ -234,16 +256,17 @@ class Servo:
             kv_a = g.kv_impact if self.phase is Phase.IMPACT else g.kv_force
             # D: eq. 22's −m_z k_v ż, m_z = uᵀΛu ("projected"), or eq. 23/24's −K_v Λ ẋ.
             if self.settings.damping == "projected":
-                np.dot(Omt, Lam, out=t2)
-                np.dot(t2, Omt, out=t3)
-                np.dot(M2, t3, out=t2)
+                np.dot(Omt, Lam, out=s1)
+                np.dot(s1, Omt, out=s2)
+                np.dot(M2, s2, out=t2)
             else:
                 np.dot(M2, Lam, out=t2)
             t2 *= kv_a  # JᵀΩ̃ D
             t1 += t2
-        np.dot(t1, J, out=t2)
+        tnn = self._tnn
+        np.dot(t1, J, out=tnn)
         W_ad, W_e, W_qd, W_fa, W_b, W_c, W_one = self._W_blocks
-        np.negative(t2, out=W_qd)  # −(JᵀΛΩ K_v J + JᵀΩ̃ D J)
+        np.negative(tnn, out=W_qd)  # −(JᵀΛΩ K_v J + JᵀΩ̃ D J)
         W_ad[:] = M1
         np.multiply(M1, self._neg_kp6, out=W_e)  # −JᵀΛΩ K_p
         if self.phase is Phase.IMPACT:
@@ -285,7 +308,7 @@ class Servo:
     # --- fast level ---------------------------------------------------------------
 
     def tick(self, q: np.ndarray, qd: np.ndarray, F_s: np.ndarray, sp: Setpoint) -> np.ndarray:
-        """Fast level: Γ (6,) N·m for joint state (q, q̇) and sensed force F_s (6,).
+        """Fast level: Γ (n,) N·m for joint state (q, q̇) (n,) and sensed force F_s (6,).
 
         Returns the servo's own array (clipped to the torque limits); copy it to keep it.
         """
@@ -330,17 +353,17 @@ class Servo:
             _dot(self._task_T, integral, out=self._tmp6)
             z_fa += self._tmp6
         # Velocity products of eq. 10: [q̇q̇] then [q̇²], q̇_i q̇_j for the index pairs.
-        qd.take(_VEL_I, out=self._vel_i)
-        qd.take(_VEL_J, out=self._vel_j)
+        qd.take(self._vel_index_i, out=self._vel_i)
+        qd.take(self._vel_index_j, out=self._vel_j)
         _multiply(self._vel_i, self._vel_j, out=self._z_vel)
         # eq. 18 (everything folded into W at the slow rate).
         tau = self.tau
         _dot(self.W, z, out=tau)
-        tmp = self._tmp6
+        tmp = self._tmp_n
         _abs(tau, out=tmp)
         _greater(tmp, self.torque_limits_Nm, out=self._sat)
-        # any(): comparing the six flag bytes with zeros is cheaper than a reduction
-        self.saturated = saturated = self._sat.tobytes() != _NO_FLAGS
+        # any(): comparing the n flag bytes with zeros is cheaper than a reduction
+        self.saturated = saturated = self._sat.tobytes() != self._no_flags
         if saturated:
             lim6 = self.torque_limits_Nm
             _maximum(tau, np.negative(lim6, out=tmp), out=tau)

@@ -256,7 +256,9 @@ class Simulation:
                     f"{name} rate {rate:g} Hz is out of range ({lo:g} Hz and up, "
                     "dividing the 2000 Hz physics rate)")
         self.plant = Plant(cfg.plant)
-        self.model = RobotModel(tool=self.plant.sensor.tool)
+        self.robot = self.plant.description
+        """The arm (``runtime.robots.RobotDescription``): plant and model are built from it."""
+        self.model = RobotModel(self.robot, tool=self.plant.sensor.tool)
         dt = float(self.plant.model.opt.timestep)
         self.servo_period_s = 1.0 / cfg.servo_rate_hz
         self.n_sub = round(self.servo_period_s / dt)
@@ -295,7 +297,7 @@ class Simulation:
         self._phase_code = 0
         self._driver_has_limits = False
         self._trace_on = bool(cfg.trace)
-        self._queue = np.zeros((cfg.latency_periods + 1, 6))
+        self._queue = np.zeros((cfg.latency_periods + 1, self.model.nv))
         self._sat_queue = np.zeros(cfg.latency_periods + 1, dtype=bool)
         self._primed = False
         self._sat_ticks = 0
@@ -315,10 +317,10 @@ class Simulation:
     # --- set-up -----------------------------------------------------------------
 
     def _joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        from runtime.model import JOINT_LOWER_RAD, JOINT_UPPER_RAD
-
+        """The arm's joint limits (its description), less the monitor's margin."""
         m = self.config.joint_margin_rad
-        return np.asarray(JOINT_LOWER_RAD) + m, np.asarray(JOINT_UPPER_RAD) - m
+        lo, hi = np.array(self.robot.lower_rad), np.array(self.robot.upper_rad)
+        return lo + m, hi - m
 
     def reset(self, q: np.ndarray | None = None) -> None:
         """Back to the home pose (or q) at rest, t = 0, holding position; trace cleared."""

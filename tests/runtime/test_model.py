@@ -302,26 +302,14 @@ def test_update_fills_everything_in_place(wrist: RobotModel) -> None:
         assert c.sigma_min == pytest.approx(wrist.singularity(q), rel=1e-12)
 
 
-def test_fast_linalg_kernels_match_numpy_bit_for_bit() -> None:
-    """update() calls numpy's LAPACK gufuncs without numpy.linalg's wrappers (speed):
-    the same routines, so the same bits; LAPACK failures still raise LinAlgError."""
+def test_the_model_uses_only_public_numpy_linalg() -> None:
+    """No private numpy names (they break on upgrade): numpy.linalg's public functions."""
+    import inspect
+
     from runtime import model as model_module
 
-    rng = np.random.default_rng(11)
-    for _ in range(20):
-        X = rng.normal(size=(6, 6))
-        S = X @ X.T + 0.1 * np.eye(6)
-        with model_module._linalg_errors():
-            x = model_module._solve(S, X.T)
-            w, V = model_module._eigh(S)
-            sv = model_module._singular_values(X)
-        assert np.array_equal(x, np.linalg.solve(S, X.T))
-        w_ref, V_ref = np.linalg.eigh(S)
-        assert np.array_equal(w, w_ref) and np.array_equal(V, V_ref)
-        assert np.array_equal(sv, np.linalg.svd(X, compute_uv=False))
-    with pytest.raises(np.linalg.LinAlgError), model_module._linalg_errors():
-        model_module._solve(np.zeros((6, 6)), np.eye(6))
-
+    src = inspect.getsource(model_module)
+    assert "_umath_linalg" not in src
 
 
 def test_follow_line_reaches_a_short_move_and_refuses_the_impossible(
