@@ -284,7 +284,7 @@ class Simulation:
             cfg.servo,
             servo_period_s=self.servo_period_s,
         )
-        self.trace = Trace()
+        self.trace = Trace(n_joints=self.model.nv)
         self.setpoint = Setpoint()
         self.F_s = np.zeros(6)
         """The sensed force of the latest tick (base frame, N and N·m)."""

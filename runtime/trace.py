@@ -12,7 +12,7 @@ Columns (SI, base frame; forces are those the tool exerts on the environment):
     phase                  0 free, 1 impact, 2 force
     line                   the script line that was running (0: none)
     saturated              1 if a torque hit its actuator limit on this tick
-    q1 … q6                joint angles, rad
+    q1 … qn                joint angles, rad (n: the arm's joint count; the PUMA's 6)
 """
 
 from __future__ import annotations
@@ -47,14 +47,25 @@ UNITS: dict[str, str] = {
 }
 
 _NCOL = len(COLUMNS)
+_Q0 = INDEX["q1"]
+
+
+def columns_for(n_joints: int) -> tuple[str, ...]:
+    """The trace's columns for an n-joint arm (``COLUMNS`` is the 6-joint PUMA's)."""
+    return COLUMNS[:_Q0] + tuple(f"q{i}" for i in range(1, n_joints + 1))
 
 
 class Trace:
     """Rows appended by ``record`` (cheap: a handful of slice copies into a
-    preallocated block that doubles when full). Columns by name: ``trace["fz"]``."""
+    preallocated block that doubles when full). Columns by name: ``trace["fz"]``;
+    ``n_joints`` columns q1 … qn."""
 
-    def __init__(self, capacity: int = 16384) -> None:
-        self._data = np.zeros((max(capacity, 16), _NCOL))
+    def __init__(self, capacity: int = 16384, n_joints: int = 6) -> None:
+        self.names: tuple[str, ...] = columns_for(n_joints)
+        self.index: dict[str, int] = {name: i for i, name in enumerate(self.names)}
+        self._ncol = len(self.names)
+        self._q_end = _Q0 + n_joints
+        self._data = np.zeros((max(capacity, 16), self._ncol))
         self._n = 0
 
     def __len__(self) -> int:
@@ -64,7 +75,7 @@ class Trace:
         self._n = 0
 
     def _grow(self) -> None:
-        new = np.zeros((2 * self._data.shape[0], _NCOL))
+        new = np.zeros((2 * self._data.shape[0], self._ncol))
         new[: self._n] = self._data[: self._n]
         self._data = new
 
@@ -94,19 +105,19 @@ class Trace:
         row[22] = phase_code
         row[23] = line
         row[24] = saturated
-        row[25:31] = q_rad
+        row[_Q0:self._q_end] = q_rad
         self._n += 1
 
     def array(self, start: int = 0) -> np.ndarray:
-        """The rows recorded so far from ``start`` (a view, n × len(COLUMNS))."""
+        """The rows recorded so far from ``start`` (a view, rows × len(self.names))."""
         return self._data[start : self._n]
 
     def column(self, name: str, start: int = 0) -> np.ndarray:
         """One column by name (a view)."""
         try:
-            j = INDEX[name]
+            j = self.index[name]
         except KeyError:
-            raise KeyError(f"no trace column {name!r}; columns: {', '.join(COLUMNS)}") from None
+            raise KeyError(f"no trace column {name!r}; columns: {', '.join(self.names)}") from None
         return self._data[start : self._n, j]
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -118,7 +129,7 @@ class Trace:
     def to_csv(self, path: str | Path, start: int = 0) -> None:
         """Write the trace as CSV: a header of bare column names (``t, x, y, z, …``; the
         units are SI, base frame, listed in ``UNITS`` and docs/run.md), one row a tick."""
-        header = list(COLUMNS)
+        header = list(self.names)
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)

@@ -76,7 +76,8 @@ class RobotDescription:
     Derived from the model; a test checks them against it."""
     friction_at_tool_N: float = 0.0
     """The Coulomb friction band seen at the tool along base z at home (N): what the
-    force loop must beat. Derived; a test checks it."""
+    force loop must beat, Σ_i |(J̄ᵀ)_zi| τc_i with J̄ᵀ = Λ J A⁻¹ (= J⁻ᵀ for six joints),
+    finger tool. Derived; a test checks it."""
     notes: tuple[str, ...] = ()
     """What the description dropped or assumed (meshes, gripper, friction sources)."""
     removed_links: tuple[str, ...] = ()

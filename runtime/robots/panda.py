@@ -33,8 +33,8 @@ PANDA = RobotDescription(
     armature_kg_m2=(0.1,) * 7,
     table_gap_m=0.010,
     characteristic_length_m=0.384,
-    effective_mass_home_kg={"finger": 2.6036, "wrist": 4.0244},
-    friction_at_tool_N=2.35,
+    effective_mass_home_kg={"finger": 3.9049, "wrist": 5.6995},
+    friction_at_tool_N=2.57,
     removed_links=("panda_hand",),
     notes=(
         "the Franka Hand (0.73 kg) and its two finger joints are removed: the tool and "

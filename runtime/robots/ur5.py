@@ -28,8 +28,8 @@ UR5 = RobotDescription(
     armature_kg_m2=(0.1,) * 6,
     table_gap_m=0.010,
     characteristic_length_m=0.425,
-    effective_mass_home_kg={"finger": 5.0, "wrist": 6.0},
-    friction_at_tool_N=5.0,
+    effective_mass_home_kg={"finger": 4.0370, "wrist": 5.6670},
+    friction_at_tool_N=4.54,
     notes=(
         "visual .dae meshes dropped (MuJoCo cannot read them); the collision .stl meshes "
         "are what the plant draws, and they collide with nothing",

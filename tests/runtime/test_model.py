@@ -322,3 +322,119 @@ def test_follow_line_reaches_a_short_move_and_refuses_the_impossible(
     # 1 m outwards: past the stretched elbow (upper arm + forearm ≈ 0.864 m)
     why = finger.follow_line(q0, p0, R0, np.array([1.0, 0.0, 0.0]), np.zeros(3))
     assert why is not None and "reach" in why
+
+
+# -- every built-in arm ------------------------------------------------------------------
+
+from runtime import robots  # noqa: E402
+
+ARMS = robots.names()
+
+
+@pytest.fixture(scope="module", params=ARMS)
+def arm(request: pytest.FixtureRequest) -> RobotModel:
+    return RobotModel(robots.get(request.param), FINGER_TOOL, published_inertias=False)
+
+
+def arm_states(model: RobotModel, n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    lo = np.maximum(model.lower_rad, -math.pi)
+    hi = np.minimum(model.upper_rad, math.pi)
+    return [(rng.uniform(lo, hi), rng.uniform(-2.0, 2.0, model.nv)) for _ in range(n)]
+
+
+def test_every_arm_pinocchio_and_mujoco_agree_on_A_g_b_J(arm: RobotModel) -> None:
+    """The controller's model (Pinocchio) and the plant (MuJoCo), both built from the
+    arm's description with the finger tool, at random q and q̇."""
+    from runtime.instructions import Sensor
+    from runtime.plant import Plant, PlantConfig
+
+    plant = Plant(PlantConfig(robot=arm.description.name, sensor=Sensor.FINGER,
+                              friction=False))
+    m, d = plant.model, plant.data
+    n = arm.nv
+    assert m.nv == n
+    site = m.site("tool_tip").id
+    for q, qd in arm_states(arm, 15, seed=21):
+        d.qpos[:] = q
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        g = d.qfrc_bias.copy()
+        d.qvel[:] = qd
+        mujoco.mj_forward(m, d)
+        b = d.qfrc_bias - g
+        A = np.zeros((n, n))
+        mujoco.mj_fullM(m, d, A)
+        jp, jr = np.zeros((3, n)), np.zeros((3, n))
+        mujoco.mj_jacSite(m, d, jp, jr, site)
+        scale = max(1.0, float(np.abs(A).max()))
+        np.testing.assert_allclose(arm.mass_matrix(q), A, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(arm.gravity(q), g, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(arm.bias(q, qd), b, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(arm.jacobian(q), np.vstack([jp, jr]), rtol=0, atol=1e-9)
+        x, R = arm.pose(q)
+        np.testing.assert_allclose(x, d.site_xpos[site], atol=1e-12)
+        np.testing.assert_allclose(R, d.site_xmat[site].reshape(3, 3), atol=1e-12)
+
+
+def test_every_arm_jacobian_matches_finite_differences(arm: RobotModel) -> None:
+    h = 1e-6
+    for q, _ in arm_states(arm, 5, seed=22):
+        J = arm.jacobian(q)
+        assert J.shape == (6, arm.nv)
+        for k in range(arm.nv):
+            dq = np.zeros(arm.nv)
+            dq[k] = h
+            xp, Rp = arm.pose(q + dq)
+            xm, Rm = arm.pose(q - dq)
+            np.testing.assert_allclose(J[:3, k], (xp - xm) / (2 * h), atol=1e-8)
+            np.testing.assert_allclose(J[3:, k], pin.log3(Rp @ Rm.T) / (2 * h), atol=1e-8)
+
+
+def test_every_arm_B_C_reproduce_b_tilde(arm: RobotModel) -> None:
+    """The two-level split for n joints: B (n, n(n−1)/2), C (n, n)."""
+    n = arm.nv
+    for q, qd in arm_states(arm, 4, seed=23):
+        B, C = arm.B_C(q)
+        assert B.shape == (n, n * (n - 1) // 2) and C.shape == (n, n)
+        bt = arm.b_tilde(q, qd)
+        np.testing.assert_allclose(
+            B @ pair_products(qd) + C @ qd**2, bt, rtol=0, atol=1e-9 * max(1.0, np.abs(bt).max())
+        )
+        Bp, Cp = arm.B_C_polarisation(q)
+        np.testing.assert_allclose(B, Bp, rtol=0, atol=1e-9 * max(1.0, np.abs(B).max()))
+        np.testing.assert_allclose(C, Cp, rtol=0, atol=1e-9 * max(1.0, np.abs(C).max()))
+
+
+def test_every_arm_update_fills_its_coefficients(arm: RobotModel) -> None:
+    c = arm.coefficients()
+    for q, _ in arm_states(arm, 2, seed=24):
+        arm.update(q, c)
+        B, C = arm.B_C(q)
+        np.testing.assert_allclose(c.A, arm.mass_matrix(q), atol=1e-12)
+        np.testing.assert_allclose(c.Lambda, arm.Lambda(q), rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(c.B, B, atol=1e-10)
+        np.testing.assert_allclose(c.C, C, atol=1e-10)
+        assert c.sigma_min == pytest.approx(arm.singularity(q), rel=1e-12)
+
+
+def test_lambda_is_bounded_at_a_ur5_elbow_singularity() -> None:
+    m = RobotModel(robots.get("ur5"), FINGER_TOOL)
+    q = np.array(robots.get("ur5").home_rad)
+    q[2] = 0.0  # elbow stretched
+    assert m.singularity(q) < 1e-6
+    Lam = m.Lambda(q)
+    L = m.characteristic_length_m
+    D = np.diag([1.0, 1.0, 1.0, 1 / L, 1 / L, 1 / L])
+    eig = np.linalg.eigvalsh(D @ Lam @ D)
+    assert np.all(np.isfinite(Lam)) and eig.min() > 0
+    assert eig.max() <= (1.0 / LAMBDA_INV_FLOOR_PER_KG) * (1 + 1e-9)
+
+
+def test_panda_singularity_measure_is_the_sixth_singular_value() -> None:
+    m = RobotModel(robots.get("panda"), FINGER_TOOL)
+    q = np.array(robots.get("panda").home_rad)
+    J = m.jacobian(q)
+    L = m.characteristic_length_m
+    sv = np.linalg.svd(np.diag([1, 1, 1, L, L, L]) @ J, compute_uv=False)
+    assert sv.size == 6 and m.singularity(q) == pytest.approx(sv[5])

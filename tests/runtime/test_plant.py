@@ -325,3 +325,47 @@ def test_renderer_frame() -> None:
     assert img.shape == (120, 160, 3)
     assert img.std() > 5  # not a blank frame
     r.close()
+
+
+# -- every built-in arm ------------------------------------------------------------------
+
+from runtime import robots  # noqa: E402
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_every_arm_plant_is_built_from_its_description(name: str) -> None:
+    d = robots.get(name)
+    p = Plant(PlantConfig(robot=name))
+    m = p.model
+    n = d.n_joints
+    assert p.nv == n and m.nu == n and p.q.shape == (n,)
+    assert tuple(m.joint(i).name for i in range(n)) == d.joint_names
+    np.testing.assert_allclose(p.torque_limits_Nm, d.torque_limit_Nm)
+    np.testing.assert_allclose(m.jnt_range[:n, 0], d.lower_rad)
+    np.testing.assert_allclose(m.jnt_range[:n, 1], d.upper_rad)
+    for field_name, values in (("dof_damping", d.viscous_Nm_s_rad),
+                               ("dof_frictionloss", d.coulomb_Nm),
+                               ("dof_armature", d.armature_kg_m2)):
+        if values:
+            np.testing.assert_allclose(getattr(m, field_name)[:n], values)
+    # home: at rest, tool down, the table at the description's gap below the tip
+    np.testing.assert_allclose(p.q, d.home_rad)
+    x, R = p.tool_pose()
+    np.testing.assert_allclose(R[:, 2], [0.0, 0.0, -1.0], atol=1e-9)
+    assert x[2] - p.table_height_m == pytest.approx(d.table_gap_m, abs=1e-12)
+    colliding = {m.geom(i).name for i in range(m.ngeom)
+                 if m.geom_contype[i] or m.geom_conaffinity[i]}
+    assert colliding == {"tip", "table"}
+    with pytest.raises(CosmosError, match=f"{n} finite joint angles"):
+        p.reset(np.zeros(n - 1))
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_every_arm_holds_home_under_gravity_compensation(name: str) -> None:
+    """τ = g(q) from MuJoCo holds the arm (motors, limits and friction wired right)."""
+    p = Plant(PlantConfig(robot=name, friction=True))
+    q0 = p.q.copy()
+    for _ in range(400):
+        p.apply_torque(p.data.qfrc_bias[: p.nv])
+        p.step(1)
+    np.testing.assert_allclose(p.q, q0, atol=1e-4)

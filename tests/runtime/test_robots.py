@@ -1,0 +1,131 @@
+"""The robot descriptions (runtime/robots): each built-in arm's numbers against its model
+file and its model, the URDF preparation both simulators read, and the registry."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from runtime import robots
+from runtime.robots import RobotDescription, RobotError
+from runtime.robots.urdf import prepared_urdf, read_urdf, urdf_joints
+
+ARMS = robots.names()
+URDF_ARMS = tuple(n for n in ARMS if robots.get(n).is_urdf)
+
+
+def test_the_registry_has_the_three_arms_the_paper_s_first() -> None:
+    assert ARMS[0] == robots.DEFAULT_ROBOT == "puma560"
+    assert {"panda", "ur5"} <= set(ARMS)
+    assert robots.get(None) is robots.PUMA560
+    assert robots.get("panda").n_joints == 7
+    with pytest.raises(RobotError, match="did you mean 'panda'"):
+        robots.get("pand")
+
+
+def test_importing_the_descriptions_loads_no_simulator() -> None:
+    code = ("import sys, runtime.robots as r; [d.model_path for d in r.BUILTIN.values()]; "
+            "print(any(m in sys.modules for m in ('pinocchio', 'mujoco')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("name", URDF_ARMS)
+def test_urdf_arm_numbers_are_the_files(name: str) -> None:
+    """Joint names, limits (position, velocity, effort) as the URDF gives them."""
+    d = robots.get(name)
+    joints = {j.name: j for j in urdf_joints(read_urdf(d.model_path))}
+    for k, jn in enumerate(d.joint_names):
+        j = joints[jn]
+        assert d.lower_rad[k] == pytest.approx(j.lower, abs=1e-9)
+        assert d.upper_rad[k] == pytest.approx(j.upper, abs=1e-9)
+        assert d.velocity_limit_rad_s[k] == pytest.approx(j.velocity)
+        assert d.torque_limit_Nm[k] == pytest.approx(j.effort)
+
+
+@pytest.mark.parametrize("name", URDF_ARMS)
+def test_prepared_urdf_keeps_the_arm_and_drops_what_the_notes_say(name: str) -> None:
+    import xml.etree.ElementTree as ET
+
+    d = robots.get(name)
+    root = ET.fromstring(prepared_urdf(str(d.model_path), d.removed_links))
+    movable = [j.name for j in urdf_joints(root)]
+    assert tuple(movable) == d.joint_names  # the fingers are gone with the hand
+    assert not list(root.iter("visual"))
+    assert all(not m.get("filename", "").startswith("package://") for m in root.iter("mesh"))
+    for m in root.iter("mesh"):
+        from pathlib import Path
+
+        assert Path(m.get("filename", "")).is_file()
+    links = {lk.get("name") for lk in root.findall("link")}
+    assert d.flange_frame in links
+    assert not links & set(d.removed_links)
+    compiler = root.find("mujoco/compiler")
+    assert compiler is not None and compiler.get("fusestatic") == "false"
+    assert d.notes  # what was dropped or assumed is written down
+
+
+def test_example_robot_data_is_found_without_a_hard_coded_path() -> None:
+    share = robots.example_robot_data_share()
+    assert (share / "robots" / "panda_description" / "urdf" / "panda.urdf").is_file()
+    assert robots.PANDA.model_path.is_relative_to(share)
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_home_is_inside_the_limits_and_away_from_them(name: str) -> None:
+    d = robots.get(name)
+    margin = math.radians(10.0)
+    for q, lo, hi in zip(d.home_rad, d.lower_rad, d.upper_rad, strict=True):
+        assert lo + margin <= q <= hi - margin
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_home_points_the_tool_down_away_from_singularities(name: str) -> None:
+    from runtime.model import RobotModel
+    from runtime.sensors import FINGER_TOOL
+
+    d = robots.get(name)
+    m = RobotModel(d, FINGER_TOOL)
+    q = np.array(d.home_rad)
+    _, R = m.pose(q)
+    np.testing.assert_allclose(R[:, 2], [0.0, 0.0, -1.0], atol=1e-9)
+    assert m.singularity(q) > 0.1
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_derived_numbers_match_the_model(name: str) -> None:
+    """effective_mass_home_kg (per sensor) and friction_at_tool_N, recomputed from the
+    controller's model (the checker's stability advice reads them)."""
+    from runtime.model import RobotModel
+    from runtime.plant import Plant, PlantConfig
+    from runtime.sensors import FINGER_TOOL, WRIST_TOOL
+
+    d = robots.get(name)
+    u = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    q = np.array(d.home_rad)
+    for sensor, tool in (("finger", FINGER_TOOL), ("wrist", WRIST_TOOL)):
+        m = RobotModel(d, tool)
+        m_eff = 1.0 / float(u @ np.linalg.solve(m.Lambda(q), u))
+        assert d.effective_mass_home_kg[sensor] == pytest.approx(m_eff, rel=1e-4)
+    m = RobotModel(d, FINGER_TOOL)
+    J, A, Lam = m.jacobian(q), m.mass_matrix(q), m.Lambda(q)
+    Jbar_T = Lam @ J @ np.linalg.inv(A)
+    tau_c = Plant(PlantConfig(robot=name)).model.dof_frictionloss[: d.n_joints]
+    if d.coulomb_Nm:
+        np.testing.assert_allclose(tau_c, d.coulomb_Nm)
+    band = float(np.abs(Jbar_T[2]) @ tau_c)
+    assert d.friction_at_tool_N == pytest.approx(band, rel=5e-3)
+
+
+def test_a_description_refuses_wrongly_sized_numbers() -> None:
+    with pytest.raises(RobotError, match="home_rad needs 6"):
+        RobotDescription(
+            name="x", title="x", source="x", model_file="x.xml", flange_frame="f",
+            joint_names=tuple("abcdef"), lower_rad=(0.0,) * 6, upper_rad=(1.0,) * 6,
+            velocity_limit_rad_s=(1.0,) * 6, torque_limit_Nm=(1.0,) * 6, home_rad=(0.5,) * 5,
+        )
