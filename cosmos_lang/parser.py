@@ -26,11 +26,7 @@ from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.errors import CosmosSyntaxError, Diagnostic, Span, error
 from cosmos_lang.units import UNITS
 
-STATEMENT_WORDS: tuple[str, ...] = (
-    "sensor", "rates", "gains", "frame", "limit", "speed", "move", "home", "contact",
-    "force", "torque", "free", "wait", "let", "repeat", "proc",
-)  # fmt: skip
-"""The words a statement can start with (for 'did you mean')."""
+STATEMENT_WORDS = S.STATEMENT_WORDS
 
 _SPACED_UNIT = re.compile(r"(?<![A-Za-z_0-9.])(\d+\.?\d*|\.\d+)\s+([A-Za-z][A-Za-z*/]*)(?=\s*$|\s)")
 """'2 in' (a number, a space, a unit): a common slip, reported as such."""

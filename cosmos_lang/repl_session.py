@@ -16,7 +16,7 @@ from typing import Any
 
 from cosmos_lang.compiler import Compiler, State
 from cosmos_lang.errors import LanguageError, render_all
-from cosmos_lang.repl import ArmState, Outcome, StatementResult
+from cosmos_lang.repl_backend import ArmState, Outcome, StatementResult
 from cosmos_lang.repl_input import SessionNames
 from cosmos_lang.session import Session, SessionOptions
 from cosmos_lang.session import StatementResult as SessionStatement

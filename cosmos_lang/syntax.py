@@ -10,6 +10,12 @@ from dataclasses import dataclass
 
 from cosmos_lang.errors import Span
 
+STATEMENT_WORDS: tuple[str, ...] = (
+    "sensor", "rates", "gains", "frame", "limit", "speed", "move", "home", "contact",
+    "force", "torque", "free", "wait", "let", "repeat", "proc",
+)  # fmt: skip
+"""The words a statement can start with (for 'did you mean'; no procedure takes one)."""
+
 # --- expressions --------------------------------------------------------------
 
 
