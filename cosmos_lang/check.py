@@ -93,12 +93,15 @@ class _StatementError(Exception):
     ``diagnostic`` None: the statement is skipped silently, because its error only
     follows from another statement that did not parse (no cascades)."""
 
-    def __init__(self, diagnostic: Diagnostic | None) -> None:
+    def __init__(self, diagnostic: Diagnostic | None, *, of_sensor: bool = False) -> None:
         self.diagnostic = diagnostic
+        self.of_sensor = of_sensor
+        """It is about the sensor's range: left out when the script's ``sensor`` failed."""
 
 
-def _fail(message: str, span: Span | None, hint: str | None = None) -> _StatementError:
-    return _StatementError(error(message, span, hint))
+def _fail(message: str, span: Span | None, hint: str | None = None, *,
+          of_sensor: bool = False) -> _StatementError:  # fmt: skip
+    return _StatementError(error(message, span, hint), of_sensor=of_sensor)
 
 
 @dataclass
@@ -184,9 +187,10 @@ class Checker:
         self._out: list[C.Node] = []
         self._count = 0
         self._diags: list[Diagnostic] = []
+        self._of_sensor: list[Diagnostic] = []
+        """Diagnostics about the sensor's range (dropped if the ``sensor`` line failed)."""
         self._frame = _Frame()
         self._unresolved: set[str] = set()
-        self._partial = False
         self._want: U.Dim | None = None
         """The dimension the expression being evaluated must have (for unit hints)."""
 
@@ -199,11 +203,13 @@ class Checker:
         self._out = []
         self._count = 0
         self._diags = []
+        self._of_sensor = []
         self._frame = _Frame()
         self._unresolved = set(script.unresolved)
-        self._partial = script.partial
         env = _Env(self._s.bindings)
         self._block(script.statements, env, _Frame())
+        if not self._sensor_failed:
+            self._diags += self._of_sensor
         diags = sorted(
             self._diags,
             key=lambda d: (not d.is_error, d.span.line if d.span else 0,
@@ -224,9 +230,13 @@ class Checker:
         """The sensor the range checks are against."""
         if self.sensor_override is not None:
             return self.sensor_override
-        if self._partial and "sensor" in self._unresolved:
-            return Sensor.WRIST  # a `sensor` line failed: the wider range, no cascade
         return self._s.setup.sensor
+
+    @property
+    def _sensor_failed(self) -> bool:
+        """The script's ``sensor`` statement failed (to parse or to check): its range
+        checks are left out (they would only follow from that error)."""
+        return self.sensor_override is None and "sensor" in self._unresolved
 
     # --- statements -----------------------------------------------------------------
 
@@ -244,7 +254,7 @@ class Checker:
                 if frame.calls and d.hint is None:
                     name, line = frame.calls[-1]
                     d = replace(d, hint=f"in the call to '{name}' at line {line}")
-                self._diags.append(d)
+                (self._of_sensor if f.of_sensor else self._diags).append(d)
         return ok
 
     def _stmt(self, st: S.Stmt, env: _Env, frame: _Frame) -> None:
@@ -384,6 +394,7 @@ class Checker:
                 f"a force of {U.fmt(abs(f_N), 'lb')} is beyond the {sensor.value} sensor's "
                 f"range of {U.fmt(rng, 'lb')}",
                 span, f"choose {other} with {self._how_wrist}" if other else None,
+                of_sensor=True,
             )  # fmt: skip
         lim = s.limits.force_N
         if lim is not None and abs(f_N) > lim * (1 + 1e-12):
@@ -403,7 +414,7 @@ class Checker:
                 f"a torque of {U.fmt(abs(tau_Nm), 'oz*in')} is beyond the {sensor.value} "
                 f"sensor's torque range of {U.fmt(rng, 'oz*in')}",
                 span, f"choose {other}, range {wrist}, with {self._how_wrist}"
-                if other else None,
+                if other else None, of_sensor=True,
             )  # fmt: skip
 
     def _check_joints(self, st: S.MoveJointsStmt, q_rad: tuple[float, ...]) -> None:
@@ -490,6 +501,13 @@ class Checker:
             )  # fmt: skip
 
     def _SensorStmt(self, st: S.SensorStmt, env: _Env, frame: _Frame) -> None:
+        try:
+            self._sensor_stmt(st)
+        except _StatementError:
+            self._unresolved.add("sensor")  # which sensor is meant is unknown
+            raise
+
+    def _sensor_stmt(self, st: S.SensorStmt) -> None:
         names = [s.value for s in Sensor]
         if st.sensor not in names:
             raise _fail(f"unknown sensor '{st.sensor}' (choose {' or '.join(names)})",
@@ -605,7 +623,7 @@ class Checker:
             f = self._positive(st.value, U.FORCE, env, "the force limit")
             rng = SENSOR_RANGE_N[self._sensor]
             if f > rng:
-                self._diags.append(warning(
+                self._of_sensor.append(warning(
                     f"the force limit {U.fmt(f, 'lb')} is above the "
                     f"{self._sensor.value} sensor's range {U.fmt(rng, 'lb')}",
                     st.value.span))  # fmt: skip

@@ -515,6 +515,24 @@ def _block_end(lines: list[str], line: int, col: int) -> tuple[int, int]:
     return len(lines), len(lines[-1]) + 1
 
 
+def _dedent_end(lines: list[str], line: int) -> int:
+    """The last line of the block whose head is at ``line`` when its '}' is missing:
+    the last line with code before the next one indented no deeper than the head."""
+    def indent(raw: str) -> int:
+        return len(raw.expandtabs(4)) - len(raw.expandtabs(4).lstrip())
+
+    head = indent(lines[line - 1])
+    last = line
+    for n in range(line + 1, len(lines) + 1):
+        code = _code(lines[n - 1])
+        if not code.strip():
+            continue
+        if indent(code) <= head:
+            break
+        last = n
+    return last
+
+
 def _next_brace(lines: list[str], line: int, col: int) -> tuple[int, int] | None:
     """The '{' at or after (line, col) if it is the next thing in the text."""
     for n in range(line, len(lines) + 1):
@@ -589,18 +607,24 @@ def _recover(text: str, src: _Source, first: UnexpectedInput
         diags.append(error("'}' closes no block", src.span(line, col),
                            "remove it, or open the block with '{' after 'repeat N' or a "
                            "'proc' head"))  # fmt: skip
-    if unclosed:
-        line, col = unclosed[0]
-        end = src.last_line()
+    for line, col in unclosed:
+        end = _dedent_end(src.lines, line)
         diags.append(error(
-            f"the block opened at line {line} is not closed: expected '}}' before the end "
-            f"of the script", src.span(end, len(src.line_text(end).rstrip()) + 1),
-            f"the '{{' at line {line}, column {col}",
+            "this block is not closed: expected '}'", src.span(line, col),
+            f"write '}}' after line {end}: the block is taken to end there (the next line "
+            f"is indented no deeper than its head)",
         ))  # fmt: skip
     stray2, unclosed2 = _braces(lines)
     for line, col in stray2:
         _blank(lines, line, col, line, col + 1)
-    cleaned = "\n".join(lines) + "\n}" * len(unclosed2)
+    # an unclosed block ends where the indentation says (not at the end of the script:
+    # the statements after it would become its body, and report errors of their own)
+    for line, _ in reversed(unclosed2):
+        end = _dedent_end(lines, line)
+        raw = lines[end - 1]
+        k = _code(raw).rstrip().__len__()
+        lines[end - 1] = raw[:k] + " }" + raw[k:]
+    cleaned = "\n".join(lines)
     if not diags:
         diags.append(_diagnostic(first, src))
     diags = sorted(set(diags), key=_position)

@@ -79,3 +79,20 @@ def test_compile_failure_changes_nothing() -> None:
     with pytest.raises(CompileError):
         c.compile("let b = 2in\nforce z 1kg\n")
     assert c.state == before and "b" not in c.state.bindings
+
+
+@pytest.mark.parametrize("text", [
+    "sensor fingr\ncontact z\nforce z -10lb for 1s\n",
+    "move x 1in\nsensor wrist\nlimit force 30lb\ncontact z\nforce z -10lb for 1s\n",
+    "sensor wrist x\ncontact z\nforce z -10lb for 1s\n",  # a sensor line that does not parse
+])  # fmt: skip
+def test_a_failed_sensor_statement_is_the_only_error(text: str) -> None:
+    """Issue 9.9: after a `sensor` statement that fails (unknown name, after motion, or
+    a syntax error), no range check or warning against the default sensor."""
+    from cosmos_lang.errors import LanguageError
+
+    with pytest.raises(LanguageError) as info:
+        Compiler("t.cos").compile(text)
+    diags = info.value.diagnostics
+    assert len(diags) == 1 and diags[0].span is not None and diags[0].span.line in (1, 2), diags
+    assert diags[0].span.line == 2 or not text.startswith("move")

@@ -146,3 +146,19 @@ def test_lean_positions_match_larks_own() -> None:
         assert spans(P._lark().parse(text, start="script")) == spans(
             ref.parse(text, start="script")
         )
+
+
+def test_unclosed_proc_is_reported_once_at_its_head() -> None:
+    """Issue 9.8: the statements after an unclosed block are not its body (no spurious
+    'calls itself' or 'defined at the top level'); the missing '}' is reported once,
+    at the block's head."""
+    from cosmos_lang.compiler import Compiler
+    from cosmos_lang.errors import LanguageError
+
+    text = ("proc press(f) {\n  force z f for 1s\n\npress(-2oz)\n"
+            "proc other() {\n  wait 1s\n}\nother()\n")  # fmt: skip
+    with pytest.raises(LanguageError) as info:
+        Compiler("t.cos").compile(text)
+    diags = info.value.diagnostics
+    assert [(d.span.line, d.span.column) for d in diags if d.span] == [(1, 15)], diags
+    assert "not closed" in diags[0].message and "after line 2" in (diags[0].hint or "")
