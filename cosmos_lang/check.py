@@ -25,6 +25,7 @@ from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symb
 from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.errors import Diagnostic, Span, error, warning
 from runtime import robots
+from runtime.decoder import DecoderSettings
 from runtime.instructions import (
     Gains,
     Kind,
@@ -41,6 +42,7 @@ from runtime.rates import (
     servo_rate_choices,
 )
 from runtime.sensors import sensor_spec  # pure data (no simulator): light to import
+from runtime.trajectory import TrapezoidProfile
 
 # --- documented defaults (docs/language.md) ----------------------------------------
 DEFAULT_APPROACH_M_S = -2.0 * U.IN_M
@@ -152,7 +154,8 @@ class _Env:
 class _Frame:
     """Where the checker is: inside which calls (for recursion and error hints)."""
 
-    calls: tuple[tuple[str, int], ...] = ()
+    calls: tuple[tuple[str, Span], ...] = ()
+    """(name, the call's span) from the outermost call in."""
     in_block: bool = False
     site: Span | None = None
     """The outermost call in the script (what an instruction's Source points at)."""
@@ -251,9 +254,11 @@ class Checker:
                 d = f.diagnostic
                 if d is None:
                     continue
-                if frame.calls and d.hint is None:
-                    name, line = frame.calls[-1]
-                    d = replace(d, hint=f"in the call to '{name}' at line {line}")
+                if frame.calls:  # where the bad value came from, beside any other hint
+                    where = ", from ".join(
+                        f"the call to '{name}' at line {sp.line}, column {sp.column}"
+                        for name, sp in reversed(frame.calls))
+                    d = replace(d, hint=f"{d.hint}; in {where}" if d.hint else f"in {where}")
                 (self._of_sensor if f.of_sensor else self._diags).append(d)
         return ok
 
@@ -352,7 +357,7 @@ class Checker:
                           file=span.file)  # fmt: skip
         # calls[k] = (name, line of that call); the body line of proc k is where call k+1
         # sits, or the statement itself for the innermost proc
-        inner_lines = [line for _, line in frame.calls[1:]] + [span.line]
+        inner_lines = [sp.line for _, sp in frame.calls[1:]] + [span.line]
         hops = zip(frame.calls, inner_lines, strict=True)
         via = " → ".join(f"proc {name}, line {line}" for (name, _), line in hops)
         via += f": {_statement_text(span)}"
@@ -383,6 +388,34 @@ class Checker:
                 f"speed {U.fmt(abs(v_m_s), 'in/s')} is over the limit of {U.fmt(lim, 'in/s')}",
                 span, "raise it with 'limit speed ...' or move slower",
             )  # fmt: skip
+
+    def _check_timed_move(self, d_m: float, t_s: float, pace: S.Pace | None) -> None:
+        """A straight move of ``d_m`` given ``in t_s``: the peak of the decoder's profile
+        (trapezoidal at its acceleration limit) within ``limit speed``."""
+        lim = self._s.limits.speed_m_s
+        if lim is None or pace is None:
+            return
+        accel = DecoderSettings().accel_m_s2
+        peak = TrapezoidProfile.plan(d_m, 1e9, accel, t_s).v_peak
+        if peak > lim * (1 + 1e-9):
+            t_min = math.ceil(TrapezoidProfile.plan(d_m, lim, accel).duration_s * 100) / 100
+            raise _fail(
+                f"moving {U.fmt(d_m, 'in')} in {t_s:g} s peaks at {U.fmt(peak, 'in/s')}, over "
+                f"the speed limit of {U.fmt(lim, 'in/s')}",
+                pace.span, f"within the limit the move takes {t_min:g} s or more: write "
+                f"'in {t_min:g}s' or raise the limit",
+            )  # fmt: skip
+
+    def _check_preload(self, threshold_N: float, what: str, span: Span) -> None:
+        """A contact's force (its detection threshold or its preload) within ``limit force``:
+        else the run faults on touching."""
+        lim = self._s.limits.force_N
+        if lim is not None and threshold_N > lim * (1 + 1e-12):
+            raise _fail(
+                f"{what} of {U.fmt(threshold_N, 'N')} is over the force limit of "
+                f"{U.fmt(lim, 'N')}: the run would fault on touching",
+                span, f"raise 'limit force' to {threshold_N:g}N or more",
+            )
 
     def _check_force(self, f_N: float, span: Span) -> None:
         s = self._s
@@ -469,6 +502,7 @@ class Checker:
                         "'until contact' needs a direction: use it on a move or a force",
                         c.span, "e.g. move z -1in until contact",
                     )  # fmt: skip
+                self._check_preload(CONTACT_THRESHOLD_N, "the contact threshold", c.span)
                 contact = True
             else:
                 conds.append(self._condition(c, env))
@@ -480,12 +514,13 @@ class Checker:
 
     def _condition(self, c: S.CondCompare, env: _Env) -> C.Cond:
         rot = c.axis in ROTATION
+        at = c.axis_span or c.span
         if c.quantity == "force" and rot:
-            raise _fail("a force acts along x, y or z; use 'torque' for rx, ry, rz", c.span)
+            raise _fail("a force acts along x, y or z; use 'torque' for rx, ry, rz", at)
         if c.quantity == "torque" and not rot:
-            raise _fail("a torque acts about rx, ry or rz; use 'force' for x, y, z", c.span)
+            raise _fail("a torque acts about rx, ry or rz; use 'force' for x, y, z", at)
         if c.quantity == "position" and rot:
-            raise _fail("'until position' takes x, y or z", c.span)
+            raise _fail("'until position' takes x, y or z", at)
         dim = {"force": U.FORCE, "torque": U.TORQUE, "position": U.LENGTH}[c.quantity]
         v = self._need(c.value, dim, env)
         return C.Cond(c.quantity, AXIS_INDEX[c.axis], c.op, v)
@@ -610,7 +645,7 @@ class Checker:
             R = np.eye(3)
             for r in st.rotations:
                 if r.axis not in TRANSLATION:
-                    raise _fail(f"rotate about x, y or z, got '{r.axis}'", r.span,
+                    raise _fail(f"rotate about x, y or z, got '{r.axis}'", r.axis_span or r.span,
                                 f"did you mean '{r.axis[1]}'?")  # fmt: skip
                 angle = self._need(r.angle, U.ANGLE, env, "the rotation")
                 R = R @ _axis_rotation(r.axis, angle)  # intrinsic: each about the new axes
@@ -651,6 +686,8 @@ class Checker:
         rot = i >= 3
         d = self._need(st.distance, U.ANGLE if rot else U.LENGTH, env, "the distance")
         speed, duration = self._pace(st.pace, env, rotation=rot)
+        if duration is not None and not rot and d != 0:
+            self._check_timed_move(abs(d), duration, st.pace)
         # 'until contact' on a move ends on contact or when the move completes: no
         # timeout races a slow move
         end = self._ending(st.ending, env, directed=d != 0 and not rot, timeout=None)
@@ -723,6 +760,7 @@ class Checker:
             t_damp = DAMPING_TIME_S
             if st.damping_time is not None:
                 t_damp = self._positive(st.damping_time, U.TIME, env, "the damping time")
+        self._check_preload(PRELOAD_N, "the contact's preload", st.span)
         ctx = self._ctx(st.span, 2 if st.damping else 1)
         self._s.contact[i] = math.copysign(1.0, v)
         self._out.append(C.MakeContact(ctx, i, v, travel, t_damp, PRELOAD_N))
@@ -874,7 +912,7 @@ class Checker:
         while global_env.parent is not None:
             global_env = global_env.parent
         local = _Env(values, global_env)
-        inner = _Frame(calls=(*frame.calls, (st.name, st.span.line)), in_block=True,
+        inner = _Frame(calls=(*frame.calls, (st.name, st.span)), in_block=True,
                        site=frame.site or st.span)  # fmt: skip
         self._block(proc.body, local, inner)
 

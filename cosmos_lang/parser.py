@@ -703,7 +703,8 @@ class _Builder:
         if t.data == "cond_settled":
             return S.CondSettled(span)
         axis, op, value = t.children
-        return S.CondCompare(str(t.data)[5:], str(axis), str(op), self.expr(value), span)
+        return S.CondCompare(str(t.data)[5:], str(axis), str(op), self.expr(value), span,
+                             self.src.tok(axis))  # fmt: skip
 
     def ending(self, t: Tree | None) -> S.Ending | None:
         if t is None:
@@ -741,7 +742,8 @@ class _Builder:
             matrix = None
             if spec.data == "frame_rotations":
                 rotations = tuple(
-                    S.Rotation(str(r.children[0]), self.expr(r.children[1]), src.node(r))
+                    S.Rotation(str(r.children[0]), self.expr(r.children[1]), src.node(r),
+                               src.tok(r.children[0]))
                     for r in spec.children
                 )
             elif spec.data == "frame_matrix":

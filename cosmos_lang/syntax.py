@@ -103,6 +103,7 @@ class CondCompare:
     op: str
     value: Expr
     span: Span
+    axis_span: Span | None = None
 
 
 Cond = CondContact | CondSettled | CondCompare
@@ -129,6 +130,7 @@ class Rotation:
     axis: str
     angle: Expr
     span: Span
+    axis_span: Span | None = None
 
 
 # --- statements -----------------------------------------------------------------

@@ -96,3 +96,64 @@ def test_a_failed_sensor_statement_is_the_only_error(text: str) -> None:
     diags = info.value.diagnostics
     assert len(diags) == 1 and diags[0].span is not None and diags[0].span.line in (1, 2), diags
     assert diags[0].span.line == 2 or not text.startswith("move")
+
+
+def _errors(text: str) -> list:
+    from cosmos_lang.errors import LanguageError
+
+    try:
+        Compiler("t.cos").compile(text)
+    except LanguageError as e:
+        return [d for d in e.diagnostics if d.is_error]
+    return []
+
+
+def test_a_timed_move_is_checked_against_the_speed_limit() -> None:
+    """Issue 9.10: 1 in in 0.1 s under a 1 in/s limit peaks far over it (the run then
+    quietly took 1.06 s); the profile's peak speed is checked, at the pace."""
+    (d,) = _errors("limit speed 1in/s\nmove x 1in in 0.1s\n")
+    assert "over the speed limit" in d.message and (d.span.line, d.span.column) == (2, 12)
+    assert "in 1.06s" in (d.hint or "")
+    assert _errors("limit speed 1in/s\nmove x 1in in 1.06s\n") == []
+    assert _errors("limit speed 1in/s\nmove rz 90deg in 0.1s\n") == []  # no angular limit
+
+
+def test_a_bad_argument_names_the_call() -> None:
+    """Issue 9.11: an out-of-range force passed into a procedure names the call too
+    (line and column), beside the sensor hint."""
+    text = "proc press(f) {\n  force z f for 1s\n}\ncontact z\nwait 1s; press(-7lb)\n"
+    (d,) = _errors(text)
+    assert d.span.line == 2 and "finger sensor's range" in d.message
+    assert "the call to 'press' at line 5, column 10" in (d.hint or "")
+    assert "wrist" in (d.hint or "")
+
+
+def test_nested_calls_are_named_innermost_first() -> None:
+    text = ("proc inner(f) {\n  force z f for 1s\n}\nproc outer(f) {\n  inner(f)\n}\n"
+            "contact z\nouter(-7lb)\n")  # fmt: skip
+    (d,) = _errors(text)
+    assert ("in the call to 'inner' at line 5, column 3, from the call to 'outer' at "
+            "line 8, column 1") in (d.hint or "")
+
+
+def test_a_force_limit_below_the_preload_is_an_error() -> None:
+    """Issue 9.12: a `limit force` below the contact's 1 N preload faults at run time;
+    the check catches it at the contact."""
+    (d,) = _errors("limit force 0.5N\ncontact z\n")
+    assert "preload" in d.message and d.span.line == 2
+    (d,) = _errors("limit force 0.3N\nmove z -1in until contact\n")
+    assert "contact threshold" in d.message
+    assert _errors("limit force 1N\ncontact z\n") == []
+
+
+@pytest.mark.parametrize("text, column", [
+    ("frame force rotate rz 45deg\n", 20),
+    ("wait until force rx < 1N\n", 18),
+    ("wait until torque x < 1N*m\n", 19),
+    ("wait until position rz < 1in\n", 21),
+])  # fmt: skip
+def test_a_rotation_axis_where_a_translation_is_due_points_at_the_axis(
+        text: str, column: int) -> None:  # fmt: skip
+    """Issue 9.13: the caret is under the axis, not the whole phrase."""
+    (d,) = _errors(text)
+    assert (d.span.column, d.span.end_column - d.span.column) == (column, len(text.split()[3]))
