@@ -703,6 +703,7 @@ class _Builder:
         if t.data == "cond_settled":
             return S.CondSettled(span)
         axis, op, value = t.children
+        assert isinstance(axis, Token)
         return S.CondCompare(str(t.data)[5:], str(axis), str(op), self.expr(value), span,
                              self.src.tok(axis))  # fmt: skip
 
