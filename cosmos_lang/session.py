@@ -65,6 +65,8 @@ class SessionOptions:
     noise_N: float | None = None
     max_time_s: float | None = None
     """Cap on the simulated time of one ``execute`` (a fault ``timeout`` past it)."""
+    inject: tuple[Any, ...] = ()
+    """Injected sensor and actuator faults (``runtime.faults.Injection``; ``--inject``)."""
 
 
 @dataclass(frozen=True)
@@ -222,6 +224,8 @@ class Session:
             "plant": PlantConfig(**plant_kw),
             "latency_periods": o.latency_periods,
         }
+        if o.inject:
+            sim_kw["inject"] = tuple(o.inject)
         if es.servo_rate_hz is not None:
             sim_kw["servo_rate_hz"] = es.servo_rate_hz
         if es.dynamics_rate_hz is not None:
@@ -342,6 +346,7 @@ class Session:
                 run_kw["max_time_s"] = self.options.max_time_s
             result = sim.run(driver, **run_kw)
             fault = _fault_of(result)
+            notes.extend(getattr(result, "warnings", ()))
             if getattr(result, "status", "") == "time_limit":
                 notes.append(f"stopped after {self.options.max_time_s:g} s of simulated time "
                              "(the time limit): the rest of the program did not run")

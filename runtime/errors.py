@@ -23,16 +23,35 @@ class Fault(CosmosError):  # noqa: N818 -- a fault is what the paper and users c
     ``contact_lost``, ``joint_limit``, ``singularity``, ``saturation``,
     ``diverged``, ``timeout``, ``not_reached``, ``interrupted``); ``message`` says what happened in
     words; ``source`` is the script line that was running; ``t_s`` the simulated
-    time at which it was detected.
+    time at which it was detected. ``cause`` is the statement that caused it when
+    that is not the running one: a fault during or just after an impact names the
+    statement whose motion made the contact (``SimConfig.impact_cause_window_s``).
     """
 
     kind: str
     message: str
     source: Source | None = None
     t_s: float | None = None
+    cause: Source | None = None
+    """The statement that caused the fault (the contact whose impact it followed), or
+    None when the running statement is its own cause."""
+
+    @property
+    def cause_differs(self) -> bool:
+        """A cause that is not the running line (what the message then names too)."""
+        c, s = self.cause, self.source
+        return c is not None and c.line > 0 and (s is None or (c.line, c.column, c.file) != (
+            s.line, s.column, s.file))
 
     def __str__(self) -> str:
         where = f"{self.source}: " if self.source is not None and self.source.line > 0 else ""
         when = f" (t = {self.t_s:.3f} s)" if self.t_s is not None else ""
         line = f"\n    {self.source.text.strip()}" if self.source and self.source.text else ""
-        return f"{where}fault: {self.message}{when}{line}"
+        cause = ""
+        if self.cause_differs:
+            c = self.cause
+            assert c is not None
+            cause = f"\n{c}: caused by the impact of the contact made here"
+            if c.text:
+                cause += f"\n    {c.text.strip()}"
+        return f"{where}fault: {self.message}{when}{line}{cause}"

@@ -31,6 +31,7 @@ from typing import Any, Literal, Protocol
 import numpy as np
 
 from runtime.errors import CosmosError, Fault
+from runtime.faults import Injection, Injector
 from runtime.gains import ResolvedGains, default_gains
 from runtime.instructions import Gains, Limits, Phase, Source, Spec
 from runtime.rates import (
@@ -59,6 +60,46 @@ def _within(x: float, lo: float, hi: float) -> bool:
 
 class SimConfigError(CosmosError):
     """Rates or settings the simulation cannot run with."""
+
+
+@dataclass(frozen=True)
+class Watchdogs:
+    """Margins of the loop's watchdogs (docs/run.md says what each can detect).
+
+    Reading: from one tick to the next a contact reading cannot change by more than
+    ``k_factor`` · max(k_sensor, k_env) · |ẋ| · T (the tool's recent speed) plus
+    ``quant_counts`` resolutions, ``ma_factor`` · m_past · |Δẋ|/T (the wrist payload's
+    m·a) and ``noise_sigmas`` σ of the sensor noise (and at least ``min_jump_N`` and
+    ``range_fraction`` of the range); a reading past that bound is rejected (the last
+    good one is held) and a warning given; more than ``max_rejected`` in a row end in
+    a fault. The first two readings of a run are taken as they come.
+
+    Frozen: in contact (|F| over the contact threshold, below the range), a reading
+    that does not change by a single bit while the tool moves ``freeze_counts``
+    resolutions' worth (k_eff · displacement along the reading's largest axis, the
+    surface normal) since it last changed.
+
+    Torque: at the dynamics rate, over ``torque_window_s``, the torque the joint
+    received (A q̈ + g + Jᵀ F_s, the model's) against the mean commanded one; a
+    difference over the joint's friction (Coulomb + viscous · |q̇|) plus
+    ``torque_margin_Nm`` and ``torque_rel`` · |τ| on ``torque_windows`` windows in a
+    row is a joint that does not follow its torque.
+    """
+
+    k_factor: float = 3.0
+    quant_counts: float = 4.0
+    ma_factor: float = 4.0
+    noise_sigmas: float = 10.0
+    min_jump_N: float = 1.0
+    range_fraction: float = 0.025
+    """Jumps below max(``min_jump_N``, this fraction of the sensor's range, the
+    quantisation and noise margins) are never questioned (the wrist payload rings)."""
+    max_rejected: int = 2
+    freeze_counts: float = 20.0
+    torque_window_s: float = 0.02
+    torque_margin_Nm: float = 5.0
+    torque_rel: float = 0.3
+    torque_windows: int = 3
 
 
 def _default_plant_config() -> Any:
@@ -102,6 +143,15 @@ class SimConfig:
     safe_stop_settle_s: float = 0.3
     back_off_m: float = 0.002
     contact_N: float = 0.5
+    impact_cause_window_s: float = 0.1
+    """A fault within this long of a contact's onset (the sensed force rising past the
+    contact threshold) names the statement that made the contact as its cause."""
+    inject: tuple[Injection, ...] = ()
+    """Injected sensor and actuator faults (``runtime.faults``)."""
+    watchdogs: bool = True
+    """The sensor and actuator watchdogs (frozen or implausible readings, a joint that
+    does not follow its torque); see ``Watchdogs``."""
+    watch: Watchdogs = field(default_factory=Watchdogs)
 
     def __post_init__(self) -> None:
         if self.dynamics_rate_hz is None:  # the documented rule (runtime.rates)
@@ -120,6 +170,8 @@ class RunResult:
     fault: Fault | None = None
     trace_start: int = 0
     """Index of this run's first row in ``Simulation.trace``."""
+    warnings: tuple[str, ...] = ()
+    """What the watchdogs handled without stopping (a lone rejected reading)."""
 
     @property
     def ok(self) -> bool:
@@ -310,7 +362,68 @@ class Simulation:
         self._in_safe_stop = False
         self._max_speed = float(cfg.max_joint_speed_rad_s)
         self._max_speed_sq = self._max_speed**2
+        self._init_watchdogs()
         self.reset()
+
+    def _init_watchdogs(self) -> None:
+        """The injector, the contact-onset record (a fault's cause) and the watchdogs'
+        constants (see ``Watchdogs``)."""
+        from runtime.decoder import DecoderSettings
+
+        cfg, w, plant = self.config, self.config.watch, self.plant
+        T = self.servo_period_s
+        inj = Injector(cfg.inject, T, self.n_joints) if cfg.inject else None
+        self._injector = inj
+        self._inj_sensor = inj is not None and inj.has_sensor
+        self._inj_torque = inj is not None and inj.has_torque
+        sensor = plant.sensor
+        m_past = float(sensor.mass_past_kg)
+        # Contact onset: above the decoder's floor (the wrist payload's m·a is no contact).
+        self._touch_N = DecoderSettings().contact_threshold_N(cfg.contact_N, m_past)
+        self._touching = False
+        self._onset_k = 0
+        self._onset_src: Source | None = None
+        self._cause_ticks = round(cfg.impact_cause_window_s / T)
+        self.warnings: list[str] = []
+        self.watch_peak = {"reading": 0.0, "torque": 0.0}
+        """The largest ratio of each watchdog's measure to its bound so far (1 trips it):
+        the margin left, for benches and tests."""
+        self._watch_on = bool(cfg.watchdogs)
+        self._watching = self._watch_on
+        # reading: the per-tick bound's constants
+        k_s = float(sensor.k_sensor_N_m)
+        k_e = float(getattr(cfg.plant, "k_env_N_m", k_s))
+        noise = float(getattr(cfg.plant, "noise_N", 0.0) or 0.0)
+        self._jump_kT = w.k_factor * max(k_s, k_e) * T
+        self._jump_ma = w.ma_factor * m_past / T
+        self._jump_floor = max(w.min_jump_N, w.range_fraction * self._sensor_range_N,
+                               w.quant_counts * self._sensor_res_N
+                               + w.noise_sigmas * noise * math.sqrt(2.0))
+        self._good = np.zeros(6)
+        self._good_l = [0.0] * 6
+        self._n_rejected = 0
+        self._v_prev = 0.0
+        self._xd_prev = [0.0] * 3
+        self._k_eff = float(plant.k_effective_N_m)
+        self._freeze_N = w.freeze_counts * self._sensor_res_N + w.noise_sigmas * noise
+        self._freeze_ref: list[float] | None = None
+        # torque: friction allowance per joint (the plant's own joint friction)
+        n = self.n_joints
+        pm = getattr(plant, "model", None)
+        fl = getattr(pm, "dof_frictionloss", None)
+        dm = getattr(pm, "dof_damping", None)
+        self._coulomb = np.array(fl[:n], dtype=float) if fl is not None else np.zeros(n)
+        self._viscous = np.array(dm[:n], dtype=float) if dm is not None else np.zeros(n)
+        self._tq_every = max(1, round(w.torque_window_s / T))
+        self._tau_sum = np.zeros(n)
+        self._F_sum = np.zeros(6)
+        self._tq_n = 0
+        self._qd0 = np.zeros(n)
+        self._tq_bad = np.zeros(n, dtype=int)
+
+    @property
+    def n_joints(self) -> int:
+        return int(np.asarray(self.plant.q).shape[0])
 
     # --- set-up -----------------------------------------------------------------
 
@@ -326,6 +439,9 @@ class Simulation:
         self.tick_count = 0
         self.trace.clear()
         self._primed = False
+        if self._injector is not None:
+            self._injector.reset()
+        self._restart_watch()
         self.servo.update_dynamics(np.asarray(self.plant.q))
         self.hold_here()
 
@@ -389,10 +505,17 @@ class Simulation:
         F_s = self.F_s
         F_s[:] = plant.sensed_force()
         k = self.tick_count
+        if self._inj_sensor:  # between the plant's reading and the servo
+            self._injector.sensor(k, F_s)  # type: ignore[union-attr]
+        watching = self._watching
+        if watching:
+            self._watch_sensor(F_s, driver)
         if k % self.dyn_every == 0:
             servo.update_dynamics(q)
             if not self._in_safe_stop:
                 self._slow_monitors(q)
+        if watching and self._tq_n >= self._tq_every:
+            self._watch_torque(qd, driver)
         if driver is not None and not driver.tick(self):
             return False  # the driver is done: this tick is not run
         tau = servo.tick(q, qd, F_s, self.setpoint)
@@ -411,6 +534,12 @@ class Simulation:
             self._sat_queue[k % (L + 1)] = servo.saturated
             applied = queue[(k + 1) % (L + 1)]  # written L ticks ago
             sat = bool(self._sat_queue[(k + 1) % (L + 1)])
+        if watching:
+            self._tau_sum += applied
+            self._F_sum += F_s
+            self._tq_n += 1
+        if self._inj_torque:  # between the servo's torque and the plant
+            applied = self._injector.torque(k, applied)  # type: ignore[union-attr]
         sat = plant.apply_torque(applied) or sat
         if self._trace_on:
             src = None if driver is None else driver.current_source
@@ -464,8 +593,16 @@ class Simulation:
             )
 
     def _fast_monitors(self, driver: Driver | None, qd: np.ndarray, sat: bool) -> None:
-        fx, fy, fz, _, _, _ = self.F_s.tolist()
+        fx, fy, fz, tx, ty, tz = self.F_s.tolist()
         f_mag = math.sqrt(fx * fx + fy * fy + fz * fz)
+        # The contact's onset: its statement is the cause of a fault soon after.
+        if f_mag > self._touch_N:
+            if not self._touching:
+                self._touching = True
+                self._onset_k = self.tick_count
+                self._onset_src = None if driver is None else driver.current_source
+        elif self._touching and f_mag < 0.5 * self._touch_N:
+            self._touching = False
         w2 = float(np.dot(qd, qd))  # |q̇|²; a NaN fails the comparison below
         if not (w2 <= self._max_speed_sq and f_mag < math.inf):
             if not (math.isfinite(w2) and math.isfinite(f_mag)):
@@ -479,12 +616,22 @@ class Simulation:
         lim = self.force_limit_N
         has = self._driver_has_limits and driver is not None
         cur = getattr(driver, "current_limits") if has else None  # noqa: B009
-        if isinstance(cur, Limits) and cur.force_N is not None:
+        if not isinstance(cur, Limits):
+            cur = None
+        elif cur.force_N is not None:
             lim = cur.force_N if lim is None else min(lim, cur.force_N)
         if lim is not None and f_mag > lim:
             raise self._fault(
                 "force_limit", f"sensed force {f_mag:.2f} N over the limit {lim:.2f} N", driver
             )
+        if cur is not None and cur.torque_Nm is not None:
+            t_mag = math.sqrt(tx * tx + ty * ty + tz * tz)
+            if t_mag > cur.torque_Nm:
+                raise self._fault(
+                    "torque_limit",
+                    f"sensed torque {t_mag:.3f} N·m over the limit {cur.torque_Nm:.3f} N·m",
+                    driver,
+                )
         if max(abs(fx), abs(fy), abs(fz)) >= self._sensor_range_N - self._sensor_res_N:
             self._sensor_sat_ticks += 1
             if self._sensor_sat_ticks > self._sensor_window:
@@ -508,6 +655,127 @@ class Simulation:
                 driver,
             )
 
+    # --- the watchdogs (see ``Watchdogs``; docs/run.md) -----------------------------
+
+    def _restart_watch(self) -> None:
+        """Start the watchdogs afresh from the present reading and state."""
+        self._good[:] = self.F_s
+        self._good_l = self.F_s.tolist()
+        self._n_rejected = 0
+        self._fresh = 2
+        self._freeze_ref = None
+        self._v_prev = 0.0
+        self._xd_prev = [0.0] * 3
+        self._tau_sum[:] = 0.0
+        self._F_sum[:] = 0.0
+        self._tq_n = 0
+        self._qd0[:] = self.plant.qd
+        self._tq_bad[:] = 0
+        self._touching = False
+        self._onset_src = None
+
+    def _watch_sensor(self, F_s: np.ndarray, driver: Driver | None) -> None:
+        """A reading no contact could produce is rejected (the last good one held, a
+        warning), several in a row are a fault; a reading frozen in contact is a fault."""
+        fx, fy, fz, _, _, _ = F = F_s.tolist()
+        gx, gy, gz = self._good_l[:3]
+        jump = max(abs(fx - gx), abs(fy - gy), abs(fz - gz))
+        vx, vy, vz, _, _, _ = self.servo.xdot.tolist()
+        v = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if self._fresh:
+            # The first two readings of a run are taken as they are: nothing to compare
+            # the first with, and the plant's reading right after a reset is not yet
+            # the physics' (the wrist reads a stray 1.9 N on x at t = 0).
+            self._fresh -= 1
+            jump = 0.0
+        if jump > self._jump_floor:
+            # ẋ now (the servo's estimate is a tick old: a force step moves the tool
+            # within the tick), and the last two estimates.
+            qd = self.plant.qd
+            wx, wy, wz = (self.servo.coef.J[:3] @ qd).tolist()
+            px, py, pz = self._xd_prev
+            dv = max(math.sqrt((wx - vx) ** 2 + (wy - vy) ** 2 + (wz - vz) ** 2),
+                     math.sqrt((vx - px) ** 2 + (vy - py) ** 2 + (vz - pz) ** 2))
+            v_max = max(v, self._v_prev, math.sqrt(wx * wx + wy * wy + wz * wz))
+            n = self._n_rejected + 1  # ticks since the last good reading
+            bound = n * (self._jump_kT * v_max + self._jump_ma * dv) + self._jump_floor
+            if jump > self.watch_peak["reading"] * bound:
+                self.watch_peak["reading"] = jump / bound
+            if jump > bound:
+                self._n_rejected = n
+                if n > self.config.watch.max_rejected:
+                    raise self._fault(
+                        "sensor_fault",
+                        f"the force sensor's reading jumped {jump:.2f} N in {n} ticks, more "
+                        f"than any contact allows ({bound:.2f} N at "
+                        f"{v_max * 1e3:.0f} mm/s): a faulty sensor", driver)
+                if n == 1:
+                    where = "" if driver is None or driver.current_source is None else \
+                        f"{driver.current_source}: "
+                    self.warnings.append(
+                        f"{where}warning: a force reading {jump:.2f} N off the last one at "
+                        f"t = {self.t_s:.3f} s was rejected (no contact changes that fast; "
+                        "the last good reading was used)")
+                F_s[:] = self._good
+                self._v_prev, self._xd_prev = v, [vx, vy, vz]
+                return
+        self._n_rejected = 0
+        self._v_prev, self._xd_prev = v, [vx, vy, vz]
+        if jump == 0.0 and fx == gx and fy == gy and fz == gz:
+            f = math.sqrt(fx * fx + fy * fy + fz * fz)
+            rng = self._sensor_range_N - self._sensor_res_N
+            if f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < rng:
+                # Along the reading's largest axis (the surface's normal; friction is
+                # smaller): a tool sliding along the surface may read a constant force.
+                ax = 0 if abs(fx) >= max(abs(fy), abs(fz)) else (1 if abs(fy) >= abs(fz) else 2)
+                ref = self._freeze_ref
+                if ref is None:
+                    self._freeze_ref = self.servo.x.tolist()
+                else:
+                    d = float(self.servo.x[ax]) - ref[ax]
+                    if abs(d) * self._k_eff > self._freeze_N:
+                        raise self._fault(
+                            "sensor_fault",
+                            f"the force sensor's reading stays at {f:.2f} N while the tool "
+                            f"moved {abs(d) * 1e3:.2f} mm along it (a contact's force would "
+                            "change): a frozen or offset sensor", driver)
+            else:
+                self._freeze_ref = None
+        else:
+            self._freeze_ref = None
+            self._good[:] = F_s
+            self._good_l = F
+
+    def _watch_torque(self, qd: np.ndarray, driver: Driver | None) -> None:
+        """Over the last window: the torque each joint received (the model's A q̈ + g
+        + Jᵀ F_s) against the mean torque commanded; a joint off by more than its
+        friction and the margins on several windows in a row does not follow its torque."""
+        w, coef = self.config.watch, self.servo.coef
+        n = self._tq_n
+        qdd = (qd - self._qd0) / (n * self.servo_period_s)
+        received = coef.A @ qdd + coef.g + coef.J_T @ (self._F_sum / n)
+        commanded = self._tau_sum / n
+        miss = np.abs(commanded - received)
+        allow = (self._coulomb + self._viscous * np.abs(qd) + w.torque_margin_Nm
+                 + w.torque_rel * np.abs(commanded))
+        bad = miss > allow
+        r = float(np.max(miss / allow))
+        if r > self.watch_peak["torque"]:
+            self.watch_peak["torque"] = r
+        self._tq_bad[:] = np.where(bad, self._tq_bad + 1, 0)
+        self._qd0[:] = qd
+        self._tau_sum[:] = 0.0
+        self._F_sum[:] = 0.0
+        self._tq_n = 0
+        if int(self._tq_bad.max()) >= w.torque_windows:
+            j = int(np.argmax(np.where(self._tq_bad >= w.torque_windows, miss - allow, -np.inf)))
+            raise self._fault(
+                "actuator_fault",
+                f"joint {j + 1} does not follow its torque: commanded {commanded[j]:.1f} N·m, "
+                f"received {received[j]:.1f} N·m over the last "
+                f"{w.torque_windows * w.torque_window_s * 1e3:.0f} ms (motor or drive lost)",
+                driver)
+
     def run(
         self,
         driver: Driver,
@@ -525,6 +793,8 @@ class Simulation:
         self._driver_has_limits = hasattr(driver, "current_limits")
         self._sat_ticks = self._sensor_sat_ticks = 0
         self._sat_ring[:] = [False] * self._sat_window
+        self.warnings = []
+        self._restart_watch()
         end_tick = (
             None if max_time_s is None else start_tick + round(max_time_s / self.servo_period_s)
         )
@@ -543,14 +813,25 @@ class Simulation:
         except Fault as f:
             if f.t_s is None:
                 f.t_s = self.t_s
+            if f.cause is None:
+                f.cause = self.impact_cause()
             self.safe_stop(f)
-            return RunResult("fault", self.t_s, self.tick_count - start_tick, f, trace_start)
+            return RunResult("fault", self.t_s, self.tick_count - start_tick, f, trace_start,
+                             tuple(self.warnings))
         except KeyboardInterrupt:
             stop = Fault("interrupted", "interrupted by the user", driver.current_source, self.t_s)
             self.safe_stop(stop)
             n = self.tick_count - start_tick
-            return RunResult("interrupted", self.t_s, n, stop, trace_start)
-        return RunResult(status, self.t_s, self.tick_count - start_tick, None, trace_start)
+            return RunResult("interrupted", self.t_s, n, stop, trace_start, tuple(self.warnings))
+        return RunResult(status, self.t_s, self.tick_count - start_tick, None, trace_start,
+                         tuple(self.warnings))
+
+    def impact_cause(self) -> Source | None:
+        """The statement that made the current contact, if it began within
+        ``SimConfig.impact_cause_window_s`` (a fault now is the impact's doing)."""
+        if self._onset_src is None or self.tick_count - self._onset_k > self._cause_ticks:
+            return None
+        return self._onset_src
 
     _driver_source: Source | None = None
 
@@ -565,6 +846,7 @@ class Simulation:
         last finite (or home)."""
         cfg = self.config
         self._in_safe_stop = True
+        self._watching = False
         try:
             q = np.asarray(self.plant.q)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(self.plant.qd))):
@@ -586,6 +868,8 @@ class Simulation:
                 self._tick(None)
         finally:
             self._in_safe_stop = False
+            self._watching = self._watch_on
+            self._restart_watch()
 
 
 def wall_clock_rtf(

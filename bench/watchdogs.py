@@ -1,0 +1,104 @@
+"""The watchdogs (runtime/simulation.py): their margins on every example and their
+detection times on injected faults. Prints figures (never a timed test).
+
+    python3 bench/watchdogs.py              # both tables (about 2 minutes)
+    python3 bench/watchdogs.py --margins    # only: every example × sensor × rate
+    python3 bench/watchdogs.py --detect     # only: detection times
+
+Margins: for each example, sensor (finger, wrist) and servo rate (200/500/1000 Hz),
+the largest ratio of each watchdog's measure to its bound (1 trips it), and any
+warning or fault. Detection: each injected kind at a time in a contact phase of
+examples/figure5.cos, when it was injected, when a watchdog (or another monitor)
+stopped the run, and the delay.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from cosmos_lang.compiler import Compiler, read_script  # noqa: E402
+from cosmos_lang.session import Session, SessionOptions  # noqa: E402
+from runtime.faults import parse_injection  # noqa: E402
+from runtime.instructions import Sensor  # noqa: E402
+
+RATES = (200.0, 500.0, 1000.0)
+
+
+def run(path: Path, sensor: Sensor, rate: float, inject: tuple[str, ...] = ()) -> tuple:
+    c = Compiler(str(path), sensor=sensor)
+    c.compile(read_script(path))
+    prog = c.program()
+    s = Session(SessionOptions(sensor=sensor, servo_rate_hz=rate,
+                               inject=tuple(parse_injection(i) for i in inject)),
+                file=str(path))
+    s.compiler = c
+    res = s.execute(prog, handle_sigint=False)
+    return s, res
+
+
+def margins() -> int:
+    bad = 0
+    print(f"{'example':<16} {'sensor':<7} {'rate':>5}  {'reading':>7} {'torque':>7}  outcome")
+    for ex in sorted((ROOT / "examples").glob("*.cos")):
+        for sensor in (Sensor.FINGER, Sensor.WRIST):
+            for rate in RATES:
+                s, res = run(ex, sensor, rate)
+                pk = s.simulation.watch_peak
+                f = res.fault
+                watch = f is not None and f.kind in ("sensor_fault", "actuator_fault")
+                warn = [n for n in res.notes if "rejected" in n]
+                bad += int(watch or bool(warn))
+                out = "ok" if f is None else f"fault {f.kind}"
+                out += "  WATCHDOG" if watch else ""
+                out += f"  {len(warn)} warning(s)" if warn else ""
+                print(f"{ex.name:<16} {sensor.value:<7} {rate:>5.0f}  {pk['reading']:>7.2f} "
+                      f"{pk['torque']:>7.2f}  {out}")
+    print(f"watchdog trips or warnings on the examples: {bad}")
+    return bad
+
+
+DETECT = (
+    "sensor-freeze@0.6", "sensor-spike@0.6=20", "sensor-bias@0.6=3", "sensor-bias@0.6=0.5",
+    "torque-loss@0.6=2", "torque-loss@0.6=3", "torque-loss@0.6=1", "latency@0.6=3",
+)
+
+
+def detect() -> None:
+    ex = ROOT / "examples" / "figure5.cos"
+    print(f"\n{'injected':<22} {'sensor':<7} {'rate':>5} {'detected at':>11} {'delay ms':>8}  by")
+    for spec in DETECT:
+        for sensor, rate in ((Sensor.FINGER, 200.0), (Sensor.FINGER, 500.0),
+                             (Sensor.WRIST, 500.0)):
+            _, res = run(ex, sensor, rate, (spec,))
+            inj = parse_injection(spec)
+            f = res.fault
+            warn = [n for n in res.notes if "rejected" in n]
+            if f is not None:
+                at, by = f"{f.t_s:.3f}", f"{f.kind}: {f.message[:70]}"
+                delay = f"{(f.t_s - inj.t_s) * 1e3:.0f}"
+            elif warn:
+                at, delay, by = "", "", "warning: " + warn[0].split("warning: ")[1][:60]
+            else:
+                at, delay, by = "—", "—", "not detected (ran to the end)"
+            print(f"{spec:<22} {sensor.value:<7} {rate:>5.0f} {at:>11} {delay:>8}  {by}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--margins", action="store_true")
+    ap.add_argument("--detect", action="store_true")
+    a = ap.parse_args()
+    both = not (a.margins or a.detect)
+    if a.margins or both:
+        margins()
+    if a.detect or both:
+        detect()
+
+
+if __name__ == "__main__":
+    main()
