@@ -84,7 +84,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     sim.add_argument("--servo-rate", type=_rate, metavar="HZ",
                      help="servo (fast level) rate, Hz (default: the script's, else 500)")
     sim.add_argument("--dynamics-rate", type=_rate, metavar="HZ",
-                     help="dynamics (slow level) rate, Hz (default: the script's, else 100)")
+                     help="dynamics (slow level) rate, Hz (default: the script's, else "
+                          "following the servo rate: 100 for 200/500/1000)")
     sim.add_argument("--sensor", choices=[s.value for s in Sensor],
                      help="force sensor (default: the script's, else finger)")
     sim.add_argument("--friction", choices=["on", "off"], default="on",
@@ -103,6 +104,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="pace the simulation to the wall clock")
     sim.add_argument("--max-time", type=_positive_float, default=None, metavar="S",
                      help="stop after this much simulated time (a safety net)")
+    sim.add_argument("--inject", action="append", default=[], metavar="KIND@TIME[=VALUE]",
+                     help="inject a sensor or actuator fault at TIME s of simulated time "
+                          "(repeatable): sensor-freeze, sensor-spike=F, sensor-bias=F "
+                          "(N, along base z), torque-loss=J (joint), latency=N (periods)")
 
 
 def _options(args: argparse.Namespace) -> Any:
@@ -122,7 +127,21 @@ def _options(args: argparse.Namespace) -> Any:
         k_env_N_m=args.k_env,
         noise_N=args.noise,
         max_time_s=args.max_time,
+        inject=_injections(args.inject),
     )
+
+
+def _injections(specs: list[str]) -> tuple[Any, ...]:
+    """``--inject`` values → ``runtime.faults.Injection`` (a bad one is a usage error)."""
+    from runtime.faults import InjectionError, parse_injection
+
+    out = []
+    for spec in specs:
+        try:
+            out.append(parse_injection(spec))
+        except InjectionError as e:
+            raise UsageError(f"--inject {e}") from None
+    return tuple(out)
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
@@ -300,10 +319,17 @@ def write_plot(path: str | Path, session: Session, result: ExecResult, title: st
         if st.start_s not in seen:
             seen.add(st.start_s)
             bounds.append(Boundary(st.start_s, st.source.line))
+    from runtime import metrics
+
+    sensor = session.simulation.plant.sensor
+    sat = metrics.saturation_intervals(
+        t, F, metrics.saturation_level_N(sensor.range_N, sensor.resolution_N),
+        period_s=float(session.simulation.servo_period_s))
     save_force_plot(
         path, t, F @ u, Fd @ u, tr.column("phase", a)[: b - a],
         unit=session.force_unit, boundaries=bounds, title=title, axis_label=label,
         position_mm=(X - X[0]) @ u * 1e3 if len(X) else None, reference=reference,
+        saturation=[(iv.start_s, iv.end_s) for iv in sat],
     )
 
 
@@ -372,6 +398,14 @@ def main(args: argparse.Namespace) -> int:
 
     session = Session(options, file=args.file)
     session.compiler = compiler  # the program's own state (units, modes) stays with it
+    conflict = _rates_conflict(args, session, program, text)
+    if conflict is not None:
+        message, usage = conflict
+        if usage:
+            err.print(f"cosmos run: {message}", style="red", markup=False)
+            return EXIT_USAGE
+        print(message, file=sys.stderr)
+        return EXIT_ERROR
     try:
         session.simulation  # noqa: B018 - build it now: bad rates fail before anything runs
     except CosmosError as e:
@@ -380,6 +414,48 @@ def main(args: argparse.Namespace) -> int:
         err.print(f"cosmos run: {e}", style="red", markup=False)
         return EXIT_USAGE if usage else EXIT_ERROR
     return _run(args, session, program, out, err)
+
+
+def _rates_conflict(args: argparse.Namespace, session: Session, program: Any,
+                    text: str) -> tuple[str, bool] | None:
+    """Rates that cannot run (the options' with the script's): (the message, whether an
+    option is involved — a usage error — else the script's ``rates`` line, located)."""
+    from cosmos_lang.errors import Span, error, render
+    from runtime.rates import (
+        DEFAULT_SERVO_RATE_HZ,
+        default_dynamics_rate,
+        dynamics_rate_problem,
+        servo_rate_problem,
+    )
+
+    es = session.effective_setup(program.setup)
+    servo = es.servo_rate_hz if es.servo_rate_hz is not None else DEFAULT_SERVO_RATE_HZ
+    problem = servo_rate_problem(servo)
+    setup = program.setup
+    involved = [args.servo_rate is not None]  # options in the problem
+    scripted = [args.servo_rate is None and setup.servo_rate_hz is not None]  # the script's
+    if problem is None:
+        dyn = (es.dynamics_rate_hz if es.dynamics_rate_hz is not None
+               else default_dynamics_rate(servo))
+        problem = dynamics_rate_problem(dyn, servo)
+        involved.append(args.dynamics_rate is not None)
+        scripted.append(args.dynamics_rate is None and setup.dynamics_rate_hz is not None)
+    if problem is None:
+        return None
+    line_no, line = next(((i + 1, ln) for i, ln in enumerate(text.splitlines())
+                          if ln.split("#")[0].split()[:1] == ["rates"]), (0, ""))
+    if any(involved):
+        opts = " and ".join(f"--{o.replace('_', '-')} {getattr(args, o):g}"
+                            for o in ("servo_rate", "dynamics_rate")
+                            if getattr(args, o) is not None)
+        where = (f" with the script's `{line.strip()}` ({args.file}:{line_no})"
+                 if line_no and any(scripted) else "")
+        return f"{opts}{where}: {problem}", True
+    if not line_no:
+        return f"cosmos run: {problem}", False
+    col = len(line) - len(line.lstrip()) + 1
+    span = Span(args.file, line_no, col, line_no, len(line.rstrip()) + 1, text=line)
+    return render(error(problem, span)), False
 
 
 def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,

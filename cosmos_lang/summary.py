@@ -74,6 +74,20 @@ class RunSummary:
     ticks: int
     plant: dict[str, Any] = field(default_factory=dict)
     """Sensor, stiffnesses, rates, friction, seed, latency: how the run was set up."""
+    impact_peak_is_lower_bound: bool = False
+    """The sensor saturated during the impact: the true peak was at least
+    ``impact_peak_N`` (the reading was clipped at the sensor's range)."""
+    sensor_saturation: tuple[metrics.Interval, ...] = ()
+    """When the force reading sat at the sensor's full range (start, end, duration, s)."""
+    sensor_saturation_allowance_s: float | None = None
+    """How long at a stretch the run allows it before a fault
+    (``SimConfig.sensor_saturation_window_s``)."""
+    fault_cause_line: int | None = None
+    """The statement that caused the fault, when it is not the running one (the
+    contact whose impact it followed)."""
+    fault_cause_text: str | None = None
+    warnings: tuple[str, ...] = ()
+    """What the run handled without stopping (a rejected sensor reading)."""
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -85,6 +99,8 @@ class RunSummary:
 STEP_MIN_FRACTION = 0.1
 """A set-point change smaller than this fraction is no step: no rise time, no overshoot."""
 CONTACT_THRESHOLD_N = 0.5
+IMPACT_WINDOW_S = 0.15
+"""The impact peak is the largest force within this long of the first contact."""
 """|F| above which the tool counts as touching (for ``contact``, impact peak, bounces)."""
 
 
@@ -229,9 +245,21 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
     touched = t_contact is not None or bool(
         len(t) and np.max(np.linalg.norm(F, axis=1)) > threshold_N)
     peak, n_bounce = 0.0, 0
+    sim = session.simulation
+    sensor = sim.plant.sensor
+    sat = metrics.saturation_intervals(
+        t, F, metrics.saturation_level_N(sensor.range_N, sensor.resolution_N),
+        period_s=float(sim.servo_period_s))
+    lower_bound = False
     if len(t) and after.any():
-        peak = metrics.impact_peak_N(t[after], f_imp[after], threshold_N=threshold_N)
+        peak = metrics.impact_peak_N(t[after], f_imp[after], threshold_N=threshold_N,
+                                     window_s=IMPACT_WINDOW_S)
         n_bounce = metrics.bounces(f_imp[after], phase[after], contact_N=threshold_N)
+        i0 = metrics.first_contact_index(f_imp[after], threshold_N)
+        if i0 is not None:  # clipped within the peak's window: the peak is a lower bound
+            t0 = float(t[after][i0])
+            lower_bound = any(iv.start_s <= t0 + IMPACT_WINDOW_S and iv.end_s > t0
+                              for iv in sat)
 
     f = result.fault
     return RunSummary(
@@ -251,6 +279,15 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         real_time_factor=result.real_time_factor,
         ticks=result.trace_end - result.trace_start,
         plant=plant_parameters(session),
+        impact_peak_is_lower_bound=lower_bound,
+        sensor_saturation=tuple(sat),
+        sensor_saturation_allowance_s=getattr(
+            getattr(sim, "config", None), "sensor_saturation_window_s", None),
+        fault_cause_line=(f.cause.line if f is not None and f.cause_differs
+                          and f.cause is not None else None),
+        fault_cause_text=(f.cause.text.strip() if f is not None and f.cause_differs
+                          and f.cause is not None else None),
+        warnings=tuple(n for n in result.notes if "warning:" in n),
     )
 
 
@@ -309,9 +346,16 @@ def render_table(s: RunSummary) -> RenderableType:
             "—" if st.drift_m is None else f"{st.drift_m * 1e3:.3f}",
         )
     facts = Text()
-    facts.append(f"impact peak {force_text(s.impact_peak_N, s.force_unit)}, ")
+    ge = "≥ " if s.impact_peak_is_lower_bound else ""
+    facts.append(f"impact peak {ge}{force_text(s.impact_peak_N, s.force_unit)}"
+                 + (" (clipped: the sensor saturated)" if ge else "") + ", ")
     facts.append(f"bounces {s.bounces}, ")
     facts.append(f"contact {'yes' if s.contact else 'no'}\n")
+    if s.sensor_saturation:
+        facts.append(saturation_words(s) + "\n", style="yellow")
+    if s.fault_cause_line is not None:
+        facts.append(f"fault at line {s.fault_line}, caused by the contact of line "
+                     f"{s.fault_cause_line}: {s.fault_cause_text}\n", style="red")
     facts.append(
         f"{s.sim_s:.3f} s simulated in {s.wall_s:.2f} s wall "
         f"(real-time factor {s.real_time_factor:.1f}), {s.ticks} servo ticks\n"
@@ -320,6 +364,21 @@ def render_table(s: RunSummary) -> RenderableType:
     parts: list[Any] = [table] if s.steps else [Text("no force steps", style="dim")]
     parts.append(facts)
     return Group(*parts)
+
+
+def saturation_words(s: RunSummary, most: int = 3) -> str:
+    """``sensor at its full range for 18.0 ms: t = 0.512–0.530 s (allowed 30 ms at a
+    stretch)``."""
+    ivs = s.sensor_saturation
+    total = sum(iv.duration_s for iv in ivs)
+    when = ", ".join(f"{iv.start_s:.3f}–{iv.end_s:.3f} s" for iv in ivs[:most])
+    if len(ivs) > most:
+        when += f" and {len(ivs) - most} more"
+    rng = s.plant.get("sensor_range_N")
+    at = f", {force_text(rng, s.force_unit)}," if rng else ""
+    allow = ("" if s.sensor_saturation_allowance_s is None else
+             f" (allowed {s.sensor_saturation_allowance_s * 1e3:.0f} ms at a stretch)")
+    return f"sensor at its full range{at} for {total * 1e3:.1f} ms: t = {when}{allow}"
 
 
 def _setup_line(p: dict[str, Any]) -> str:
@@ -345,14 +404,19 @@ def golden_text(s: RunSummary) -> str:
     unit = s.force_unit[0]
     out = [
         f"file {s.file}",
-        f"ok {s.ok}" + (f" fault {s.fault_kind} line {s.fault_line}" if not s.ok else ""),
+        f"ok {s.ok}" + (f" fault {s.fault_kind} line {s.fault_line}" if not s.ok else "")
+        + (f" cause line {s.fault_cause_line}" if s.fault_cause_line is not None else ""),
         f"statements {s.statements}",
         f"contact {s.contact}",
         f"bounces {s.bounces}",
-        f"impact_peak {_round_to(s.impact_peak_N / size, 1.0)} {unit}",
+        f"impact_peak {'>= ' if s.impact_peak_is_lower_bound else ''}"
+        f"{_round_to(s.impact_peak_N / size, 1.0)} {unit}",
         f"simulated {s.sim_s:.2f} s",
         _setup_line(s.plant),
     ]
+    if s.sensor_saturation:
+        out.append(f"sensor_saturated {len(s.sensor_saturation)} interval(s), "
+                   f"{_round_to(sum(i.duration_s for i in s.sensor_saturation) * 1e3, 2.0)} ms")
     for st in s.steps:
         rise = "none" if st.rise_time_s is None else f"{_round_to(st.rise_time_s * 1e3, 1.0)} ms"
         out.append(

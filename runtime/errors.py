@@ -44,14 +44,19 @@ class Fault(CosmosError):  # noqa: N818 -- a fault is what the paper and users c
             s.line, s.column, s.file))
 
     def __str__(self) -> str:
-        where = f"{self.source}: " if self.source is not None and self.source.line > 0 else ""
-        when = f" (t = {self.t_s:.3f} s)" if self.t_s is not None else ""
-        line = f"\n    {self.source.text.strip()}" if self.source and self.source.text else ""
-        cause = ""
-        if self.cause_differs:
-            c = self.cause
+        if self.cause_differs:  # located at its cause; the running line said too
+            c, s = self.cause, self.source
             assert c is not None
-            cause = f"\n{c}: caused by the impact of the contact made here"
+            out = f"{c}: fault: {self.message}, in the impact of this contact{self._when()}"
             if c.text:
-                cause += f"\n    {c.text.strip()}"
-        return f"{where}fault: {self.message}{when}{line}{cause}"
+                out += f"\n    {c.text.strip()}"
+            if s is not None and s.line > 0:
+                out += f"\n  while running line {s.line}" + (
+                    f": {s.text.strip()}" if s.text else "")
+            return out
+        where = f"{self.source}: " if self.source is not None and self.source.line > 0 else ""
+        line = f"\n    {self.source.text.strip()}" if self.source and self.source.text else ""
+        return f"{where}fault: {self.message}{self._when()}{line}"
+
+    def _when(self) -> str:
+        return f" (t = {self.t_s:.3f} s)" if self.t_s is not None else ""

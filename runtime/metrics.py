@@ -151,6 +151,46 @@ def impact_peak_N(
     return float(np.max(np.abs(f[sel])))
 
 
+def saturation_level_N(range_N: float, resolution_N: float) -> float:
+    """A reading component at or past this magnitude is the sensor at its full range
+    (the plant clips to the largest whole count within the range)."""
+    return float(range_N) - float(resolution_N)
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A span of simulated time, s: from the first tick in it to the end of the last."""
+
+    start_s: float
+    end_s: float
+    duration_s: float
+
+
+def saturation_intervals(
+    t: np.ndarray, F: np.ndarray, level_N: float, period_s: float | None = None
+) -> list[Interval]:
+    """The maximal runs of ticks on which any component of F (n, k) reached
+    ``level_N`` in magnitude (``saturation_level_N``); each tick counts for one
+    period (``period_s``, default the trace's spacing)."""
+    t = np.asarray(t, dtype=float)
+    F = np.asarray(F, dtype=float)
+    if t.size == 0:
+        return []
+    F2 = F.reshape(len(t), -1)
+    sat = np.max(np.abs(F2), axis=1) >= level_N
+    if not sat.any():
+        return []
+    dt = float(period_s) if period_s is not None else (
+        float(np.median(np.diff(t))) if t.size > 1 else 0.0)
+    edges = np.diff(np.concatenate(([0], sat.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    out = []
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        t0, t1 = float(t[a]), float(t[b - 1]) + dt
+        out.append(Interval(t0, t1, t1 - t0))
+    return out
+
+
 def bounces(
     f: np.ndarray,
     phase: np.ndarray | None = None,

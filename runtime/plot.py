@@ -71,11 +71,14 @@ def force_figure(
     position_mm: np.ndarray | None = None,
     reference: tuple[str, float, float] | None = None,
     t_window_s: tuple[float, float] | None = None,
+    saturation: Sequence[tuple[float, float]] = (),
 ) -> Any:
     """A matplotlib Figure: force (and, if given, the tool's displacement in mm below).
 
     ``reference = (text, rise_time_s, error_N)`` writes the paper's figures in a corner.
-    ``t_window_s`` restricts the time axis.
+    ``t_window_s`` restricts the time axis. ``saturation``: (start, end) spans (s) when
+    the sensor read its full range, hatched and said in a note; a peak inside one is
+    written as a lower bound (≥).
     """
     import matplotlib
 
@@ -111,6 +114,16 @@ def force_figure(
                 row[0].axvspan(a, b, color=colour, alpha=0.35, lw=0,
                                label=label if first else None)
             seen.add(code)
+    sat_total = 0.0
+    for i, (a, b) in enumerate(saturation):
+        sat_total += b - a
+        ax.axvspan(a, b, facecolor="none", edgecolor="#9d0208", hatch="////", lw=0,
+                   label="sensor at its full range (clipped)" if i == 0 else None)
+    if saturation:
+        ax.text(0.99, 0.80, f"sensor saturated {sat_total * 1e3:.0f} ms "
+                f"({len(saturation)} span{'s' if len(saturation) > 1 else ''})",
+                transform=ax.transAxes, ha="right", va="top", fontsize=7, color="#9d0208",
+                bbox={"facecolor": "white", "alpha": 0.85, "lw": 0})
     ax.plot(t, fd, color="#1d3557", lw=1.2, ls="--", label=f"desired {axis_label}")
     ax.plot(t, f, color="#e63946", lw=1.0, label=f"sensed {axis_label}")
     lo, hi = float(min(f.min(), fd.min())), float(max(f.max(), fd.max()))
@@ -121,8 +134,10 @@ def force_figure(
         lim = CLIP_SCALE * span_d
         i_peak = int(np.argmax(np.abs(f)))
         lo, hi = max(lo, -lim), min(hi, lim)
+        ge = "≥ " if any(a <= t[i_peak] < b for a, b in saturation) else ""
         ax.text(
-            0.99, 0.90, f"peak {f[i_peak]:.0f} {name} at t = {t[i_peak]:.3f} s (off scale)",
+            0.99, 0.90,
+            f"peak {ge}{f[i_peak]:.0f} {name} at t = {t[i_peak]:.3f} s (off scale)",
             transform=ax.transAxes, ha="right", va="top", fontsize=7, color="#e63946",
             bbox={"facecolor": "white", "alpha": 0.85, "lw": 0},
         )

@@ -34,6 +34,7 @@ from runtime.errors import CosmosError, Fault
 from runtime.faults import Injection, Injector
 from runtime.gains import ResolvedGains, default_gains
 from runtime.instructions import Gains, Limits, Phase, Source, Spec
+from runtime.metrics import saturation_level_N
 from runtime.rates import (
     DEFAULT_SERVO_RATE_HZ,
     MIN_SERVO_RATE_HZ,
@@ -357,6 +358,7 @@ class Simulation:
         self._sensor_window = max(1, round(cfg.sensor_saturation_window_s / self.servo_period_s))
         self._sensor_range_N = float(self.plant.sensor.range_N)
         self._sensor_res_N = float(self.plant.sensor.resolution_N)
+        self._sensor_sat_N = saturation_level_N(self._sensor_range_N, self._sensor_res_N)
         self._q_lo, self._q_hi = self._joint_limits()
         self._q_lo_list, self._q_hi_list = self._q_lo.tolist(), self._q_hi.tolist()
         self._in_safe_stop = False
@@ -377,6 +379,7 @@ class Simulation:
         self._inj_sensor = inj is not None and inj.has_sensor
         self._inj_torque = inj is not None and inj.has_torque
         sensor = plant.sensor
+        self._sensor_name = str(getattr(getattr(sensor, "kind", None), "value", "the"))
         m_past = float(sensor.mass_past_kg)
         # Contact onset: above the decoder's floor (the wrist payload's m·a is no contact).
         self._touch_N = DecoderSettings().contact_threshold_N(cfg.contact_N, m_past)
@@ -595,12 +598,14 @@ class Simulation:
     def _fast_monitors(self, driver: Driver | None, qd: np.ndarray, sat: bool) -> None:
         fx, fy, fz, tx, ty, tz = self.F_s.tolist()
         f_mag = math.sqrt(fx * fx + fy * fy + fz * fz)
-        # The contact's onset: its statement is the cause of a fault soon after.
+        # The contact's onset: its statement is the cause of a fault soon after. The
+        # contact began during the last period, under the statement that ran then (the
+        # driver may have moved on this tick: an approach ends on the contact).
         if f_mag > self._touch_N:
             if not self._touching:
                 self._touching = True
                 self._onset_k = self.tick_count
-                self._onset_src = None if driver is None else driver.current_source
+                self._onset_src = self._driver_source
         elif self._touching and f_mag < 0.5 * self._touch_N:
             self._touching = False
         w2 = float(np.dot(qd, qd))  # |q̇|²; a NaN fails the comparison below
@@ -632,7 +637,7 @@ class Simulation:
                     f"sensed torque {t_mag:.3f} N·m over the limit {cur.torque_Nm:.3f} N·m",
                     driver,
                 )
-        if max(abs(fx), abs(fy), abs(fz)) >= self._sensor_range_N - self._sensor_res_N:
+        if max(abs(fx), abs(fy), abs(fz)) >= self._sensor_sat_N:
             self._sensor_sat_ticks += 1
             if self._sensor_sat_ticks > self._sensor_window:
                 raise self._fault(
@@ -706,7 +711,7 @@ class Simulation:
                 if n > self.config.watch.max_rejected:
                     raise self._fault(
                         "sensor_fault",
-                        f"the force sensor's reading jumped {jump:.2f} N in {n} ticks, more "
+                        f"the {self._sensor_name} force sensor's reading jumped {jump:.2f} N in {n} ticks, more "
                         f"than any contact allows ({bound:.2f} N at "
                         f"{v_max * 1e3:.0f} mm/s): a faulty sensor", driver)
                 if n == 1:
@@ -723,8 +728,7 @@ class Simulation:
         self._v_prev, self._xd_prev = v, [vx, vy, vz]
         if jump == 0.0 and fx == gx and fy == gy and fz == gz:
             f = math.sqrt(fx * fx + fy * fy + fz * fz)
-            rng = self._sensor_range_N - self._sensor_res_N
-            if f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < rng:
+            if f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < self._sensor_sat_N:
                 # Along the reading's largest axis (the surface's normal; friction is
                 # smaller): a tool sliding along the surface may read a constant force.
                 ax = 0 if abs(fx) >= max(abs(fy), abs(fz)) else (1 if abs(fy) >= abs(fz) else 2)
@@ -736,7 +740,7 @@ class Simulation:
                     if abs(d) * self._k_eff > self._freeze_N:
                         raise self._fault(
                             "sensor_fault",
-                            f"the force sensor's reading stays at {f:.2f} N while the tool "
+                            f"the {self._sensor_name} force sensor's reading stays at {f:.2f} N while the tool "
                             f"moved {abs(d) * 1e3:.2f} mm along it (a contact's force would "
                             "change): a frozen or offset sensor", driver)
             else:
