@@ -1,0 +1,255 @@
+"""The generated campaign at scale (issue 9's targets), by hand:
+
+    python bench/campaign.py --n 2000 --seed 1 --workers 1 --out campaign_out
+    python bench/campaign.py --n 500 --start 500 --seed 1 --out campaign_out   # a chunk
+    python bench/campaign.py --report-only --out campaign_out                  # re-render
+
+Generates valid scripts (tests/campaign/generator.py), checks and runs each
+in-process through ``Session`` (every ``--cli-every``-th also through ``python -m
+cosmos_lang.cli check/run`` as a subprocess), classifies the outcome
+(tests/campaign/classify.py), appends one JSON line per script to
+OUT/results.jsonl (chunks and re-runs append: the last result per (seed, index)
+counts) and writes OUT/report.json and OUT/report.md: counts by class, by servo
+rate and sensor, the checker's warnings, the CLI sample, and one shortest
+reproducer per class (``--shrink``: reduced line by line while it stays valid and
+in its class). Every arm of ``runtime.robots.names()`` takes its turn, 32 scripts
+at a time (one full cycle of the documented rates × both sensors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import multiprocessing as mp
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from tests.campaign.classify import Result, check, run_cli, run_script, shortest  # noqa: E402
+from tests.campaign.generator import Arm, Script, generate_one  # noqa: E402
+
+CYCLE = 32
+"""Scripts per arm turn: 16 servo choices (15 documented + the default) × 2 sensors."""
+
+
+def arms(names: str) -> list[str]:
+    from runtime import robots
+
+    return list(robots.names()) if names == "all" else names.split(",")
+
+
+def script_for(seed: int, index: int, arm_names: list[str]) -> Script:
+    arm = Arm.of(arm_names[(index // CYCLE) % len(arm_names)])
+    return generate_one(index, seed, arm)
+
+
+def _work(job: tuple[int, int, list[str], float, int]) -> dict[str, Any]:
+    seed, index, arm_names, cap, cli_every = job
+    s = script_for(seed, index, arm_names)
+    r = run_script(s, wall_cap_s=cap)
+    if cli_every and index % cli_every == 0 and r.cls != "invalid":
+        r.cli = run_cli(s, timeout_s=cap * 2 + 30)
+        if not _agree(r.cls, r.cli.get("cls", "")):
+            r.flags.append("cli_mismatch")
+    d = r.to_json()
+    d["seed"] = seed
+    d["features"] = list(s.features)
+    return d
+
+
+def _agree(cls: str, cli_cls: str) -> bool:
+    fam = cls.split(":", 1)[0]
+    if fam.startswith("ok"):
+        return cli_cls == "ok"
+    if fam == "fault":
+        return cli_cls == "fault"
+    return fam == cli_cls
+
+
+def load(out: Path) -> list[dict[str, Any]]:
+    path = out / "results.jsonl"
+    if not path.exists():
+        return []
+    last: dict[tuple[int, int], dict[str, Any]] = {}
+    for ln in path.read_text(encoding="utf-8").splitlines():
+        if ln.strip():
+            d = json.loads(ln)
+            last[(d["seed"], d["index"])] = d
+    return [last[k] for k in sorted(last)]
+
+
+def shrink(script: Script, cls: str, cap: float, budget_s: float = 90.0) -> Script:
+    """Drop lines one at a time while the script stays valid and in its class."""
+    t0 = time.perf_counter()
+    lines = script.text.splitlines()
+    changed = True
+    while changed and time.perf_counter() - t0 < budget_s:
+        changed = False
+        for i in range(len(lines) - 1, 0, -1):  # keep the header comment
+            if time.perf_counter() - t0 > budget_s:
+                break
+            trial = lines[:i] + lines[i + 1:]
+            cand = replace(script, text="\n".join(trial) + "\n")
+            if not check(cand)[0]:
+                continue
+            if run_script(cand, wall_cap_s=cap).cls == cls:
+                lines, changed = trial, True
+    return replace(script, text="\n".join(lines) + "\n")
+
+
+def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrink: bool,
+           cap: float, command: str) -> dict[str, Any]:
+    results = [Result.from_json(d) for d in rows]
+    seeds = {d["seed"] for d in rows}
+    by_cls = collections.Counter(r.cls for r in results)
+    by_rate: dict[str, collections.Counter[str]] = collections.defaultdict(collections.Counter)
+    by_sensor: dict[str, collections.Counter[str]] = collections.defaultdict(collections.Counter)
+    by_robot: dict[str, collections.Counter[str]] = collections.defaultdict(collections.Counter)
+    flags = collections.Counter(f for r in results for f in r.flags)
+    warns = collections.Counter(w.split(": ", 1)[-1][:90] for r in results for w in r.warnings)
+    for r in results:
+        by_rate[str(r.servo_hz or "default")][r.cls] += 1
+        by_sensor[r.sensor][r.cls] += 1
+        by_robot[r.robot][r.cls] += 1
+    cli = [r for r in results if r.cli]
+    cli_cls = collections.Counter(r.cli.get("cls", "?") for r in cli if r.cli)
+    mismatches = [r for r in cli if "cli_mismatch" in r.flags]
+    # shortest reproducer per class (scripts regenerated from seed and index)
+    scripts = {(d["seed"], d["index"]): script_for(d["seed"], d["index"], arm_names)
+               for d in rows if d["cls"] != "ok"}
+    repro: dict[str, dict[str, Any]] = {}
+    for seed in sorted(seeds):
+        sub = [r for r, d in zip(results, rows, strict=True) if d["seed"] == seed and
+               r.cls != "ok"]
+        best = shortest(sub, {i: s for (sd, i), s in scripts.items() if sd == seed})
+        for cls, r in best.items():
+            s = scripts[(seed, r.index)]
+            old = repro.get(cls)
+            if old is None or s.lines < old["lines"]:
+                repro[cls] = {"seed": seed, "index": r.index, "lines": s.lines,
+                              "text": s.text, "detail": r.detail, "line": r.line,
+                              "sensor": r.sensor, "servo_hz": r.servo_hz, "robot": r.robot,
+                              "flags": r.flags}
+    if do_shrink:
+        for cls, rp in repro.items():
+            s = script_for(rp["seed"], rp["index"], arm_names)
+            small = shrink(s, cls, cap)
+            again = run_script(small, wall_cap_s=cap)
+            rp.update({"shrunk": small.text, "shrunk_detail": again.detail,
+                       "shrunk_line": again.line})
+    summary = {
+        "command": command, "n": len(results), "seeds": sorted(seeds), "robots": arm_names,
+        "counts": dict(by_cls.most_common()), "flags": dict(flags.most_common()),
+        "by_servo_rate": {k: dict(v) for k, v in by_rate.items()},
+        "by_sensor": {k: dict(v) for k, v in by_sensor.items()},
+        "by_robot": {k: dict(v) for k, v in by_robot.items()},
+        "warnings": dict(warns.most_common(30)),
+        "cli": {"n": len(cli), "classes": dict(cli_cls), "mismatches": [
+            {"index": r.index, "in_process": r.cls, "cli": r.cli} for r in mismatches]},
+        "wall_s": sum(r.wall_s for r in results), "sim_s": sum(r.sim_s for r in results),
+        "reproducers": repro,
+    }
+    (out / "report.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    (out / "report.md").write_text(_markdown(summary), encoding="utf-8")
+    return summary
+
+
+def _markdown(s: dict[str, Any]) -> str:
+    out = [f"# Campaign report ({s['n']} scripts, seeds {s['seeds']}, robots {s['robots']})",
+           "", f"Command: `{s['command']}`", "",
+           f"Simulated {s['sim_s']:.0f} s in {s['wall_s']:.0f} s of wall time.", "",
+           "## Counts by class", "", "| class | n | % |", "|---|---:|---:|"]
+    for k, v in s["counts"].items():
+        out.append(f"| {k} | {v} | {100 * v / max(s['n'], 1):.1f} |")
+    out += ["", "Flags: " + (", ".join(f"{k} {v}" for k, v in s["flags"].items()) or "none"),
+            "", "## By servo rate (Hz)", ""]
+    classes = list(s["counts"])
+    out.append("| rate | " + " | ".join(classes) + " |")
+    out.append("|---|" + "---:|" * len(classes))
+
+    def key(r: str) -> float:
+        return -float(r) if r != "default" else 1.0
+
+    for rate in sorted(s["by_servo_rate"], key=key):
+        c = s["by_servo_rate"][rate]
+        out.append(f"| {rate} | " + " | ".join(str(c.get(k, 0)) for k in classes) + " |")
+    for title, tab in (("sensor", s["by_sensor"]), ("robot", s["by_robot"])):
+        out += ["", f"## By {title}", "", f"| {title} | " + " | ".join(classes) + " |",
+                "|---|" + "---:|" * len(classes)]
+        for name, c in sorted(tab.items()):
+            out.append(f"| {name} | " + " | ".join(str(c.get(k, 0)) for k in classes) + " |")
+    out += ["", "## Checker warnings on generated scripts", ""]
+    out += [f"- {v} × {k}" for k, v in s["warnings"].items()] or ["none"]
+    cli = s["cli"]
+    out += ["", f"## CLI sample ({cli['n']} scripts through `python -m cosmos_lang.cli`)", "",
+            "Classes: " + ", ".join(f"{k} {v}" for k, v in cli["classes"].items()),
+            f"Disagreements with the in-process run: {len(cli['mismatches'])}"]
+    for m in cli["mismatches"][:10]:
+        out.append(f"- script {m['index']}: in-process {m['in_process']}, CLI {m['cli']}")
+    out += ["", "## One shortest reproducer per class", ""]
+    for cls, rp in sorted(s["reproducers"].items()):
+        out += [f"### {cls}", "",
+                f"seed {rp['seed']} script {rp['index']} ({rp['robot']}, {rp['sensor']}, "
+                f"servo {rp['servo_hz'] or 'default'} Hz); line {rp['line']}: {rp['detail']}",
+                "", "```", rp["text"].rstrip(), "```", ""]
+        if rp.get("shrunk"):
+            out += [f"Shrunk (line {rp.get('shrunk_line')}: {rp.get('shrunk_detail')}):", "",
+                    "```", rp["shrunk"].rstrip(), "```", ""]
+    return "\n".join(out) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--n", type=int, default=200)
+    p.add_argument("--start", type=int, default=0, help="first script index (chunks)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", default="campaign_out")
+    p.add_argument("--robots", default="all", help="'all' or a comma list of arm names")
+    p.add_argument("--cli-every", type=int, default=50,
+                   help="every N-th script also through the CLI (0: none)")
+    p.add_argument("--wall-cap", type=float, default=60.0, help="wall seconds per run")
+    p.add_argument("--shrink", action="store_true", help="shrink the reproducers")
+    p.add_argument("--report-only", action="store_true")
+    a = p.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    arm_names = arms(a.robots)
+    command = "python bench/campaign.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    if not a.report_only:
+        jobs = [(a.seed, i, arm_names, a.wall_cap, a.cli_every)
+                for i in range(a.start, a.start + a.n)]
+        t0 = time.perf_counter()
+        counts: collections.Counter[str] = collections.Counter()
+        with (out / "results.jsonl").open("a", encoding="utf-8") as fh:
+            it: Any
+            pool = mp.Pool(a.workers) if a.workers > 1 else None
+            it = pool.imap_unordered(_work, jobs) if pool else map(_work, jobs)
+            for k, d in enumerate(it, 1):
+                fh.write(json.dumps(d) + "\n")
+                fh.flush()
+                counts[d["cls"]] += 1
+                if k % 50 == 0 or k == len(jobs):
+                    print(f"[{k}/{len(jobs)} {time.perf_counter() - t0:.0f} s] "
+                          + ", ".join(f"{c} {v}" for c, v in counts.most_common()), flush=True)
+            if pool:
+                pool.close()
+                pool.join()
+    rows = load(out)
+    s = report(out, rows, arm_names, a.shrink, a.wall_cap, command)
+    print(f"\n{s['n']} scripts in {out}/results.jsonl:")
+    for k, v in s["counts"].items():
+        print(f"  {k:32s} {v:5d}")
+    print(f"report: {out}/report.md, {out}/report.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""The generated campaign at CI size (issue 9): 40 valid scripts across every documented
+servo rate and both sensors, run in-process, two through the CLI.
+
+Asserted: every generated script passes `check`; no traceback, no hang, no NaN, no
+unlocated error, no check/run disagreement. Faults and forces off their set-point are
+counted by bench/campaign.py (FINDINGS.md) — not asserted here while they are open.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import pytest
+
+from runtime import robots
+from tests.campaign.classify import Result, check, run_cli, run_script, shortest
+from tests.campaign.generator import DOCUMENTED_SERVO_RATES_HZ, Arm, Script, generate
+
+SEED = 20261215
+N = 40
+FORBIDDEN = ("invalid", "traceback", "hang", "nan", "check_run_disagreement", "unlocated")
+
+
+def test_generator_is_deterministic_and_covers_rates_and_sensors() -> None:
+    a, b = generate(SEED, 32), generate(SEED, 32)
+    assert [s.text for s in a] == [s.text for s in b]
+    assert {s.servo_hz for s in a} == {*DOCUMENTED_SERVO_RATES_HZ, None}
+    assert {s.sensor for s in a} == {"finger", "wrist"}
+    assert generate(SEED + 1, 4)[0].text != a[0].text
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_generated_scripts_always_pass_check(name: str) -> None:
+    arm = Arm.of(name)
+    failed = []
+    for s in generate(SEED, 300, arm):
+        ok, diags = check(s)
+        if not ok:
+            failed.append((s.text, [d.message for d in diags]))
+    assert not failed, failed[:3]
+
+
+def test_generator_writes_the_documented_statements() -> None:
+    text = "\n".join(s.text for s in generate(SEED, 300))
+    for word in ("sensor wrist", "rates servo", "dynamics", "gains ", "frame force",
+                 "limit force", "limit speed", "\nspeed ", "contact z", "with damping",
+                 "within", "force z", "free x", "torque rz", "move x", "move to",
+                 "move joints", "home", "wait ", "wait until", "until contact",
+                 "until force", "repeat", "proc step", "step(", "let "):
+        assert word in text, word
+
+
+def test_classifier_names_a_clean_fault_with_its_line() -> None:
+    text = "move z -2mm\ncontact x at 1in/s within 20mm\nmove z 1in\n"
+    r = run_script(Script(0, 0, text, "finger", None, None, "puma560"))
+    assert (r.cls, r.line) == ("fault:no_contact", 2)
+
+
+def test_classifier_names_an_invalid_script() -> None:
+    r = run_script(Script(0, 0, "force z 3in\n", "finger", None, None, "puma560"))
+    assert (r.cls, r.line) == ("invalid", 1)
+
+
+def test_classifier_ok_for_a_pressing_script() -> None:
+    text = "contact z at -2in/s with damping\nforce z -20oz for 1s\nmove z 1in\n"
+    r = run_script(Script(0, 0, text, "finger", 500, None, "puma560"))
+    assert r.cls == "ok", r.detail
+
+
+def test_shortest_picks_the_fewest_lines() -> None:
+    s1 = Script(1, 0, "a\nb\nc\n", "finger", None, None, "puma560")
+    s2 = Script(2, 0, "a\nb\n", "finger", None, None, "puma560")
+    res = [Result(1, "fault:x"), Result(2, "fault:x")]
+    assert shortest(res, {1: s1, 2: s2})["fault:x"].index == 2
+
+
+@pytest.mark.slow
+def test_campaign_ci_size() -> None:
+    scripts = generate(SEED, N)
+    results = [run_script(s, wall_cap_s=30.0) for s in scripts]
+    counts = collections.Counter(r.cls for r in results)
+    bad = [(r.cls, r.line, r.detail, scripts[r.index].text) for r in results
+           if r.family in FORBIDDEN]
+    assert not bad, (dict(counts), bad[:3])
+
+
+@pytest.mark.slow
+def test_campaign_through_the_cli() -> None:
+    for s in generate(SEED, 2):
+        cli = run_cli(s, timeout_s=60.0)
+        assert cli.get("check") == 0, cli
+        assert cli.get("cls") in ("ok", "fault"), cli
