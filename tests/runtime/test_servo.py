@@ -339,8 +339,8 @@ def test_free_axis_gain_keeps_its_margins(rate: float, k_t: float) -> None:
 
 
 def _free_in_contact(rate: float, sensor: str, push_N: float) -> dict[str, float]:
-    """contact z, force z, then free x y with a push along x (through the plant's
-    helper), then without it, then force z: the figures of the free phases."""
+    """contact z, force z, then free x y with a push along x growing to push_N (the
+    plant's helper), then without it, then force z: the figures of the free phases."""
     from cosmos_lang.session import Session, SessionOptions
     from runtime.instructions import Sensor
 
@@ -350,9 +350,12 @@ def _free_in_contact(rate: float, sensor: str, push_N: float) -> dict[str, float
     assert r.ok, r.fault
     sim = s.simulation
     x0 = float(sim.servo.x[0])
-    sim.plant.push((push_N, 0.0, 0.0))
-    i0 = len(sim.trace)
-    r = s.execute("free x y for 0.4s", handle_sigint=False)
+    i0, t0 = len(sim.trace), sim.t_s
+
+    def hand(sim_: Any) -> None:  # a hand's push, growing over the statement
+        sim_.plant.push((push_N * min(1.0, (sim_.t_s - t0) / 0.4), 0.0, 0.0))
+
+    r = s.execute("free x y for 0.4s", on_tick=hand, handle_sigint=False)
     assert r.ok, r.fault
     x1 = float(sim.servo.x[0])
     sim.plant.push((0.0, 0.0, 0.0))
