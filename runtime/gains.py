@@ -39,6 +39,9 @@ FORCE_ZETA = 0.45
 DAMPING_KVT = 1.0
 """Bound on k_v · T · m_z / m_eff (the sampled damper diverges at 2)."""
 KF_MAX = 30.0
+FRICTION_FRACTION = 0.8
+"""The force law ``pi_fc``: the fraction of the model's joint Coulomb friction fed forward
+(``runtime.servo.ServoSettings.friction_fraction``; the advisor uses it too)."""
 KF_FREE_MAX = 1.0
 """Ceiling on the free axes' force gain: the sampled part, k_f times the surface's friction,
 must stay below the friction itself (the physical part, which sticks the tool)."""

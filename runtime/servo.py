@@ -32,7 +32,7 @@ from typing import Literal
 
 import numpy as np
 
-from runtime.gains import ResolvedGains
+from runtime.gains import FRICTION_FRACTION, ResolvedGains
 from runtime.instructions import AxisMode, Phase, Spec
 from runtime.model import Coefficients, RobotModel
 
@@ -77,7 +77,7 @@ class ServoSettings:
     integral_limit_N: float = 30.0
     integral_limit_Nm: float = 1.0
     """The clamp on the torque axes' integral (N·m)."""
-    friction_fraction: float = 0.8
+    friction_fraction: float = FRICTION_FRACTION
     """The force law ``pi_fc`` (runtime.gains.FORCE_LAWS): the fraction of the model's
     Coulomb friction fed forward at the joints, in [0, 1). Below 1, the compensation
     alone can never break the joints' stiction (no limit cycle of its own)."""

@@ -1,0 +1,224 @@
+"""The force-loop stability advisor: what a servo rate can do with a sensor, before anything moves.
+
+Pure Python and numpy (no pinocchio, no mujoco), so ``cosmos check`` can warn at the
+``rates`` line. From the sensor's published and chosen numbers (``runtime.sensors``:
+its stiffness, in series with the table's), the arm's effective mass along the force
+axis at home (``RobotDescription.effective_mass_home_kg``) and the joints' friction
+seen at the tool (``RobotDescription.friction_at_tool_N``), it derives the default
+gains (``runtime.gains.default_gains``, the ones the run will use) and analyses the
+*sampled* force loop along one force axis:
+
+    m z̈ + k_e z = u,   u = (1 + k_f) f_d − k_f f_s − m k_v ż + k_i Σ T (f_d − f_s)
+
+with u held over each servo period T and applied ``latency_periods`` periods late;
+f_s = k_e z. Its figures:
+
+- ``bandwidth_hz``: the −3 dB frequency of the closed loop f_d → f_s (the sampled
+  transfer function, evaluated on the unit circle);
+- ``damping_ratio``: that of the least damped closed-loop pole (z = e^{sT});
+- ``friction_limited_error_N``: F_fric / (1 + k_f), the force error the proportional
+  law leaves where the joints' Coulomb friction holds the arm (the integral must
+  remove it, slowly when k_f is small);
+- ``kf``: the default force gain at this rate (0 when the bare contact is already at
+  the sampled stability bound: then only the integral acts).
+
+``problem`` says in words, with those figures, why the rate cannot serve force
+control with this sensor (None when it can): an unstable sampled loop, no
+force gain below ``MIN_KF``, a loop slower than ``MIN_BANDWIDTH_HZ``, or a
+friction-limited error above ``MAX_FRICTION_ERROR_N``. docs/servo.md lists the
+advice for every documented rate (``advice_table``; ``python -m runtime.advisor``
+prints it; a test keeps the docs in step).
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from runtime.gains import FORCE_LAWS, FRICTION_FRACTION, default_gains
+from runtime.instructions import Sensor
+from runtime.robots import RobotDescription
+from runtime.sensors import sensor_spec
+
+TABLE_STIFFNESS_N_M = 1.0e6
+"""The table's stiffness the advice assumes (the plant's default ``k_env_N_m``; a test
+checks they agree)."""
+MIN_BANDWIDTH_HZ = 10.0
+"""Below this force bandwidth a force step takes longer than ~35 ms to rise."""
+MAX_FRICTION_ERROR_N = 6.0
+"""Above this friction-limited error (N) the proportional law cannot get a typical
+force step (a few N) past the joints' stiction; the integral creeps for 100s of ms."""
+MIN_KF = 1.0
+"""Below this force gain the loop does not even double the contact's own stiffness:
+steps overshoot past what it can catch, and a small preload loses contact."""
+
+
+@dataclass(frozen=True)
+class Advice:
+    """The force loop at one servo rate with one sensor (see the module docstring)."""
+
+    servo_rate_hz: float
+    dynamics_rate_hz: float
+    sensor: str
+    latency_periods: int
+    bandwidth_hz: float
+    damping_ratio: float
+    friction_limited_error_N: float
+    kf: float
+    problem: str | None
+
+
+def _closed_loop(T: float, k_e: float, m: float, kf: float, kv: float, ki: float,
+                 latency: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the sampled loop, state [z, ż, I, u_{k−1} … u_{k−L}], input f_d,
+    output f_s = k_e z."""
+    w0 = math.sqrt(k_e / m)
+    c, s = math.cos(w0 * T), math.sin(w0 * T)
+    Phi = np.array([[c, s / w0], [-w0 * s, c]])  # the undamped contact over one period
+    Gam = np.array([(1.0 - c) / k_e, s / (m * w0)])  # ZOH input
+    n = 3 + latency
+    A = np.zeros((n, n))
+    B = np.zeros(n)
+    # u_k = −k_f k_e z − m k_v ż + I + (1 + k_f) f_d
+    u_row = np.zeros(n)
+    u_row[0], u_row[1], u_row[2] = -kf * k_e, -m * kv, 1.0
+    u_fd = 1.0 + kf
+    # the applied input: u_k (no latency) or the oldest buffered one
+    if latency == 0:
+        A[:2, :] += np.outer(Gam, u_row)
+        B[:2] += Gam * u_fd
+    else:
+        A[:2, 3 + latency - 1] += Gam
+    A[:2, :2] += Phi
+    A[2, 0], A[2, 2], B[2] = -T * ki * k_e, 1.0, T * ki  # I += T k_i (f_d − k_e z)
+    if latency > 0:
+        A[3, :] = u_row
+        B[3] = u_fd
+        for j in range(1, latency):
+            A[3 + j, 3 + j - 1] = 1.0
+    C = np.zeros(n)
+    C[0] = k_e
+    return A, B, C
+
+
+def _bandwidth_hz(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: float) -> float:
+    """The lowest frequency at which |H(e^{jωT})| falls below 1/√2 of its DC value."""
+    n = A.shape[0]
+    eye = np.eye(n)
+
+    def gain(f_hz: float) -> float:
+        zz = cmath.exp(1j * 2.0 * math.pi * f_hz * T)
+        return float(abs(C @ np.linalg.solve(zz * eye - A, B)))
+
+    dc = gain(0.0)
+    if not dc > 0.0:
+        return 0.0
+    nyquist = 0.5 / T
+    f_prev = 0.0
+    for f in np.geomspace(0.05, nyquist, 400):
+        if gain(float(f)) < dc / math.sqrt(2.0):
+            lo, hi = f_prev, float(f)
+            for _ in range(40):  # bisect
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if gain(mid) >= dc / math.sqrt(2.0) else (lo, mid)
+            return 0.5 * (lo + hi)
+        f_prev = float(f)
+    return nyquist
+
+
+def force_loop_advice(
+    servo_rate_hz: float,
+    dynamics_rate_hz: float,
+    sensor: Sensor,
+    robot: RobotDescription,
+    latency_periods: int = 0,
+    *,
+    force_law: str = FORCE_LAWS[0],
+) -> Advice:
+    """The force loop's figures at this rate with this sensor on this arm, and a
+    warning in words when the rate cannot serve it (see the module docstring).
+
+    ``dynamics_rate_hz`` does not enter the figures (the slow level only refreshes
+    Λ and J, which hardly change in contact); it is part of the advice's identity.
+    ``force_law``: with ``pi_fc`` the friction left to beat is (1 − FRICTION_FRACTION)
+    of the arm's; with ``paper`` there is no integral."""
+    if not servo_rate_hz > 0 or latency_periods < 0:
+        raise ValueError("force_loop_advice needs a positive servo rate and latency >= 0")
+    sensor = Sensor(sensor)
+    spec = sensor_spec(sensor)
+    k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+    T = 1.0 / servo_rate_hz
+    name = sensor.value
+    m = robot.effective_mass_home_kg.get(name)
+    if m is None or not m > 0:
+        nan = float("nan")
+        return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, nan, nan, nan,
+                      nan, None)
+    g = default_gains(T, k_e, m, latency_periods)
+    ki = 0.0 if force_law == "paper" else g.ki_force
+    friction_N = robot.friction_at_tool_N * (
+        1.0 - FRICTION_FRACTION if force_law == "pi_fc" else 1.0)
+    A, B, C = _closed_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
+    poles = np.linalg.eigvals(A)
+    radius = float(np.max(np.abs(poles)))
+    zetas = []
+    for p in poles:
+        if abs(p) < 1e-12:
+            continue
+        sp = cmath.log(complex(p)) / T
+        if abs(sp.imag) > 1e-9 and abs(sp) > 0:
+            zetas.append(-sp.real / abs(sp))
+    zeta = min(zetas) if zetas else 1.0
+    fric = friction_N / (1.0 + g.kf)
+    where = (f"{servo_rate_hz:g} Hz servo with the {name} sensor on the {robot.title}"
+             + (f", {latency_periods} period(s) of latency" if latency_periods else ""))
+    if radius >= 1.0:
+        return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, 0.0, zeta, fric,
+                      g.kf, f"the force loop is unstable at {where} (a sampled pole at "
+                      f"|z| = {radius:.2f}): force control cannot work; use a faster servo rate")
+    bw = _bandwidth_hz(A, B, C, T)
+    figures = (f"force bandwidth {bw:.1f} Hz, damping {zeta:.2f}, friction-limited error "
+               f"{fric:.1f} N (k_f {g.kf:.2f})")
+    problem: str | None = None
+    if g.kf < MIN_KF:
+        problem = (f"at {where} the contact alone is near the sampled stability bound: "
+                   f"little force gain is left and mostly the integral acts against the "
+                   f"joints' {friction_N:.3g} N friction ({figures}); force steps will creep "
+                   "and small preloads may lose contact; use a faster servo rate")
+    elif bw < MIN_BANDWIDTH_HZ or fric > MAX_FRICTION_ERROR_N:
+        remedy = ("" if force_law == "pi_fc" else
+                  " or the friction-compensating law ('gains force law pi_fc')")
+        problem = (f"at {where} the force loop is too slow to beat the joints' "
+                   f"{friction_N:.3g} N friction ({figures}); force steps will stick "
+                   f"and creep on the integral; use a faster servo rate{remedy}")
+    return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, bw, zeta, fric,
+                  g.kf, problem)
+
+
+def advice_table(robot: RobotDescription, latency_periods: int = 0) -> str:
+    """The advice for every documented servo rate (its default dynamics rate) and both
+    sensors, as a Markdown table (docs/servo.md)."""
+    from runtime.rates import default_dynamics_rate, servo_rate_choices
+
+    lines = ["| servo Hz | sensor | k_f | bandwidth Hz | damping | friction-limited error N "
+             "| serves | with pi_fc |", "|---|---|---|---|---|---|---|---|"]
+    for rate in servo_rate_choices():
+        for sensor in (Sensor.FINGER, Sensor.WRIST):
+            dyn = default_dynamics_rate(rate)
+            a = force_loop_advice(rate, dyn, sensor, robot, latency_periods)
+            b = force_loop_advice(rate, dyn, sensor, robot, latency_periods, force_law="pi_fc")
+            lines.append(
+                f"| {rate:g} | {a.sensor} | {a.kf:.2f} | {a.bandwidth_hz:.1f} | "
+                f"{a.damping_ratio:.2f} | {a.friction_limited_error_N:.1f} | "
+                f"{'yes' if a.problem is None else 'no'} | "
+                f"{'yes' if b.problem is None else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover - prints the docs' table
+    from runtime.robots import get
+
+    print(advice_table(get()), end="")

@@ -1,0 +1,158 @@
+"""The force-loop advisor: its figures, its monotonicity, and that it tells in advance
+which documented rates cannot serve a short force script (issue 9.2)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from runtime.advisor import TABLE_STIFFNESS_N_M, Advice, force_loop_advice
+from runtime.gains import default_gains
+from runtime.instructions import Sensor
+from runtime.rates import default_dynamics_rate, servo_rate_choices
+from runtime.robots import get
+
+ROBOT = get()
+RATES = servo_rate_choices()
+SENSORS = (Sensor.FINGER, Sensor.WRIST)
+
+
+def advice(rate: float, sensor: Sensor, latency: int = 0) -> Advice:
+    return force_loop_advice(rate, default_dynamics_rate(rate), sensor, ROBOT, latency)
+
+
+def test_the_table_stiffness_is_the_plants() -> None:
+    from runtime.plant import PlantConfig
+
+    assert PlantConfig().k_env_N_m == TABLE_STIFFNESS_N_M
+
+
+def test_advice_uses_the_run_time_gains_and_is_frozen() -> None:
+    a = advice(200.0, Sensor.FINGER)
+    k_e = 1.0 / (1.0 / 5.0e4 + 1.0 / TABLE_STIFFNESS_N_M)
+    g = default_gains(1 / 200.0, k_e, ROBOT.effective_mass_home_kg["finger"])
+    assert a.kf == pytest.approx(g.kf)
+    assert a.friction_limited_error_N == pytest.approx(ROBOT.friction_at_tool_N / (1 + g.kf))
+    assert a.problem is None and 10.0 < a.bandwidth_hz < 100.0 and 0.0 < a.damping_ratio < 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.kf = 1.0  # type: ignore[misc]
+
+
+def test_the_default_rates_serve_and_the_slowest_do_not() -> None:
+    for s in SENSORS:
+        assert advice(500.0, s).problem is None
+        p = advice(10.0, s).problem
+        assert p is not None and "unstable" in p and "10 Hz" in p
+    words = advice(100.0, Sensor.WRIST).problem
+    assert words is not None
+    for figure in ("bandwidth", "damping", "friction-limited error", "100 Hz", "wrist"):
+        assert figure in words
+
+
+@pytest.mark.parametrize("sensor", SENSORS)
+def test_a_rate_that_serves_serves_at_every_faster_rate(sensor: Sensor) -> None:
+    served = [advice(r, sensor).problem is None for r in sorted(RATES)]
+    first = served.index(True)
+    assert all(served[first:])
+
+
+@settings(max_examples=40, deadline=None)
+@given(i=st.integers(0, len(RATES) - 2), sensor=st.sampled_from(SENSORS),
+       latency=st.integers(0, 2))
+def test_faster_is_never_worse(i: int, sensor: Sensor, latency: int) -> None:
+    slow, fast = sorted(RATES)[i], sorted(RATES)[i + 1]
+    a, b = advice(slow, sensor, latency), advice(fast, sensor, latency)
+    assert b.kf >= a.kf - 1e-12
+    assert b.friction_limited_error_N <= a.friction_limited_error_N + 1e-12
+    assert not (a.problem is None and b.problem is not None)
+
+
+@settings(max_examples=40, deadline=None)
+@given(rate=st.sampled_from(RATES), sensor=st.sampled_from(SENSORS), latency=st.integers(0, 2))
+def test_latency_is_never_better(rate: float, sensor: Sensor, latency: int) -> None:
+    a, b = advice(rate, sensor, latency), advice(rate, sensor, latency + 1)
+    assert b.kf <= a.kf + 1e-12
+    assert b.friction_limited_error_N >= a.friction_limited_error_N - 1e-12
+    assert not (a.problem is not None and b.problem is None)
+
+
+@settings(max_examples=30, deadline=None)
+@given(rate=st.sampled_from(RATES), scale=st.floats(1.0, 4.0))
+def test_more_friction_is_never_better(rate: float, scale: float) -> None:
+    heavy = dataclasses.replace(ROBOT, friction_at_tool_N=ROBOT.friction_at_tool_N * scale)
+    for s in SENSORS:
+        a = advice(rate, s)
+        b = force_loop_advice(rate, default_dynamics_rate(rate), s, heavy)
+        assert b.friction_limited_error_N >= a.friction_limited_error_N - 1e-12
+        assert not (a.problem is not None and b.problem is None)
+
+
+SCRIPT = """move joints (0, 45, -180, 0, -45, 2) deg
+move joints (0, 45, -180, 0, -45, 0) deg
+contact z at -1in/s with damping for 0.1s
+force z -8N for 0.4s
+force z -3.6N for 0.4s
+force z -8N for 0.4s
+move x 0.5in at 1in/s
+"""
+
+
+def _scripted(rate: float, sensor: Sensor, law: str | None) -> tuple[bool, float]:
+    """(ok, worst steady-state error of the force steps, N) of SCRIPT."""
+    from cosmos_lang.session import Session, SessionOptions
+    from runtime import metrics
+
+    s = Session(SessionOptions(servo_rate_hz=rate, sensor=sensor))
+    prog = s.compile(SCRIPT)
+    if law is not None:
+        prog = tuple(dataclasses.replace(i, gains=dataclasses.replace(i.gains, force_law=law))
+                     for i in prog)
+    r = s.execute(prog, handle_sigint=False)
+    steps = metrics.trace_force_steps(s.simulation.trace)
+    worst = max((st_.steady_state_error_N for st_ in steps), default=float("inf"))
+    return r.ok, worst
+
+
+FAST_RATES = [r for r in RATES if r >= 100]
+SLOW_RATES = [r for r in RATES if r < 100]
+
+
+def _meets_or_warned(rate: float, sensor: Sensor, law: str | None = None) -> None:
+    ok, worst = _scripted(rate, sensor, law)
+    met = ok and worst <= 0.5  # every step within 0.5 N of its set-point
+    a = force_loop_advice(rate, default_dynamics_rate(rate), sensor, ROBOT,
+                          force_law=law or "pi")
+    assert met or a.problem is not None, (rate, sensor, law, ok, worst)
+
+
+@pytest.mark.parametrize("sensor", SENSORS)
+@pytest.mark.parametrize("rate", FAST_RATES)
+def test_each_rate_meets_its_targets_or_the_advisor_said_so(rate: float, sensor: Sensor) -> None:
+    """Issue 9.2: move, press, a step down and up, a slide; either every force step gets
+    within 0.5 N and the script ends ok, or the advisor warned in advance."""
+    _meets_or_warned(rate, sensor)
+    # the remedy a warning names (pi_fc), where it names one
+    fc = force_loop_advice(rate, default_dynamics_rate(rate), sensor, ROBOT, force_law="pi_fc")
+    if advice(rate, sensor).problem is not None and fc.problem is None:
+        _meets_or_warned(rate, sensor, "pi_fc")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sensor", SENSORS)
+@pytest.mark.parametrize("rate", SLOW_RATES)
+def test_each_slow_rate_meets_its_targets_or_the_advisor_said_so(
+    rate: float, sensor: Sensor
+) -> None:
+    _meets_or_warned(rate, sensor)
+
+
+def test_docs_list_the_advice() -> None:
+    from pathlib import Path
+
+    from runtime.advisor import advice_table
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "servo.md").read_text()
+    assert advice_table(ROBOT) in doc, "regenerate the table: python -m runtime.advisor"
