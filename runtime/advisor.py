@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runtime.gains import FORCE_LAWS, FRICTION_FRACTION, default_gains
+from runtime.gains import FORCE_LAWS, FRICTION_FRACTION, closed_force_loop, default_gains
 from runtime.instructions import Sensor
 from runtime.robots import RobotDescription
 from runtime.sensors import sensor_spec
@@ -69,39 +69,6 @@ class Advice:
     friction_limited_error_N: float
     kf: float
     problem: str | None
-
-
-def _closed_loop(T: float, k_e: float, m: float, kf: float, kv: float, ki: float,
-                 latency: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C) of the sampled loop, state [z, ż, I, u_{k−1} … u_{k−L}], input f_d,
-    output f_s = k_e z."""
-    w0 = math.sqrt(k_e / m)
-    c, s = math.cos(w0 * T), math.sin(w0 * T)
-    Phi = np.array([[c, s / w0], [-w0 * s, c]])  # the undamped contact over one period
-    Gam = np.array([(1.0 - c) / k_e, s / (m * w0)])  # ZOH input
-    n = 3 + latency
-    A = np.zeros((n, n))
-    B = np.zeros(n)
-    # u_k = −k_f k_e z − m k_v ż + I + (1 + k_f) f_d
-    u_row = np.zeros(n)
-    u_row[0], u_row[1], u_row[2] = -kf * k_e, -m * kv, 1.0
-    u_fd = 1.0 + kf
-    # the applied input: u_k (no latency) or the oldest buffered one
-    if latency == 0:
-        A[:2, :] += np.outer(Gam, u_row)
-        B[:2] += Gam * u_fd
-    else:
-        A[:2, 3 + latency - 1] += Gam
-    A[:2, :2] += Phi
-    A[2, 0], A[2, 2], B[2] = -T * ki * k_e, 1.0, T * ki  # I += T k_i (f_d − k_e z)
-    if latency > 0:
-        A[3, :] = u_row
-        B[3] = u_fd
-        for j in range(1, latency):
-            A[3 + j, 3 + j - 1] = 1.0
-    C = np.zeros(n)
-    C[0] = k_e
-    return A, B, C
 
 
 def _bandwidth_hz(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: float) -> float:
@@ -161,7 +128,7 @@ def force_loop_advice(
     ki = 0.0 if force_law == "paper" else g.ki_force
     friction_N = robot.friction_at_tool_N * (
         1.0 - FRICTION_FRACTION if force_law == "pi_fc" else 1.0)
-    A, B, C = _closed_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
+    A, B, C = closed_force_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
     poles = np.linalg.eigvals(A)
     radius = float(np.max(np.abs(poles)))
     zetas = []
@@ -175,9 +142,9 @@ def force_loop_advice(
     fric = friction_N / (1.0 + g.kf)
     where = (f"{servo_rate_hz:g} Hz servo with the {name} sensor on the {robot.title}"
              + (f", {latency_periods} period(s) of latency" if latency_periods else ""))
-    if radius >= 1.0:
+    if radius >= 1.0 - 1e-6:
         return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, 0.0, zeta, fric,
-                      g.kf, f"the force loop is unstable at {where} (a sampled pole at "
+                      g.kf, f"the force loop is unstable or undamped at {where} (a sampled pole at "
                       f"|z| = {radius:.2f}): force control cannot work; use a faster servo rate")
     bw = _bandwidth_hz(A, B, C, T)
     figures = (f"force bandwidth {bw:.1f} Hz, damping {zeta:.2f}, friction-limited error "
@@ -212,7 +179,7 @@ def advice_table(robot: RobotDescription, latency_periods: int = 0) -> str:
             b = force_loop_advice(rate, dyn, sensor, robot, latency_periods, force_law="pi_fc")
             lines.append(
                 f"| {rate:g} | {a.sensor} | {a.kf:.2f} | {a.bandwidth_hz:.1f} | "
-                f"{a.damping_ratio:.2f} | {a.friction_limited_error_N:.1f} | "
+                f"{round(a.damping_ratio, 2) + 0.0:.2f} | {a.friction_limited_error_N:.1f} | "
                 f"{'yes' if a.problem is None else 'no'} | "
                 f"{'yes' if b.problem is None else 'no'} |")
     return "\n".join(lines) + "\n"

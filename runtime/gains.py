@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
+import numpy as np
+
 from runtime.instructions import Gains
 
 FORCE_OMEGA_T = 1.05
@@ -95,6 +97,50 @@ class ResolvedGains:
         return merged
 
 
+def closed_force_loop(T: float, k_e: float, m: float, kf: float, kv: float, ki: float,
+                      latency: int, m_z: float | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the sampled loop, state [z, ż, I, u_{k−1} … u_{k−L}], input f_d,
+    output f_s = k_e z: the contact m z̈ + k_e z = u exactly over one period, u held
+    (ZOH), u = (1 + k_f) f_d − k_f f_s − m_z k_v ż + I, I += T k_i (f_d − f_s), applied
+    ``latency`` periods late. m_z defaults to m."""
+    mz = m if m_z is None else m_z
+    w0 = math.sqrt(k_e / m)
+    c, s = math.cos(w0 * T), math.sin(w0 * T)
+    Phi = np.array([[c, s / w0], [-w0 * s, c]])  # the undamped contact over one period
+    Gam = np.array([(1.0 - c) / k_e, s / (m * w0)])  # ZOH input
+    n = 3 + latency
+    A = np.zeros((n, n))
+    B = np.zeros(n)
+    # u_k = −k_f k_e z − m k_v ż + I + (1 + k_f) f_d
+    u_row = np.zeros(n)
+    u_row[0], u_row[1], u_row[2] = -kf * k_e, -mz * kv, 1.0
+    u_fd = 1.0 + kf
+    # the applied input: u_k (no latency) or the oldest buffered one
+    if latency == 0:
+        A[:2, :] += np.outer(Gam, u_row)
+        B[:2] += Gam * u_fd
+    else:
+        A[:2, 3 + latency - 1] += Gam
+    A[:2, :2] += Phi
+    A[2, 0], A[2, 2], B[2] = -T * ki * k_e, 1.0, T * ki  # I += T k_i (f_d − k_e z)
+    if latency > 0:
+        A[3, :] = u_row
+        B[3] = u_fd
+        for j in range(1, latency):
+            A[3 + j, 3 + j - 1] = 1.0
+    C = np.zeros(n)
+    C[0] = k_e
+    return A, B, C
+
+
+def _radius(T: float, k_e: float, m: float, kf: float, kv: float, ki: float, latency: int,
+            m_z: float) -> float:
+    """The spectral radius of the sampled force loop (< 1: stable)."""
+    A, _, _ = closed_force_loop(T, k_e, m, kf, kv, ki, latency, m_z)
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
 def default_gains(
     servo_period_s: float,
     k_e_N_m: float,
@@ -142,6 +188,18 @@ def default_gains(
     m_t = m_eff_kg if m_free_kg is None else m_free_kg
     omega_t = math.sqrt(k_t / m_t)
     kf_free = min(KF_FREE_MAX, max((FORCE_OMEGA_T / (T_eff * omega_t)) ** 2 - 1.0, 0.0))
+    # Slow rates (ω₀ T near or above 1): the sampled damper and integral may destabilise
+    # the bare contact itself. Keep the largest fraction of them that minimises the
+    # sampled model's spectral radius (closed_force_loop; none at all if that is best).
+    best, best_r = 1.0, math.inf
+    for frac in (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.0):
+        r = _radius(T, k_e_N_m, m_eff_kg, kf, frac * kv_force, frac * ki_force,
+                    latency_periods, m_z)
+        if r < best_r - 1e-9:
+            best, best_r = frac, r
+        if r < 1.0 - 1e-6 and frac == 1.0:
+            break  # stable as designed (every rate from 100 Hz up without latency)
+    kv_force, ki_force = best * kv_force, best * ki_force
     # Impact (eq. 24): critically damp the bare contact, within the same bound.
     kv_impact = min(2.0 * omega_0 * m_eff_kg / m_z, kv_cap)
 

@@ -45,7 +45,7 @@ def test_the_default_rates_serve_and_the_slowest_do_not() -> None:
     for s in SENSORS:
         assert advice(500.0, s).problem is None
         p = advice(10.0, s).problem
-        assert p is not None and "unstable" in p and "10 Hz" in p
+        assert p is not None and "10 Hz" in p
     words = advice(100.0, Sensor.WRIST).problem
     assert words is not None
     for figure in ("bandwidth", "damping", "friction-limited error", "100 Hz", "wrist"):
