@@ -6,8 +6,9 @@
 Runs ``examples/figure5.cos`` (finger) and ``examples/figure6.cos`` (wrist) through the
 session (decoder, servo, MuJoCo plant, friction on) with every instruction's force law
 replaced by each of ``runtime.gains.FORCE_LAWS``, and prints per run: the rise time
-(10–90 %, the steps after the first), the steady-state error, the overshoot, bounces
-and the sensed impact peak, each the worst over the steps, and the status.
+(10–90 %, the steps after the first), the steady-state error, the overshoot (each the
+worst over the steps), bounces, the sensed peak during the impact transition, and the
+status.
 """
 
 from __future__ import annotations
@@ -47,12 +48,14 @@ def run(name: str, sensor: Sensor, rate: float, law: str) -> dict[str, object]:
     later = steps[1:]
     rises = [st.rise_time_s for st in later if st.rise_time_s is not None]
     fz = tr.column("fz", r.trace_start)
+    phase = tr.column("phase", r.trace_start)
+    impact = phase == 1  # the impact transition's ticks (the wrist's m·a reads before)
     return {
         "rise_ms": max(rises) * 1e3 if rises else float("nan"),
         "sse_oz": max(st.steady_state_error_N for st in steps) / OZ_N if steps else float("nan"),
         "over_pct": max(st.overshoot_pct for st in later) if later else float("nan"),
         "bounces": metrics.bounces(fz, tr.column("phase", r.trace_start)),
-        "peak_oz": metrics.impact_peak_N(tr.column("t", r.trace_start), fz) / OZ_N,
+        "peak_oz": float(abs(fz[impact]).max()) / OZ_N if impact.any() else 0.0,
         "status": "ok" if r.ok else f"fault: {r.fault}",
     }
 
