@@ -69,6 +69,8 @@ class Advice:
     friction_limited_error_N: float
     kf: float
     problem: str | None
+    force_law: str = FORCE_LAWS[0]
+    """The law the figures are for (by default the run-time's default, ``pi``)."""
 
 
 def _bandwidth_hz(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: float) -> float:
@@ -110,8 +112,9 @@ def force_loop_advice(
 
     ``dynamics_rate_hz`` does not enter the figures (the slow level only refreshes
     Λ and J, which hardly change in contact); it is part of the advice's identity.
-    ``force_law``: with ``pi_fc`` the friction left to beat is (1 − FRICTION_FRACTION)
-    of the arm's; with ``paper`` there is no integral."""
+    ``force_law``: the default is the run-time's default law (``pi``); with ``pi_fc``
+    the friction left to beat is (1 − FRICTION_FRACTION) of the arm's; with ``paper``
+    there is no integral."""
     if not servo_rate_hz > 0 or latency_periods < 0:
         raise ValueError("force_loop_advice needs a positive servo rate and latency >= 0")
     sensor = Sensor(sensor)
@@ -123,7 +126,7 @@ def force_loop_advice(
     if m is None or not m > 0:
         nan = float("nan")
         return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, nan, nan, nan,
-                      nan, None)
+                      nan, None, force_law)
     g = default_gains(T, k_e, m, latency_periods)
     ki = 0.0 if force_law == "paper" else g.ki_force
     friction_N = robot.friction_at_tool_N * (
@@ -145,7 +148,8 @@ def force_loop_advice(
     if radius >= 1.0 - 1e-6:
         return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, 0.0, zeta, fric,
                       g.kf, f"the force loop is unstable or undamped at {where} (a sampled pole at "
-                      f"|z| = {radius:.2f}): force control cannot work; use a faster servo rate")
+                      f"|z| = {radius:.2f}): force control cannot work; use a faster servo rate",
+                      force_law)
     bw = _bandwidth_hz(A, B, C, T)
     figures = (f"force bandwidth {bw:.1f} Hz, damping {zeta:.2f}, friction-limited error "
                f"{fric:.1f} N (k_f {g.kf:.2f})")
@@ -162,7 +166,7 @@ def force_loop_advice(
                    f"{friction_N:.3g} N friction ({figures}); force steps will stick "
                    f"and creep on the integral; use a faster servo rate{remedy}")
     return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, bw, zeta, fric,
-                  g.kf, problem)
+                  g.kf, problem, force_law)
 
 
 def advice_table(robot: RobotDescription, latency_periods: int = 0) -> str:
@@ -171,11 +175,12 @@ def advice_table(robot: RobotDescription, latency_periods: int = 0) -> str:
     from runtime.rates import default_dynamics_rate, servo_rate_choices
 
     lines = ["| servo Hz | sensor | k_f | bandwidth Hz | damping | friction-limited error N "
-             "| serves | with pi_fc |", "|---|---|---|---|---|---|---|---|"]
+             "(pi) | pi serves | pi_fc serves |",
+             "|---|---|---|---|---|---|---|---|"]
     for rate in servo_rate_choices():
         for sensor in (Sensor.FINGER, Sensor.WRIST):
             dyn = default_dynamics_rate(rate)
-            a = force_loop_advice(rate, dyn, sensor, robot, latency_periods)
+            a = force_loop_advice(rate, dyn, sensor, robot, latency_periods, force_law="pi")
             b = force_loop_advice(rate, dyn, sensor, robot, latency_periods, force_law="pi_fc")
             lines.append(
                 f"| {rate:g} | {a.sensor} | {a.kf:.2f} | {a.bandwidth_hz:.1f} | "

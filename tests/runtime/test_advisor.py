@@ -20,8 +20,9 @@ RATES = servo_rate_choices()
 SENSORS = (Sensor.FINGER, Sensor.WRIST)
 
 
-def advice(rate: float, sensor: Sensor, latency: int = 0) -> Advice:
-    return force_loop_advice(rate, default_dynamics_rate(rate), sensor, ROBOT, latency)
+def advice(rate: float, sensor: Sensor, latency: int = 0, law: str = "pi") -> Advice:
+    return force_loop_advice(rate, default_dynamics_rate(rate), sensor, ROBOT, latency,
+                             force_law=law)
 
 
 def test_the_table_stiffness_is_the_plants() -> None:
@@ -85,7 +86,7 @@ def test_more_friction_is_never_better(rate: float, scale: float) -> None:
     heavy = dataclasses.replace(ROBOT, friction_at_tool_N=ROBOT.friction_at_tool_N * scale)
     for s in SENSORS:
         a = advice(rate, s)
-        b = force_loop_advice(rate, default_dynamics_rate(rate), s, heavy)
+        b = force_loop_advice(rate, default_dynamics_rate(rate), s, heavy, force_law="pi")
         assert b.friction_limited_error_N >= a.friction_limited_error_N - 1e-12
         assert not (a.problem is not None and b.problem is None)
 
@@ -123,19 +124,18 @@ SLOW_RATES = [r for r in RATES if r < 100]
 def _meets_or_warned(rate: float, sensor: Sensor, law: str | None = None) -> None:
     ok, worst = _scripted(rate, sensor, law)
     met = ok and worst <= 0.5  # every step within 0.5 N of its set-point
-    a = force_loop_advice(rate, default_dynamics_rate(rate), sensor, ROBOT,
-                          force_law=law or "pi")
-    assert met or a.problem is not None, (rate, sensor, law, ok, worst)
+    a = advice(rate, sensor, law=law or "pi")
+    assert met or a.problem is not None, (rate, sensor, a.force_law, ok, worst)
 
 
 @pytest.mark.parametrize("sensor", SENSORS)
 @pytest.mark.parametrize("rate", FAST_RATES)
 def test_each_rate_meets_its_targets_or_the_advisor_said_so(rate: float, sensor: Sensor) -> None:
     """Issue 9.2: move, press, a step down and up, a slide; either every force step gets
-    within 0.5 N and the script ends ok, or the advisor warned in advance."""
+    within 0.5 N and the script ends ok, or the advisor warned in advance (and where
+    the warning names pi_fc as the remedy, the script meets its targets with it)."""
     _meets_or_warned(rate, sensor)
-    # the remedy a warning names (pi_fc), where it names one
-    fc = force_loop_advice(rate, default_dynamics_rate(rate), sensor, ROBOT, force_law="pi_fc")
+    fc = advice(rate, sensor, law="pi_fc")
     if advice(rate, sensor).problem is not None and fc.problem is None:
         _meets_or_warned(rate, sensor, "pi_fc")
 
@@ -147,6 +147,13 @@ def test_each_slow_rate_meets_its_targets_or_the_advisor_said_so(
     rate: float, sensor: Sensor
 ) -> None:
     _meets_or_warned(rate, sensor)
+
+
+@pytest.mark.parametrize("sensor", SENSORS)
+@pytest.mark.parametrize("rate", [200.0, 125.0])
+def test_the_paper_law_and_pi_stay_selectable_and_honest(rate: float, sensor: Sensor) -> None:
+    for law in ("pi", "paper"):
+        _meets_or_warned(rate, sensor, law)
 
 
 def test_docs_list_the_advice() -> None:
