@@ -310,6 +310,14 @@ class Decoder:
         return np.asarray(sim.F_s)
 
     @staticmethod
+    def _set_posture(sim: Any, instr: Instruction) -> None:
+        """The instruction's null-space posture (None: the arm's home) to the servo (a
+        redundant arm's; the servo ignores it otherwise)."""
+        set_posture = getattr(sim.servo, "set_posture", None)
+        if set_posture is not None:
+            set_posture(instr.posture_rad)
+
+    @staticmethod
     def _resolve_gains(sim: Any, instr: Instruction) -> Any:
         """Simulation defaults (rates, contact stiffness, effective mass along the first
         force axis) merged with the instruction's overrides."""
@@ -470,6 +478,7 @@ class Decoder:
         a.settle_buf = np.zeros((n_win, max(1, len(frc))))
         a.lost_ticks = [0] * len(frc)
         self._gains = gains
+        self._set_posture(sim, instr)
         sim.servo.set_task(instr.spec, instr.phase, a.F_d.copy(), gains)
         self._active = a
         return a

@@ -17,6 +17,17 @@ impact phase, F*_a = −D ẋ (eq. 24), and b̃ = B[q̇q̇] + C[q̇²] (eq. 10).
 damping on the force axes: k_v Ω̃ Λ Ω̃ ("projected", eq. 22's −m_z k_v ż) or the
 literal vector form k_v Λ ("full"; eq. 18's Ω̃ then projects Ω̃ Λ ẋ).
 
+Redundancy (n > 6, Khatib 1987): z gains a block q − q_slow (n) before the 1, and
+
+    Γ += N̄ᵀ Γ₀,  N̄ᵀ = I − Jᵀ J̄ᵀ,  J̄ = A⁻¹ Jᵀ Λ,  Γ₀ = A (−k_p,0 (q − q_p) − k_v,0 q̇)
+
+with N̄ᵀ A = A − JᵀΛJ (symmetric): W's q̇ block gains −k_v,0 (A − JᵀΛJ), the new block
+−k_p,0 (A − JᵀΛJ), the constant column −k_p,0 (A − JᵀΛJ)(q_slow − q_p), where q_p is the
+posture with q_slow − q_p clipped to ±``POSTURE_STEP_RAD`` per joint. J A⁻¹ N̄ᵀ
+= 0: the posture produces no acceleration of the operational point, so it cannot
+disturb the task's motion or forces. The posture is ``set_posture`` (None: the arm's
+home).
+
 Between slow updates the operational position is estimated from the latest
 Jacobian: x ≈ x_slow + J_v (q − q_slow), and the rotation error
 log(R R_dᵀ) ≈ log(R_slow R_dᵀ) + J_ω (q − q_slow).
@@ -51,15 +62,29 @@ _add, _subtract, _multiply, _dot = np.add, np.subtract, np.multiply, np.dot
 _abs, _greater, _maximum, _minimum = np.abs, np.greater, np.maximum, np.minimum
 
 
-def column_blocks(n: int) -> tuple[int, int, int, int, int, int, int, int]:
+TASK_DIM = 6
+"""Operational coordinates: an arm with more joints is redundant (a null space)."""
+POSTURE_OMEGA_RAD_S = 10.0
+"""Null-space posture PD: Γ₀ = A(−ω² (q − q_posture) − 2ζω q̇), ω = 10 rad/s, ζ = 1
+(slow next to the task's loops; critically damped)."""
+POSTURE_ZETA = 1.0
+POSTURE_STEP_RAD = 0.05
+"""The posture PD's error is clipped to this per joint, at the slow level: a far posture
+is approached at about POSTURE_STEP_RAD·ω/(2ζ) = 0.25 rad/s, so the null-space motion
+stays slow next to the dynamics rate (N̄ᵀ is exact at q_slow only)."""
+
+
+def column_blocks(n: int) -> tuple[int, int, int, int, int, int, int, int, int]:
     """Starts of W's and z's column blocks for n joints, and the width:
-    (a_d, e, q̇, F_cmd, [q̇q̇], [q̇²], 1, width); the PUMA: 0, 6, 12, 18, 24, 39, 45, 46."""
+    (a_d, e, q̇, F_cmd, [q̇q̇], [q̇²], q − q_slow, 1, width); the q − q_slow block is
+    empty unless n > 6. The PUMA: 0, 6, 12, 18, 24, 39, 45, 45, 46."""
     AD, E, QD = 0, 6, 12
     FA = QD + n
     B = FA + 6
     C = B + n * (n - 1) // 2
-    ONE = C + n
-    return AD, E, QD, FA, B, C, ONE, ONE + 1
+    DQ = C + n
+    ONE = DQ + (n if n > TASK_DIM else 0)
+    return AD, E, QD, FA, B, C, DQ, ONE, ONE + 1
 
 
 @dataclass(frozen=True)
@@ -77,6 +102,9 @@ class ServoSettings:
     integral_limit_N: float = 30.0
     integral_limit_Nm: float = 1.0
     """The clamp on the torque axes' integral (N·m)."""
+    null_space_projection: bool = True
+    """Redundant arms: project the posture torque through N̄ᵀ (Khatib 1987). False adds
+    it unprojected (for the test that shows why not)."""
 
 
 class Setpoint:
@@ -160,7 +188,8 @@ class Servo:
             raise ValueError(f"{n} torque limits needed, got {self.torque_limits_Nm.shape}")
         self.coef = Coefficients(n) if coefficients is None else coefficients
         self._no_flags = bytes(n)  # n False flags, as bytes
-        _AD, _E, _QD, _FA, _B, _C, _ONE, _NZ = column_blocks(n)
+        _AD, _E, _QD, _FA, _B, _C, _DQ, _ONE, _NZ = column_blocks(n)
+        self.redundant = n > TASK_DIM
         self._vel_index_i, self._vel_index_j = _velocity_index(n)
         self.q_slow = np.zeros(n)
         self.x_slow = np.zeros(3)
@@ -190,18 +219,26 @@ class Servo:
         W = self.W
         self._W_blocks = (  # views of W's column blocks (made once)
             W[:, _AD:_E], W[:, _E:_QD], W[:, _QD:_FA], W[:, _FA:_B], W[:, _B:_C],
-            W[:, _C:_ONE], W[:, _ONE],
+            W[:, _C:_DQ], W[:, _ONE],
         )
+        self._W_dq = W[:, _DQ:_ONE]
         self.z = np.zeros(_NZ)
         self.z[_ONE] = 1.0
         self._z_ad = self.z[_AD:_E]
         self._z_epos = self.z[_E : _E + 3]
         self._z_qd = self.z[_QD:_FA]
         self._z_fa = self.z[_FA:_B]
-        self._z_vel = self.z[_B:_ONE]
+        self._z_vel = self.z[_B:_DQ]
         self._vel_i = np.zeros(self._vel_index_i.size)
         self._vel_j = np.zeros(self._vel_index_j.size)
-        self._dq = np.zeros(n)
+        # q − q_slow: z's own block on a redundant arm (the posture term reads it)
+        self._dq = self.z[_DQ:_ONE] if self.redundant else np.zeros(n)
+        self.q_posture = np.array(model.q_home_rad, dtype=float)
+        """The null-space posture (n,) rad (``set_posture``; the arm's home by default)."""
+        w = POSTURE_OMEGA_RAD_S
+        self.kp_posture, self.kv_posture = w * w, 2.0 * POSTURE_ZETA * w
+        self._An = np.zeros((n, n))
+        self._dq_post = np.zeros(n)
         self._dx = np.zeros(6)
         self._dx_pos, self._dx_ang = self._dx[:3], self._dx[3:]
         self._M = np.zeros((3, 3))
@@ -276,6 +313,37 @@ class Servo:
         W_b[:] = c.B
         W_c[:] = c.C
         W_one[:] = c.g
+        if self.redundant:
+            self._add_posture(W_qd, W_one)
+
+    def _add_posture(self, W_qd: np.ndarray, W_one: np.ndarray) -> None:
+        """N̄ᵀ Γ₀ folded into W: N̄ᵀ A = A − JᵀΛJ (or A unprojected)."""
+        c = self.coef
+        An = self._An
+        if self.settings.null_space_projection:
+            t1 = self._tn6[0]
+            np.dot(c.J_T, c.Lambda, out=t1)
+            np.dot(t1, c.J, out=An)
+            np.subtract(c.A, An, out=An)
+        else:
+            An[:] = c.A
+        W_qd -= self.kv_posture * An
+        np.multiply(An, -self.kp_posture, out=self._W_dq)
+        d = self._dq_post
+        np.subtract(self.q_slow, self.q_posture, out=d)
+        np.clip(d, -POSTURE_STEP_RAD, POSTURE_STEP_RAD, out=d)
+        W_one += self._W_dq @ d
+
+    def set_posture(self, q_rad: np.ndarray | tuple[float, ...] | None) -> None:
+        """The null-space posture (n angles, rad; None: the arm's home). A no-op on a
+        non-redundant arm; W is rebuilt when it changes."""
+        q = np.array(self.model.q_home_rad if q_rad is None else q_rad, dtype=float)
+        if q.shape != (self.n,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"a posture needs {self.n} finite joint angles, got {q!r}")
+        if not self.redundant or np.array_equal(q, self.q_posture):
+            return
+        self.q_posture[:] = q
+        self._rebuild()
 
     # --- task boundaries ----------------------------------------------------------
 
