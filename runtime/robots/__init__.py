@@ -52,7 +52,9 @@ def get(name_or_path: str | None = None) -> RobotDescription:
     if name_or_path in BUILTIN:
         return BUILTIN[name_or_path]
     if name_or_path.endswith(".toml") or "/" in name_or_path:
-        raise RobotError(f"{name_or_path}: robot descriptor files are not supported yet")
+        from runtime.robots.descriptor import load
+
+        return load(name_or_path)
     import difflib
 
     close = difflib.get_close_matches(name_or_path, list(BUILTIN), n=1)

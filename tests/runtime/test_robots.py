@@ -129,3 +129,97 @@ def test_a_description_refuses_wrongly_sized_numbers() -> None:
             joint_names=tuple("abcdef"), lower_rad=(0.0,) * 6, upper_rad=(1.0,) * 6,
             velocity_limit_rad_s=(1.0,) * 6, torque_limit_Nm=(1.0,) * 6, home_rad=(0.5,) * 5,
         )
+
+
+# -- a user's own arm: TOML descriptors --------------------------------------------------
+
+from pathlib import Path  # noqa: E402
+
+XARM = Path(__file__).resolve().parents[2] / "examples" / "robots" / "xarm7.toml"
+XARM_URDF = "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf"
+
+
+def test_the_worked_example_loads_with_defaults_from_the_urdf() -> None:
+    d = robots.get(str(XARM))
+    assert d.n_joints == 7 and d.joint_names[0] == "joint1"
+    assert d.flange_frame == "link_eef"
+    assert d.torque_limit_Nm == (50.0, 50.0, 30.0, 30.0, 30.0, 20.0, 20.0)
+    assert d.lower_deg[3] == pytest.approx(math.degrees(-0.19198))
+    assert d.home_deg == (0.0, -17.0, 0.0, 32.0, 0.0, 49.0, 0.0)
+    assert any("xarm7.urdf" in n for n in d.notes)
+
+
+def test_the_worked_example_presses_on_the_table() -> None:
+    """A short press on the xArm7 (the descriptor's arm, plant and model)."""
+    from runtime.instructions import AxisMode, Phase, Spec
+    from runtime.plant import PlantConfig
+    from runtime.simulation import ScriptedDriver, Segment, SimConfig, Simulation
+
+    fz = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    sim = Simulation(SimConfig(plant=PlantConfig(robot=str(XARM))))
+    assert sim.model.nv == 7 and sim.servo.redundant
+    f_d = -20.0 * 0.27801385
+    res = sim.run(ScriptedDriver([
+        Segment(0.5, velocity_m_s=(0.0, 0.0, -0.1), contact_N=0.5),
+        Segment(0.1, fz, Phase.IMPACT),
+        Segment(0.4, fz, Phase.FORCE, F_d=(0.0, 0.0, f_d, 0.0, 0.0, 0.0)),
+    ]))
+    assert res.ok, res.fault
+    assert float(np.mean(sim.trace["fz"][-25:])) == pytest.approx(f_d, rel=0.05)
+
+
+def _write(tmp_path: Path, text: str, name: str = "arm.toml") -> str:
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+GOOD = f'model = "{XARM_URDF}"\nflange = "link_eef"\nhome_deg = [0, -17, 0, 32, 0, 49, 0]\n'
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "why"),
+    [
+        (GOOD + "armatur = [0.1]\n", "armatur", "did you mean 'armature'"),
+        (GOOD.replace('"link_eef"', '"link_ef"'), "flange", "did you mean 'link_eef'"),
+        (GOOD.replace("32, 0, 49", "-30, 0, 49"), "home_deg", "joint 4 (joint4) at -30°"),
+        (GOOD.replace("0, 49, 0]", "0, 49]"), "home_deg", "7 numbers"),
+        (GOOD + "torque_Nm = [1, 2]\n", "torque_Nm", "7 numbers"),
+        (GOOD.replace(XARM_URDF, "nowhere.urdf"), "model", "no such file"),
+        (GOOD + "remove_links = ['gripper']\n", "remove_links", "no link 'gripper'"),
+        (GOOD + "table_gap = -1\n", "table_gap", "positive"),
+        ('flange = "link_eef"\nhome_deg = [0]\n', "model", "missing key"),
+    ],
+)
+def test_a_bad_descriptor_names_the_file_and_the_key(
+    tmp_path: Path, text: str, key: str, why: str
+) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(RobotError) as e:
+        robots.get(path)
+    msg = str(e.value)
+    assert path in msg and f"'{key}'" in msg and why in msg
+
+
+def test_a_descriptor_of_too_few_joints_or_no_file_is_refused(tmp_path: Path) -> None:
+    links = "".join(f'<link name="l{i}"/>' for i in range(4))
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+        f'<limit lower="-1" upper="1" effort="5" velocity="1"/></joint>' for i in range(3))
+    (tmp_path / "small.urdf").write_text(f'<robot name="small">{links}{joints}</robot>')
+    path = _write(tmp_path, 'model = "small.urdf"\nflange = "l3"\nhome_deg = [0, 0, 0]\n')
+    with pytest.raises(RobotError, match="3 movable joints; a 6-D task needs at least 6"):
+        robots.get(path)
+    with pytest.raises(RobotError, match="no such robot descriptor file"):
+        robots.get(str(tmp_path / "missing.toml"))
+    bad = _write(tmp_path, "model = [", "broken.toml")
+    with pytest.raises(RobotError, match="not valid TOML"):
+        robots.get(bad)
+
+
+def test_loading_a_descriptor_loads_no_simulator() -> None:
+    code = (f"import sys, runtime.robots as r; r.get({str(XARM)!r}); "
+            "print(any(m in sys.modules for m in ('pinocchio', 'mujoco')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

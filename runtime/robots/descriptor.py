@@ -1,0 +1,205 @@
+"""A user's own arm: a short TOML descriptor (``--robot path/to/arm.toml``).
+
+    model = "arm.urdf"                 # the URDF, relative to this file (or absolute, or
+                                       # package://example-robot-data/robots/...)
+    flange = "tool0"                   # the link where the tool and sensor mount
+    home_deg = [0, -30, 0, 60, 0, 60]  # the tool straight down over the table
+    # optional (one value per joint; defaults from the URDF where it has them):
+    title = "My arm"
+    lower_deg = [...]                  # joint limits
+    upper_deg = [...]
+    torque_Nm = [...]                  # actuator limits (the URDF's effort)
+    velocity_rad_s = [...]
+    viscous = [...]                    # N·m·s/rad   (default: the URDF's damping)
+    coulomb = [...]                    # N·m         (default: the URDF's friction)
+    armature = [...]                   # kg m²       (default: none)
+    table_gap = 0.010                  # m, tool tip to the table at home
+    characteristic_length = 0.4        # m, scales the rotational rows of J
+    remove_links = ["hand"]            # links removed with their subtrees (a gripper)
+    notes = ["what was assumed"]
+
+Read with ``tomllib`` and ``xml.etree`` only (no simulator: ``cosmos check`` stays
+light). Every mistake is a ``RobotError`` that names the file and the key.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from pathlib import Path
+from typing import Any
+
+from runtime.robots.description import PACKAGE_PREFIX, RobotDescription, RobotError
+from runtime.robots.urdf import link_names, read_urdf, remove_subtrees, urdf_joints
+
+MIN_JOINTS = 6
+"""The operational point has 6 coordinates: fewer joints cannot hold a 6-D task."""
+CONTINUOUS_LIMIT_RAD = 2.0 * math.pi
+"""A continuous joint's limits in the description (the URDF gives none)."""
+
+_REQUIRED = ("model", "flange", "home_deg")
+_PER_JOINT = ("lower_deg", "upper_deg", "torque_Nm", "velocity_rad_s", "viscous", "coulomb",
+              "armature")
+_OPTIONAL = (*_PER_JOINT, "title", "table_gap", "characteristic_length", "remove_links",
+             "notes")
+KEYS = (*_REQUIRED, *_OPTIONAL)
+
+
+def _toml(path: Path) -> dict[str, Any]:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise RobotError(f"{path}: not valid TOML ({e})") from None
+
+
+def _hint(word: str, choices: list[str] | tuple[str, ...]) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def load(path_text: str) -> RobotDescription:
+    """The ``RobotDescription`` of a TOML descriptor. RobotError names the file and the
+    key of any mistake."""
+    path = Path(path_text).expanduser()
+    if not path.is_file():
+        raise RobotError(f"{path_text}: no such robot descriptor file")
+    data = _toml(path)
+    where = str(path_text)
+
+    def bad(key: str, why: str) -> RobotError:
+        return RobotError(f"{where}: key '{key}': {why}")
+
+    for key in data:
+        if key not in KEYS:
+            raise RobotError(f"{where}: unknown key '{key}'{_hint(key, KEYS)}; the keys are "
+                             f"{', '.join(KEYS)}")
+    for key in _REQUIRED:
+        if key not in data:
+            raise RobotError(f"{where}: missing key '{key}' (required: {', '.join(_REQUIRED)})")
+
+    model = data["model"]
+    if not isinstance(model, str) or not model:
+        raise bad("model", "a path to the arm's URDF file is needed")
+    if model.startswith(PACKAGE_PREFIX):
+        model_file = model
+        from runtime.robots.description import resolve_model_file
+
+        model_path = resolve_model_file(model)
+    else:
+        model_path = Path(model).expanduser()
+        if not model_path.is_absolute():
+            model_path = (path.parent / model_path).resolve()
+        model_file = str(model_path)
+    if not model_path.is_file():
+        raise bad("model", f"no such file {model_path}")
+    if model_path.suffix.lower() != ".urdf":
+        raise bad("model", f"{model_path.name}: a descriptor takes a URDF (.urdf) model")
+    root = read_urdf(model_path)
+
+    remove = data.get("remove_links", [])
+    if not isinstance(remove, list) or not all(isinstance(x, str) for x in remove):
+        raise bad("remove_links", "a list of link names is needed")
+    links = link_names(root)
+    for lk in remove:
+        if lk not in links:
+            raise bad("remove_links", f"no link '{lk}' in {model_path.name}{_hint(lk, links)}")
+    remove_subtrees(root, tuple(remove))
+    links = link_names(root)
+
+    flange = data["flange"]
+    if not isinstance(flange, str) or flange not in links:
+        raise bad("flange", f"no link '{flange}' in {model_path.name}{_hint(str(flange), links)}"
+                  f"; its links: {', '.join(links)}")
+
+    joints = urdf_joints(root)
+    n = len(joints)
+    if n < MIN_JOINTS:
+        raise RobotError(f"{where}: the arm has {n} movable joints; a 6-D task needs at "
+                         f"least {MIN_JOINTS}")
+
+    def per_joint(key: str, default: list[float] | None, unit: str) -> list[float] | None:
+        if key not in data:
+            return default
+        v = data[key]
+        if (not isinstance(v, list) or len(v) != n
+                or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)):
+            raise bad(key, f"{n} numbers ({unit}) are needed, one per joint "
+                           f"({', '.join(j.name for j in joints)})")
+        if not all(math.isfinite(x) for x in v):
+            raise bad(key, "the values must be finite")
+        return [float(x) for x in v]
+
+    def limit(value: float, fallback: float) -> float:
+        return value if math.isfinite(value) else fallback
+
+    lower = per_joint("lower_deg", [math.degrees(limit(j.lower, -CONTINUOUS_LIMIT_RAD))
+                                    for j in joints], "deg")
+    upper = per_joint("upper_deg", [math.degrees(limit(j.upper, CONTINUOUS_LIMIT_RAD))
+                                    for j in joints], "deg")
+    torque = per_joint("torque_Nm", [j.effort for j in joints], "N·m")
+    velocity = per_joint("velocity_rad_s", [j.velocity for j in joints], "rad/s")
+    home = per_joint("home_deg", None, "deg")
+    assert lower is not None and upper is not None and torque is not None
+    assert velocity is not None and home is not None
+    for k, j in enumerate(joints):
+        if not math.isfinite(torque[k]) or torque[k] <= 0:
+            raise bad("torque_Nm", f"joint {k + 1} ({j.name}) has no effort limit in the URDF: "
+                                   "give the actuator limits")
+        if not lower[k] < upper[k]:
+            raise bad("lower_deg", f"joint {k + 1} ({j.name}): lower {lower[k]:g}° is not "
+                                   f"below upper {upper[k]:g}°")
+        if not lower[k] <= home[k] <= upper[k]:
+            raise bad("home_deg", f"joint {k + 1} ({j.name}) at {home[k]:g}° is outside its "
+                                  f"limits {lower[k]:g}°..{upper[k]:g}°")
+        if not math.isfinite(velocity[k]):
+            velocity[k] = 10.0
+    viscous = per_joint("viscous", None, "N·m·s/rad")
+    coulomb = per_joint("coulomb", None, "N·m")
+    armature = per_joint("armature", None, "kg m²")
+    for key, vals in (("viscous", viscous), ("coulomb", coulomb), ("armature", armature),
+                      ("torque_Nm", torque)):
+        if vals is not None and any(x < 0 for x in vals):
+            raise bad(key, "the values must be >= 0")
+
+    def positive(key: str, default: float) -> float:
+        v = data.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                math.isfinite(v) and v > 0):
+            raise bad(key, f"a positive number (m) is needed, got {v!r}")
+        return float(v)
+
+    title = data.get("title", path.stem)
+    notes = data.get("notes", [])
+    if not isinstance(title, str):
+        raise bad("title", "a string is needed")
+    if not isinstance(notes, list) or not all(isinstance(x, str) for x in notes):
+        raise bad("notes", "a list of strings is needed")
+    own_friction = viscous is None and any(j.damping for j in joints)
+    auto_notes = [f"joint names and unset limits from {model_path.name}"]
+    if own_friction or (coulomb is None and any(j.friction for j in joints)):
+        auto_notes.append("friction the URDF's own <dynamics> (MuJoCo reads it)")
+    return RobotDescription(
+        name=str(path_text),
+        title=title,
+        source=f"{where}: {model_path}",
+        model_file=model_file,
+        flange_frame=flange,
+        joint_names=tuple(j.name for j in joints),
+        lower_rad=tuple(math.radians(v) for v in lower),
+        upper_rad=tuple(math.radians(v) for v in upper),
+        velocity_limit_rad_s=tuple(velocity),
+        torque_limit_Nm=tuple(torque),
+        home_rad=tuple(math.radians(v) for v in home),
+        viscous_Nm_s_rad=tuple(viscous or ()),
+        coulomb_Nm=tuple(coulomb or ()),
+        armature_kg_m2=tuple(armature or ()),
+        table_gap_m=positive("table_gap", 0.010),
+        characteristic_length_m=positive("characteristic_length", 0.4),
+        removed_links=tuple(remove),
+        notes=(*notes, *auto_notes),
+    )
