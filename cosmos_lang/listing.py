@@ -10,18 +10,45 @@ from typing import Any
 
 import numpy as np
 
+from cosmos_lang.units import UNITS
 from runtime.instructions import (
     AXES,
     Approach,
     AxisMode,
+    Condition,
     Hold,
     Instruction,
     MoveAbsolute,
     MoveJoints,
     MoveRelative,
     Program,
+    Quantity,
     Termination,
 )
+from runtime.rates import DEFAULT_SERVO_RATE_HZ
+
+_TORQUE_UNIT = {"oz": "oz*in", "lb": "in*lb", "N": "N*m"}
+"""The torque unit that goes with the script's force unit (for ``until torque``)."""
+
+
+def servo_rate_hz(program: Program) -> float:
+    """The servo rate the program's setup asks for (the run-time's default if none)."""
+    return program.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ
+
+
+def ticks(duration_s: float, rate_hz: float) -> int:
+    """Whole servo ticks a duration runs for: rounded to the nearest, at least one
+    (runtime/decoder.py applies the same rule)."""
+    return max(1, round(duration_s * rate_hz))
+
+
+def condition_quantity(cond: Condition) -> str:
+    """"force", "torque" or "position": a force condition about a rotation axis is a
+    torque (the instruction set has one FORCE quantity for the 6-vector F_s)."""
+    q = cond.quantity
+    if q is Quantity.FORCE and np.any(np.asarray(cond.direction)[3:]):
+        return "torque"
+    return str(q.value)
 
 
 def _g(x: float) -> str:
@@ -73,11 +100,21 @@ def _motion_text(m: object, program: Program) -> str:
     return repr(m)  # pragma: no cover
 
 
+def _duration_text(duration_s: float, program: Program) -> str:
+    """What runs (whole servo ticks), and the written value beside it if different."""
+    rate = servo_rate_hz(program)
+    n = ticks(duration_s, rate)
+    text = f"after {_g(n / rate)} s ({n} tick{'' if n == 1 else 's'} at {_g(rate)} Hz"
+    if abs(n / rate - duration_s) > 1e-12:
+        text += f"; written {_g(duration_s)} s"
+    return text + ")"
+
+
 def _termination_text(t: Termination, program: Program) -> list[str]:
     fu, lu = program.force_unit, program.length_unit
     out: list[str] = []
     if t.duration_s is not None:
-        out.append(f"after {_g(t.duration_s)} s")
+        out.append(_duration_text(t.duration_s, program))
     if t.on_reached:
         out.append("when the motion is complete")
     if t.contact is not None:
@@ -90,11 +127,14 @@ def _termination_text(t: Termination, program: Program) -> list[str]:
     if t.on_settled:
         out.append("when settled")
     for cond in t.until:
-        force = cond.quantity.value == "force"
-        unit = fu if force else lu
+        q = condition_quantity(cond)
+        si, unit = {"force": ("N", fu), "position": ("m", lu),
+                    "torque": ("N*m", (_TORQUE_UNIT.get(fu[0], "N*m"), 1.0))}[q]  # fmt: skip
+        if q == "torque":
+            unit = (unit[0], UNITS[unit[0]].to_si)
         out.append(
-            f"when {cond.quantity.value} · {_vec(cond.direction)} {cond.op} {_g(cond.value)} "
-            f"{'N' if force else 'm'} [{_user(cond.value, unit)}]"
+            f"when {q} · {_vec(cond.direction)} {cond.op} {_g(cond.value)} "
+            f"{si} [{_user(cond.value, unit)}]"
         )
     if t.timeout_s is not None:
         what = "fault" if t.timeout_is_fault else "end"
@@ -168,12 +208,21 @@ def _plain(x: object) -> Any:
     return repr(x)  # pragma: no cover
 
 
-def instruction_dict(ins: Instruction) -> dict[str, Any]:
+def instruction_dict(ins: Instruction, rate_hz: float = DEFAULT_SERVO_RATE_HZ
+                     ) -> dict[str, Any]:  # fmt: skip
+    """One instruction as JSON; ``rate_hz``: the servo rate (durations run in its ticks)."""
     t = ins.termination
-    duration = t.duration_s
+    duration = written = t.duration_s
+    n_ticks = None
+    if duration is not None:
+        n_ticks = ticks(duration, rate_hz)
+        duration = n_ticks / rate_hz
     m = ins.motion
     if duration is None and isinstance(m, MoveRelative | MoveAbsolute | MoveJoints):
-        duration = m.duration_s
+        duration = written = m.duration_s
+    termination = _plain(t)
+    for c, d in zip(t.until, termination["until"], strict=True):
+        d["quantity"] = condition_quantity(c)
     return {
         "line": ins.source.line,
         "column": ins.source.column,
@@ -188,8 +237,10 @@ def instruction_dict(ins: Instruction) -> dict[str, Any]:
         "omega_tilde": ins.spec.Omega_tilde.tolist(),
         "force_desired": list(ins.force_desired),
         "duration_s": duration,
+        "duration_written_s": written,
+        "duration_ticks": n_ticks,
         "motion": _plain(m),
-        "termination": _plain(t),
+        "termination": termination,
         "gains": _plain(ins.gains),
         "limits": _plain(ins.limits),
     }
@@ -197,4 +248,5 @@ def instruction_dict(ins: Instruction) -> dict[str, Any]:
 
 def to_json(program: Program) -> list[dict[str, Any]]:
     """The JSON listing: one object per instruction (see docs/language.md)."""
-    return [instruction_dict(i) for i in program.instructions]
+    rate = servo_rate_hz(program)
+    return [instruction_dict(i, rate) for i in program.instructions]

@@ -367,3 +367,31 @@ def test_rebinding_a_name_or_redefining_a_proc_warns() -> None:
     assert any("'a' is bound again" in m and "(2 in)" in m for m in msgs)
     assert any("procedure 'p' is defined again (line 3 before)" in m for m in msgs)
     assert len(msgs) == 2  # a let inside a block is no rebinding
+
+
+def test_a_torque_condition_is_listed_in_torque_units() -> None:
+    """Issue 9.14: `until torque` is listed in N·m (the script's torque unit beside) and
+    the JSON says quantity torque."""
+    from cosmos_lang.listing import render_text, to_json
+
+    prog = compile_source("contact z at -1in/s\nforce z -2oz for 1ms\n"
+                          "torque rz 2oz*in until torque rz > 1oz*in\n")  # fmt: skip
+    text = render_text(prog)
+    assert "when torque · (0, 0, 0, 0, 0, 1) > 0.00706155 N*m [1 oz*in]" in text
+    (cond,) = to_json(prog)[-1]["termination"]["until"]
+    assert cond["quantity"] == "torque"
+
+
+def test_the_listing_gives_the_duration_that_runs() -> None:
+    """Issue 9.15: durations run in whole servo ticks; the listing says what runs, with
+    the written value beside it (JSON: duration_s runs, duration_written_s, ticks)."""
+    from cosmos_lang.listing import render_text, to_json
+
+    prog = compile_source("rates servo 200Hz\nwait 1ms\nwait 12ms\nwait 0.5s\n")
+    text = render_text(prog)
+    assert "after 0.005 s (1 tick at 200 Hz; written 0.001 s)" in text
+    assert "after 0.01 s (2 ticks at 200 Hz; written 0.012 s)" in text
+    assert "after 0.5 s (100 ticks at 200 Hz)" in text
+    rows = to_json(prog)
+    assert [(r["duration_s"], r["duration_written_s"], r["duration_ticks"]) for r in rows] == [
+        (0.005, 0.001, 1), (0.01, 0.012, 2), (0.5, 0.5, 100)]
