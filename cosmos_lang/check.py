@@ -17,6 +17,7 @@ import difflib
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symb
 from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.errors import Diagnostic, Span, error, warning
 from runtime import robots
-from runtime.decoder import DecoderSettings
+from runtime.gains import FORCE_LAWS
 from runtime.instructions import (
     Gains,
     Kind,
@@ -36,13 +37,14 @@ from runtime.instructions import (
     as_mat3,
 )
 from runtime.rates import (
-    PHYSICS_RATE_HZ,
-    divides,
+    DEFAULT_SERVO_RATE_HZ,
     dynamics_rate_choices,
+    dynamics_rate_problem,
     servo_rate_choices,
+    servo_rate_problem,
 )
 from runtime.sensors import sensor_spec  # pure data (no simulator): light to import
-from runtime.trajectory import TrapezoidProfile
+from runtime.trajectory import DEFAULT_ACCEL_M_S2, TrapezoidProfile
 
 # --- documented defaults (docs/language.md) ----------------------------------------
 DEFAULT_APPROACH_M_S = -2.0 * U.IN_M
@@ -67,9 +69,6 @@ SENSOR_RANGE_N: dict[Sensor, float] = {k: sensor_spec(k).range_N for k in Sensor
 """Measuring range of each force sensor (puma560.md, section 8), as the plant defines it."""
 SENSOR_TORQUE_RANGE_NM: dict[Sensor, float] = {k: sensor_spec(k).torque_range_Nm for k in Sensor}
 """Torque range of each sensor, as the plant defines it (force range × 0.05 m, not published)."""
-JOINT_LIMITS: tuple[tuple[float, float], ...] = tuple(
-    zip(robots.PUMA560.lower_deg, robots.PUMA560.upper_deg, strict=True))
-"""(lower, upper) of the default arm's joints in degrees, for ``move joints``."""
 
 TRANSLATION = ("x", "y", "z")
 ROTATION = ("rx", "ry", "rz")
@@ -95,15 +94,16 @@ class _StatementError(Exception):
     ``diagnostic`` None: the statement is skipped silently, because its error only
     follows from another statement that did not parse (no cascades)."""
 
-    def __init__(self, diagnostic: Diagnostic | None, *, of_sensor: bool = False) -> None:
+    def __init__(self, diagnostic: Diagnostic | None, *, of: str | None = None) -> None:
         self.diagnostic = diagnostic
-        self.of_sensor = of_sensor
-        """It is about the sensor's range: left out when the script's ``sensor`` failed."""
+        self.of = of
+        """The setting it is about ("sensor": a range; "robot": a joint count or limit):
+        left out when the script's statement for that setting failed."""
 
 
 def _fail(message: str, span: Span | None, hint: str | None = None, *,
-          of_sensor: bool = False) -> _StatementError:  # fmt: skip
-    return _StatementError(error(message, span, hint), of_sensor=of_sensor)
+          of: str | None = None) -> _StatementError:  # fmt: skip
+    return _StatementError(error(message, span, hint), of=of)
 
 
 @dataclass
@@ -114,6 +114,8 @@ class CheckState:
     gains: Gains = field(default_factory=Gains)
     limits: Limits = field(default_factory=Limits)
     speed_m_s: float | None = None
+    posture_rad: tuple[float, ...] | None = None
+    """``posture joints``: the null-space posture (None: the arm's home)."""
     moved_at: int | None = None
     """Line of the first motion: sensor and rates must come before it."""
     contact: dict[int, float] = field(default_factory=dict)
@@ -122,6 +124,8 @@ class CheckState:
     procs: dict[str, S.ProcStmt] = field(default_factory=dict)
     force_unit: str | None = None
     length_unit: str | None = None
+    rates_span: Span | None = None
+    """The ``rates`` statement (where the rate advice is given)."""
 
     def copy(self) -> CheckState:
         return replace(self, contact=dict(self.contact), bindings=dict(self.bindings),
@@ -178,20 +182,23 @@ def _clean(v: np.ndarray) -> tuple[float, ...]:
 class Checker:
     """One pass over a script against the settings so far: ``run(script, state)``.
 
-    ``sensor``: the sensor the run-time will use whatever the script says (``--sensor``):
-    the range checks use it.
+    ``sensor``, ``robot``: the sensor and the arm the run-time will use whatever the
+    script says (``--sensor``, ``--robot``): the range and joint checks use them.
     """
 
-    def __init__(self, file: str = "<script>", *, sensor: Sensor | None = None) -> None:
+    def __init__(self, file: str = "<script>", *, sensor: Sensor | None = None,
+                 robot: str | None = None) -> None:  # fmt: skip
         self.file = file
         self.sensor_override = sensor
+        self.robot_override = robot
+        """The arm the run will use whatever the script says (``--robot``)."""
         # per-pass scratch
         self._s = CheckState()
         self._out: list[C.Node] = []
         self._count = 0
         self._diags: list[Diagnostic] = []
-        self._of_sensor: list[Diagnostic] = []
-        """Diagnostics about the sensor's range (dropped if the ``sensor`` line failed)."""
+        self._of: dict[str, list[Diagnostic]] = {"sensor": [], "robot": []}
+        """Diagnostics about a setting (dropped if that setting's statement failed)."""
         self._frame = _Frame()
         self._unresolved: set[str] = set()
         self._want: U.Dim | None = None
@@ -206,13 +213,14 @@ class Checker:
         self._out = []
         self._count = 0
         self._diags = []
-        self._of_sensor = []
+        self._of = {"sensor": [], "robot": []}
         self._frame = _Frame()
         self._unresolved = set(script.unresolved)
         env = _Env(self._s.bindings)
         self._block(script.statements, env, _Frame())
-        if not self._sensor_failed:
-            self._diags += self._of_sensor
+        for setting, found in self._of.items():
+            if not self._failed(setting):
+                self._diags += found
         diags = sorted(
             self._diags,
             key=lambda d: (not d.is_error, d.span.line if d.span else 0,
@@ -235,11 +243,20 @@ class Checker:
             return self.sensor_override
         return self._s.setup.sensor
 
+    def _failed(self, setting: str) -> bool:
+        """The script's statement for a setting ("sensor", "robot") failed (to parse or
+        to check): the checks against it are left out (they would only follow from it)."""
+        override = self.sensor_override if setting == "sensor" else self.robot_override
+        return override is None and setting in self._unresolved
+
     @property
-    def _sensor_failed(self) -> bool:
-        """The script's ``sensor`` statement failed (to parse or to check): its range
-        checks are left out (they would only follow from that error)."""
-        return self.sensor_override is None and "sensor" in self._unresolved
+    def _arm(self) -> robots.RobotDescription:
+        """The arm the joint checks are against (``--robot`` overrides the script)."""
+        name = self.robot_override or self._s.setup.robot
+        try:
+            return robots.get(name)
+        except robots.RobotError:  # reported where it was set; check against the default
+            return robots.get(None)
 
     # --- statements -----------------------------------------------------------------
 
@@ -259,7 +276,7 @@ class Checker:
                         f"the call to '{name}' at line {sp.line}, column {sp.column}"
                         for name, sp in reversed(frame.calls))
                     d = replace(d, hint=f"{d.hint}; in {where}" if d.hint else f"in {where}")
-                (self._of_sensor if f.of_sensor else self._diags).append(d)
+                (self._of[f.of] if f.of else self._diags).append(d)
         return ok
 
     def _stmt(self, st: S.Stmt, env: _Env, frame: _Frame) -> None:
@@ -374,7 +391,7 @@ class Checker:
         source = self._source(span)
         if s.moved_at is None:
             s.moved_at = source.line
-        return C.Context(source, s.gains, s.limits, None, bool(s.contact))
+        return C.Context(source, s.gains, s.limits, s.posture_rad, bool(s.contact))
 
     def _speed(self, e: S.Expr, env: _Env) -> float:
         v = self._positive(e, U.VELOCITY, env, "the speed")
@@ -395,7 +412,7 @@ class Checker:
         lim = self._s.limits.speed_m_s
         if lim is None or pace is None:
             return
-        accel = DecoderSettings().accel_m_s2
+        accel = DEFAULT_ACCEL_M_S2  # the decoder's (DecoderSettings.accel_m_s2)
         peak = TrapezoidProfile.plan(d_m, 1e9, accel, t_s).v_peak
         if peak > lim * (1 + 1e-9):
             t_min = math.ceil(TrapezoidProfile.plan(d_m, lim, accel).duration_s * 100) / 100
@@ -427,7 +444,7 @@ class Checker:
                 f"a force of {U.fmt(abs(f_N), 'lb')} is beyond the {sensor.value} sensor's "
                 f"range of {U.fmt(rng, 'lb')}",
                 span, f"choose {other} with {self._how_wrist}" if other else None,
-                of_sensor=True,
+                of="sensor",
             )  # fmt: skip
         lim = s.limits.force_N
         if lim is not None and abs(f_N) > lim * (1 + 1e-12):
@@ -447,23 +464,43 @@ class Checker:
                 f"a torque of {U.fmt(abs(tau_Nm), 'oz*in')} is beyond the {sensor.value} "
                 f"sensor's torque range of {U.fmt(rng, 'oz*in')}",
                 span, f"choose {other}, range {wrist}, with {self._how_wrist}"
-                if other else None, of_sensor=True,
+                if other else None, of="sensor",
             )  # fmt: skip
+        lim = self._s.limits.torque_Nm
+        if lim is not None and abs(tau_Nm) > lim * (1 + 1e-12):
+            raise _fail(
+                f"a torque of {U.fmt(abs(tau_Nm), 'oz*in')} is over the limit of "
+                f"{U.fmt(lim, 'oz*in')}", span,
+            )
 
-    def _check_joints(self, st: S.MoveJointsStmt, q_rad: tuple[float, ...]) -> None:
-        """Each angle of ``move joints`` inside the PUMA's joint range (MATLAB model)."""
-        unit = U.UNITS[st.unit]
-        for k, (q, item, (lo, hi)) in enumerate(
-            zip(q_rad, st.angles.items, JOINT_LIMITS, strict=True), start=1
+    def _joints(self, angles: S.Vector, unit: str, unit_span: Span, env: _Env, what: str
+                ) -> tuple[float, ...]:  # fmt: skip
+        """Joint angles (rad): one per joint of the arm, each inside its range."""
+        arm = self._arm
+        n = arm.n_joints
+        u = U.UNITS.get(unit)
+        if u is not None and u.dim == U.ANGLE and len(angles.items) != n:
+            raise _fail(
+                f"expected {n} numbers for {what} (the {arm.name} has {n} joints), got "
+                f"{len(angles.items)}",
+                angles.span, f"write {what} as ({', '.join(f'q{k}' for k in range(1, n + 1))})"
+                " followed by the unit", of="robot",
+            )  # fmt: skip
+        q_rad = self._vector(angles, len(angles.items), unit, unit_span, U.ANGLE, env, what)
+        for k, (q, item, lo_rad, hi_rad) in enumerate(
+            zip(q_rad, angles.items, arm.lower_rad, arm.upper_rad, strict=True), start=1
         ):
-            lo_rad, hi_rad = math.radians(lo), math.radians(hi)
             if not lo_rad - 1e-9 <= q <= hi_rad + 1e-9:
-                rng = f"{lo_rad / unit.to_si:.4g}..{hi_rad / unit.to_si:.4g} {st.unit}"
-                hint = None if st.unit == "deg" else f"that is {lo:g}..{hi:g} deg"
+                size = U.UNITS[unit].to_si
+                rng = f"{lo_rad / size:.4g}..{hi_rad / size:.4g} {unit}"
+                deg = f"{math.degrees(lo_rad):.4g}..{math.degrees(hi_rad):.4g} deg"
+                hint = None if unit == "deg" else f"that is {deg}"
                 raise _fail(
-                    f"joint {k} at {q / unit.to_si:.4g} {st.unit} is outside its range {rng}",
-                    item.span, hint,
+                    f"joint {k} at {q / size:.4g} {unit} is outside its range {rng}"
+                    + ("" if arm.name == robots.DEFAULT_ROBOT else f" on the {arm.name}"),
+                    item.span, hint, of="robot",
                 )  # fmt: skip
+        return q_rad
 
     def _pace(self, p: S.Pace | None, env: _Env, rotation: bool = False,
               joints: bool = False) -> tuple[float | None, float | None]:  # fmt: skip
@@ -550,62 +587,88 @@ class Checker:
         self._setup_first("sensor", st.span)
         self._s.setup = replace(self._s.setup, sensor=Sensor(st.sensor))
 
+    def _RobotStmt(self, st: S.RobotStmt, env: _Env, frame: _Frame) -> None:
+        try:
+            self._robot_stmt(st)
+        except _StatementError:
+            self._unresolved.add("robot")  # which arm is meant is unknown
+            raise
+
+    def _robot_stmt(self, st: S.RobotStmt) -> None:
+        name = st.robot
+        if st.is_path:
+            path = Path(name).expanduser()
+            if not path.is_absolute() and not self.file.startswith("<"):
+                path = Path(self.file).parent / path  # relative to the script
+            name = str(path)
+        elif name not in robots.names():
+            raise _fail(f"unknown robot '{name}' (choose {', '.join(robots.names())}, or a "
+                        f".toml descriptor)", st.name_span,
+                        did_you_mean(name, robots.names()))  # fmt: skip
+        self._setup_first("robot", st.span)
+        try:
+            arm = robots.get(name)
+            if not arm.model_path.is_file():
+                raise robots.RobotError(f"robot {arm.name}: no model file {arm.model_path}")
+        except robots.RobotError as e:
+            raise _fail(str(e), st.name_span) from None
+        self._s.setup = replace(self._s.setup, robot=name)
+
+    def _PostureStmt(self, st: S.PostureStmt, env: _Env, frame: _Frame) -> None:
+        q = self._joints(st.angles, st.unit, st.unit_span, env, "the posture")
+        arm = self._arm
+        if arm.n_joints <= 6:
+            self._of["robot"].append(warning(
+                f"the posture has no effect on the {arm.name}: with {arm.n_joints} joints it "
+                "has no redundancy (no null space) to shape", st.span,
+                "a posture applies to an arm with more than 6 joints, e.g. 'robot panda'"))
+        self._s.posture_rad = q
+
     def _RatesStmt(self, st: S.RatesStmt, env: _Env, frame: _Frame) -> None:
+        """The rules are runtime.rates' (the loop applies the same); a dynamics rate not
+        given follows the servo rate (``default_dynamics_rate``)."""
         self._setup_first("rates", st.span)
         seen: dict[str, float] = {}
+        spans: dict[str, Span] = {}
         for kind, e in st.items:
             if kind in seen:
                 raise _fail(f"the {kind} rate is given twice", e.span)
             seen[kind] = self._positive(e, U.FREQUENCY, env, f"the {kind} rate")
+            spans[kind] = e.span
         setup = self._s.setup
-        servo = seen.get("servo", setup.servo_rate_hz)
-        if "servo" in seen and not (
-            divides(seen["servo"], PHYSICS_RATE_HZ) and seen["servo"] >= min(servo_rate_choices())
-        ):
-            e = next(e for k, e in st.items if k == "servo")
-            raise _fail(
-                f"the servo rate must be 10 Hz or more and divide the {PHYSICS_RATE_HZ} Hz "
-                f"physics rate, got {seen['servo']:g} Hz",
-                e.span, "choose one of " + ", ".join(f"{r}Hz" for r in servo_rate_choices()),
-            )  # fmt: skip
-        if "dynamics" in seen:
-            dyn = seen["dynamics"]
-            base = servo if servo is not None else PHYSICS_RATE_HZ
-            if not divides(dyn, base):
-                e = next(e for k, e in st.items if k == "dynamics")
-                what = f"the {base:g} Hz servo rate" if servo is not None else "the physics rate"
-                raise _fail(
-                    f"the dynamics rate must divide {what}, got {dyn:g} Hz",
-                    e.span,
-                    "choose one of "
-                    + ", ".join(f"{r}Hz" for r in dynamics_rate_choices(base)[:12]),
-                )
-        elif (
-            servo is not None
-            and setup.dynamics_rate_hz is not None
-            and not divides(setup.dynamics_rate_hz, servo)
-        ):
-            raise _fail(
-                f"the dynamics rate {setup.dynamics_rate_hz:g} Hz does not divide "
-                f"the servo rate {servo:g} Hz",
-                st.span,
-            )
-        self._s.setup = replace(
-            setup,
-            servo_rate_hz=seen.get("servo", setup.servo_rate_hz),
-            dynamics_rate_hz=seen.get("dynamics", setup.dynamics_rate_hz),
-        )
+        servo_given = seen.get("servo", setup.servo_rate_hz)
+        servo = servo_given if servo_given is not None else DEFAULT_SERVO_RATE_HZ
+        if "servo" in seen and (why := servo_rate_problem(seen["servo"])):
+            raise _fail(why, spans["servo"], "choose one of "
+                        + ", ".join(f"{r}Hz" for r in servo_rate_choices()))  # fmt: skip
+        dyn = seen.get("dynamics", setup.dynamics_rate_hz)
+        if dyn is not None and (why := dynamics_rate_problem(dyn, servo)):
+            if servo_given is None:
+                why += " (the run-time's default; give 'servo' too)"
+            at = spans.get("dynamics", st.span)
+            choices = ", ".join(f"{r}Hz" for r in dynamics_rate_choices(servo)[:12])
+            raise _fail(why, at, "choose one of " + choices)
+        self._s.setup = replace(setup, servo_rate_hz=servo_given, dynamics_rate_hz=dyn)
+        self._s.rates_span = st.span
 
     def _GainsStmt(self, st: S.GainsStmt, env: _Env, frame: _Frame) -> None:
         group = GAINS.get(st.group)
         if group is None:
             raise _fail(f"unknown gains '{st.group}' (choose {', '.join(GAINS)})",
                         st.group_span, did_you_mean(st.group, GAINS))  # fmt: skip
-        values: dict[str, float] = {}
+        values: dict[str, float | str] = {}
         for name, span, e in st.items:
+            if st.group == "force" and name == "law":
+                if not isinstance(e, S.Name) or e.name not in FORCE_LAWS:
+                    word = e.name if isinstance(e, S.Name) else "this"
+                    raise _fail(f"unknown force law '{word}' (choose {', '.join(FORCE_LAWS)})",
+                                e.span, did_you_mean(word, FORCE_LAWS))  # fmt: skip
+                values["force_law"] = e.name
+                continue
             if name not in group:
+                more = " (or law NAME)" if st.group == "force" else ""
                 raise _fail(
-                    f"'{st.group}' gains are {', '.join(group)}; got '{name}'",
+                    f"'{st.group}' gains are {', '.join(group)}{more}; got '{name}'",
                     span, did_you_mean(name, group),
                 )  # fmt: skip
             q = self._eval(e, env)
@@ -658,19 +721,29 @@ class Checker:
             f = self._positive(st.value, U.FORCE, env, "the force limit")
             rng = SENSOR_RANGE_N[self._sensor]
             if f > rng:
-                self._of_sensor.append(warning(
+                self._of["sensor"].append(warning(
                     f"the force limit {U.fmt(f, 'lb')} is above the "
                     f"{self._sensor.value} sensor's range {U.fmt(rng, 'lb')}",
                     st.value.span))  # fmt: skip
             self._s.limits = replace(self._s.limits, force_N=f)
+        elif st.what == "torque":
+            m = self._positive(st.value, U.TORQUE, env, "the torque limit")
+            rng = SENSOR_TORQUE_RANGE_NM[self._sensor]
+            if m > rng:
+                self._of["sensor"].append(warning(
+                    f"the torque limit {U.fmt(m, 'oz*in')} is above the "
+                    f"{self._sensor.value} sensor's torque range {U.fmt(rng, 'oz*in')}",
+                    st.value.span))  # fmt: skip
+            self._s.limits = replace(self._s.limits, torque_Nm=m)
         elif st.what == "speed":
             v = self._positive(st.value, U.VELOCITY, env, "the speed limit")
             if self._s.speed_m_s is not None and self._s.speed_m_s > v:
                 raise _fail("the default speed is over this limit", st.value.span)
             self._s.limits = replace(self._s.limits, speed_m_s=v)
         else:
-            raise _fail(f"unknown limit '{st.what}' (choose force or speed)", st.what_span,
-                        did_you_mean(st.what, ("force", "speed")))  # fmt: skip
+            words = ("force", "torque", "speed")
+            raise _fail(f"unknown limit '{st.what}' (choose force, torque or speed)",
+                        st.what_span, did_you_mean(st.what, words))  # fmt: skip
 
     def _SpeedStmt(self, st: S.SpeedStmt, env: _Env, frame: _Frame) -> None:
         self._s.speed_m_s = self._speed(st.value, env)
@@ -703,7 +776,7 @@ class Checker:
             raise _fail(f"expected a unit of {U.describe(dim)} for {what}, got '{unit}'",
                         unit_span, hint)  # fmt: skip
         if len(v.items) != n:
-            shape = "(x, y, z)" if n == 3 else "(q1, q2, q3, q4, q5, q6)"
+            shape = "(x, y, z)"
             raise _fail(f"expected {n} numbers for {what}, got {len(v.items)}", v.span,
                         f"write {what} as {shape} followed by the unit")  # fmt: skip
         vals = tuple(self._need(x, U.NONE, env, f"{what} (the unit follows the parentheses)")
@@ -724,8 +797,7 @@ class Checker:
         self._out.append(C.MoveTo(self._ctx(st.span), pos, rpy, speed, duration))  # type: ignore[arg-type]
 
     def _MoveJointsStmt(self, st: S.MoveJointsStmt, env: _Env, frame: _Frame) -> None:
-        q = self._vector(st.angles, 6, st.unit, st.unit_span, U.ANGLE, env, "the joint angles")
-        self._check_joints(st, q)
+        q = self._joints(st.angles, st.unit, st.unit_span, env, "the joint angles")
         _, duration = self._pace(st.pace, env, joints=True)
         self._s.contact.clear()
         self._out.append(C.MoveJointsTo(self._ctx(st.span), Kind.MOVE_JOINTS, q, duration))
@@ -733,7 +805,7 @@ class Checker:
     def _HomeStmt(self, st: S.HomeStmt, env: _Env, frame: _Frame) -> None:
         _, duration = self._pace(st.pace, env, joints=True)
         self._s.contact.clear()
-        home = robots.get(self._s.setup.robot).home_rad
+        home = self._arm.home_rad
         self._out.append(C.MoveJointsTo(self._ctx(st.span), Kind.HOME, home, duration))
 
     # --- contact and force ------------------------------------------------------------------
@@ -953,9 +1025,10 @@ def _exprs_of(st: S.Stmt) -> list[S.Expr]:
     return out
 
 
-def check(script: S.Script, *, sensor: Sensor | None = None) -> list[Diagnostic]:
+def check(script: S.Script, *, sensor: Sensor | None = None,
+          robot: str | None = None) -> list[Diagnostic]:  # fmt: skip
     """Every error and warning of a parsed script, in source order (never raises for them)."""
     try:
-        return Checker(script.file, sensor=sensor).run(script, CheckState())[2]
+        return Checker(script.file, sensor=sensor, robot=robot).run(script, CheckState())[2]
     except RecursionError:
         return [error("an expression is nested too deeply", None)]

@@ -69,6 +69,7 @@ class State:
     gains = _part("check", "gains")
     limits = _part("check", "limits")
     speed_m_s = _part("check", "speed_m_s")
+    posture_rad = _part("check", "posture_rad")
     moved_at = _part("check", "moved_at")
     contact = _part("check", "contact")
     bindings = _part("check", "bindings")
@@ -89,11 +90,15 @@ class Compiler:
     ``diagnostics`` holds the warnings of the last successful call.
     """
 
-    def __init__(self, file: str = "<script>", *, sensor: Sensor | None = None) -> None:
+    def __init__(self, file: str = "<script>", *, sensor: Sensor | None = None,
+                 robot: str | None = None) -> None:  # fmt: skip
         self.file = file
         self.sensor_override = sensor
         """The sensor the run-time will use whatever the script says (``--sensor``):
         the range checks use it."""
+        self.robot_override = robot
+        """The arm the run-time will use whatever the script says (``--robot``): the
+        joint checks and ``home`` use it."""
         self.state = State()
         self.instructions: list[Instruction] = []
         self.diagnostics: tuple[Diagnostic, ...] = ()
@@ -103,7 +108,7 @@ class Compiler:
         return self.state.setup
 
     def _checker(self) -> Checker:
-        return Checker(self.file, sensor=self.sensor_override)
+        return Checker(self.file, sensor=self.sensor_override, robot=self.robot_override)
 
     def compile(self, text: str, *, first_line: int = 1) -> tuple[Instruction, ...]:
         """Compile more text; returns its instructions. Raises ``CosmosSyntaxError`` or

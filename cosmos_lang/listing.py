@@ -26,6 +26,7 @@ from runtime.instructions import (
     Termination,
 )
 from runtime.rates import DEFAULT_SERVO_RATE_HZ
+from runtime.robots import DEFAULT_ROBOT
 
 _TORQUE_UNIT = {"oz": "oz*in", "lb": "in*lb", "N": "N*m"}
 """The torque unit that goes with the script's force unit (for ``until torque``)."""
@@ -160,6 +161,7 @@ def render_text(program: Program) -> str:
     n = len(program.instructions)
     lines = [
         f"{program.file}: {n} instruction{'' if n == 1 else 's'}; sensor {s.sensor.value}; "
+        + (f"robot {s.robot}; " if s.robot != DEFAULT_ROBOT else "") +
         f"rates {rates}; units {program.force_unit[0]}, {program.length_unit[0]}"
     ]
     fu = program.force_unit
@@ -183,12 +185,18 @@ def render_text(program: Program) -> str:
         lines.append(f"    ends        {'; or '.join(_termination_text(ins.termination, program))}")
         g = {k2: v for k2, v in vars(ins.gains).items() if v is not None}
         if g:
-            lines.append("    gains       " + " ".join(f"{k2}={_g(v)}" for k2, v in g.items()))
+            lines.append("    gains       " + " ".join(
+                f"{k2}={v if isinstance(v, str) else _g(v)}" for k2, v in g.items()))
+        if ins.posture_rad is not None:
+            deg = np.degrees(np.asarray(ins.posture_rad))
+            lines.append(f"    posture     {_vec(ins.posture_rad)} rad [{_vec(deg)} deg]")
         lim = ins.limits
-        if lim.force_N is not None or lim.speed_m_s is not None:
+        if lim.force_N is not None or lim.speed_m_s is not None or lim.torque_Nm is not None:
             parts = []
             if lim.force_N is not None:
                 parts.append(f"force {_g(lim.force_N)} N [{_user(lim.force_N, fu)}]")
+            if lim.torque_Nm is not None:
+                parts.append(f"torque {_g(lim.torque_Nm)} N*m")
             if lim.speed_m_s is not None:
                 parts.append(f"speed {_g(lim.speed_m_s)} m/s")
             lines.append("    limits      " + ", ".join(parts))
@@ -243,6 +251,7 @@ def instruction_dict(ins: Instruction, rate_hz: float = DEFAULT_SERVO_RATE_HZ
         "termination": termination,
         "gains": _plain(ins.gains),
         "limits": _plain(ins.limits),
+        "posture_rad": _plain(ins.posture_rad),
     }
 
 

@@ -227,13 +227,14 @@ _AXIS_CONTEXT: tuple[tuple[re.Pattern[str], str], ...] = tuple(
 _NAME_CONTEXT: tuple[tuple[re.Pattern[str], str], ...] = tuple(
     (re.compile(p), w) for p, w in (
         (r"^sensor$", "the sensor: finger or wrist"),
+        (r"^robot$", "the robot: a built-in arm's name (cosmos robots) or a .toml descriptor"),
         (r"^gains$", "the gains to set: motion, orient, force or impact"),
         (r"^gains\s+motion\b.*$", "a gain: kp or kv"),
         (r"^gains\s+orient\b.*$", "a gain: kp or kv"),
-        (r"^gains\s+force\b.*$", "a gain: kf, kv or ki"),
+        (r"^gains\s+force\b.*$", "a gain: kf, kv or ki (or law NAME)"),
         (r"^gains\s+impact\b.*$", "a gain: kv"),
         (r"^frame$", "the frame: force or torque"),
-        (r"^limit$", "what to limit: force or speed"),
+        (r"^limit$", "what to limit: force, torque or speed"),
         (r"^let$", "the name to bind"),
         (r"^proc$", "the procedure's name"),
     )
@@ -242,6 +243,7 @@ _UNIT_CONTEXT: tuple[tuple[re.Pattern[str], str], ...] = tuple(
     (re.compile(p), w) for p, w in (
         (r"\borient\s*\(.*\)$", "the orientation's unit after ')': deg or rad"),
         (r"^move\s+joints\s*\(.*\)$", "the joint angles' unit after ')': deg or rad"),
+        (r"^posture\s+joints\s*\(.*\)$", "the joint angles' unit after ')': deg or rad"),
         (r"^move\s+to\s*\(.*\)$", "the position's unit after ')': m, cm, mm or in"),
     )
 )  # fmt: skip
@@ -727,6 +729,13 @@ class _Builder:
         span = src.node(t)
         if d == "sensor":
             return S.SensorStmt(str(c[0]), src.tok(c[0]), span)
+        if d == "robot":
+            word = str(c[0])
+            is_path = c[0].type == "ROBOT_FILE"
+            return S.RobotStmt(word.strip('"') if is_path else word, is_path, src.tok(c[0]), span)
+        if d == "posture":
+            vec, unit = c
+            return S.PostureStmt(self.vector(vec), str(unit), src.tok(unit), span)
         if d == "rates":
             return S.RatesStmt(
                 tuple((str(i.children[0]), self.expr(i.children[1])) for i in c), span

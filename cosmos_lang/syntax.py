@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from cosmos_lang.errors import Span
 
 STATEMENT_WORDS: tuple[str, ...] = (
-    "sensor", "rates", "gains", "frame", "limit", "speed", "move", "home", "contact",
-    "force", "torque", "free", "wait", "let", "repeat", "proc",
+    "sensor", "robot", "rates", "gains", "frame", "limit", "speed", "move", "home", "contact",
+    "force", "torque", "free", "wait", "let", "repeat", "proc", "posture",
 )  # fmt: skip
 """The words a statement can start with (for 'did you mean'; no procedure takes one)."""
 
@@ -140,6 +140,25 @@ class Rotation:
 class SensorStmt:
     sensor: str
     name_span: Span
+    span: Span
+
+
+@dataclass(frozen=True)
+class RobotStmt:
+    robot: str
+    """A built-in arm's name, or a descriptor's path as written (quotes removed)."""
+    is_path: bool
+    name_span: Span
+    span: Span
+
+
+@dataclass(frozen=True)
+class PostureStmt:
+    """``posture joints (q1, ..., qn) UNIT``: the null-space posture of a redundant arm."""
+
+    angles: Vector
+    unit: str
+    unit_span: Span
     span: Span
 
 
@@ -292,6 +311,8 @@ class CallStmt:
 
 Stmt = (
     SensorStmt
+    | RobotStmt
+    | PostureStmt
     | RatesStmt
     | GainsStmt
     | FrameStmt

@@ -157,3 +157,107 @@ def test_a_rotation_axis_where_a_translation_is_due_points_at_the_axis(
     """Issue 9.13: the caret is under the axis, not the whole phrase."""
     (d,) = _errors(text)
     assert (d.span.column, d.span.end_column - d.span.column) == (column, len(text.split()[3]))
+
+
+# --- setup: rates, robot, posture, force law, torque limit ---------------------------
+
+
+def test_every_documented_servo_rate_checks_as_the_run_time_rules_say() -> None:
+    """Issue 9.3: the checker applies runtime.rates' rules; a dynamics rate not given
+    follows the servo rate (125 Hz runs at 125/125 Hz), so `rates servo 125Hz` passes."""
+    from runtime.rates import default_dynamics_rate, dynamics_rate_problem, servo_rate_choices
+
+    for rate in servo_rate_choices():
+        c = Compiler("t.cos")
+        c.compile(f"rates servo {rate}Hz\nwait 10ms\n")
+        assert c.setup.servo_rate_hz == rate and c.setup.dynamics_rate_hz is None
+        assert dynamics_rate_problem(default_dynamics_rate(rate), rate) is None
+    (d,) = _errors("rates dynamics 400Hz\n")  # divides 2000 Hz, not the default 500 Hz servo
+    assert "500 Hz servo rate" in d.message and d.span.column == 16
+
+
+def test_a_checked_rate_runs() -> None:
+    """What `cosmos check` passes at 125 Hz, the run-time runs (it refused before)."""
+    from cosmos_lang.session import Session
+
+    session = Session(file="t.cos")
+    result = session.execute("rates servo 125Hz\nwait 16ms\n", handle_sigint=False)
+    assert result.ok, result.fault
+    assert session.simulation.config.dynamics_rate_hz == 125
+
+
+def test_robot_statement_names_a_builtin_arm() -> None:
+    c = Compiler("t.cos")
+    c.compile("robot panda\nhome\nmove joints (0, -45, 0, -135, 0, 90, 45) deg\n")
+    from runtime import robots
+
+    assert c.setup.robot == "panda"
+    assert c.instructions[0].motion.q_rad == robots.get("panda").home_rad
+    (d,) = _errors("robot pandas\n")
+    assert "unknown robot 'pandas'" in d.message and d.hint == "did you mean 'panda'?"
+    assert (d.span.line, d.span.column) == (1, 7)
+    (d,) = _errors("move x 1in\nrobot panda\n")
+    assert "before any motion" in d.message and d.span.line == 2
+
+
+def test_move_joints_takes_the_arms_joint_count_and_limits() -> None:
+    (d,) = _errors("robot panda\nmove joints (0, 45, -180, 0, -45, 0) deg\n")
+    assert "expected 7 numbers" in d.message and "panda has 7 joints" in d.message
+    assert "(q1, q2, q3, q4, q5, q6, q7)" in (d.hint or "")
+    (d,) = _errors("robot panda\nmove joints (0, 0, 0, 0, 0, 90, 0) deg\n")  # J4 < -4 deg
+    assert d.message.startswith("joint 4 at 0 deg is outside its range") and d.span.column == 23
+    # the --robot override decides, whatever the script says
+    c = Compiler("t.cos", robot="panda")
+    with pytest.raises(CompileError, match="expected 7 numbers"):
+        c.compile("move joints (0, 45, -180, 0, -45, 0) deg\n")
+
+
+def test_a_bad_robot_descriptor_is_a_located_error(tmp_path: Path) -> None:
+    (tmp_path / "arm.toml").write_text("this is = not [a robot\n", encoding="utf-8")
+    script = tmp_path / "t.cos"
+    c = Compiler(str(script))
+    with pytest.raises(CompileError) as info:
+        c.compile("robot arm.toml\nmove joints (0, 1, 2) deg\n")
+    (d,) = info.value.diagnostics  # the joint check against an unknown arm is left out
+    assert str(tmp_path / "arm.toml") in d.message and (d.span.line, d.span.column) == (1, 7)
+
+
+def test_posture_sets_the_null_space_posture_of_what_follows() -> None:
+    import math
+
+    c = Compiler("t.cos")
+    c.compile("robot panda\nwait 1ms\nposture joints (0, -30, 0, -120, 0, 90, 45) deg\nwait 1ms\n")
+    first, second = c.instructions
+    assert first.posture_rad is None
+    assert second.posture_rad == pytest.approx(
+        tuple(math.radians(v) for v in (0, -30, 0, -120, 0, 90, 45)))
+    assert c.diagnostics == ()
+    c = Compiler("t.cos")
+    c.compile("posture joints (0, 45, -180, 0, -45, 0) deg\n")  # the PUMA: 6 joints
+    (w,) = c.diagnostics
+    assert not w.is_error and "no effect" in w.message
+    (d,) = _errors("robot panda\nposture joints (0, 1) deg\n")
+    assert "expected 7 numbers for the posture" in d.message
+
+
+def test_gains_force_law_names_a_law() -> None:
+    c = Compiler("t.cos")
+    c.compile("gains force law paper kf 2\nwait 1ms\n")
+    assert c.instructions[0].gains.force_law == "paper" and c.instructions[0].gains.kf == 2
+    (d,) = _errors("gains force law integral\n")
+    assert "unknown force law 'integral' (choose pi, paper)" in d.message
+
+
+def test_limit_torque_is_checked_against_torques_and_the_sensor() -> None:
+    """Issue 9.7 (compile side): `limit torque M` like `limit force`."""
+    c = Compiler("t.cos")
+    c.compile("limit torque 10oz*in\ncontact z\ntorque rz 5oz*in for 1s\n")
+    assert c.instructions[-1].limits.torque_Nm == pytest.approx(10 * 0.27801385 * 0.0254)
+    (d,) = _errors("limit torque 10oz*in\ncontact z\ntorque rz -20oz*in for 1s\n")
+    assert "over the limit" in d.message and d.span.line == 3
+    c = Compiler("t.cos")
+    c.compile("limit torque 50N*m\n")
+    (w,) = c.diagnostics
+    assert "above the finger sensor's torque range" in w.message
+    (d,) = _errors("limit torque 5N\n")
+    assert "expected a torque" in d.message
