@@ -64,6 +64,26 @@ def _nonnegative_int(text: str) -> int:
     return v
 
 
+def _nonnegative_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v >= 0.0):
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"must be a fraction in [0, 1), got {v}")
+    return v
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The options of `cosmos run` (docs/run.md)."""
     p.add_argument("file", help="the task script (.cos)")
@@ -97,6 +117,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="sensor stiffness (default: the sensor's)")
     sim.add_argument("--k-env", type=_positive_float, default=None, metavar="N/m",
                      help="table stiffness (default 1e6)")
+    sim.add_argument("--deadband", type=_fraction, default=0.0, metavar="FRACTION",
+                     help="actuator torque dead band, a fraction of each joint's maximum "
+                          "torque (default 0; the paper's PUMA: up to 0.2)")
+    sim.add_argument("--torque-sensing", type=_nonnegative_float, default=0.0, metavar="GAIN",
+                     help="joint torque sensing: each joint's torque loop gain K (leaves "
+                          "1/(1+K) of the dead band; default 0, none)")
     sim.add_argument("--latency", type=_nonnegative_int, default=0, metavar="N",
                      help="computation latency in whole servo periods (default 0)")
     sim.add_argument("--realtime", action="store_true",
@@ -122,6 +148,8 @@ def _options(args: argparse.Namespace) -> Any:
         k_env_N_m=args.k_env,
         noise_N=args.noise,
         max_time_s=args.max_time,
+        deadband_fraction=args.deadband,
+        torque_loop_gain=args.torque_sensing,
     )
 
 

@@ -65,6 +65,10 @@ class SessionOptions:
     noise_N: float | None = None
     max_time_s: float | None = None
     """Cap on the simulated time of one ``execute`` (a fault ``timeout`` past it)."""
+    deadband_fraction: float = 0.0
+    """The actuators' torque dead band, a fraction of each joint's maximum torque."""
+    torque_loop_gain: float = 0.0
+    """Joint torque sensing: the gain of each joint's torque loop (0 = none)."""
 
 
 @dataclass(frozen=True)
@@ -218,6 +222,10 @@ class Session:
             plant_kw["k_env_N_m"] = o.k_env_N_m
         if o.noise_N is not None:
             plant_kw["noise_N"] = o.noise_N
+        if o.deadband_fraction:
+            plant_kw["deadband_fraction"] = o.deadband_fraction
+        if o.torque_loop_gain:
+            plant_kw["torque_loop_gain"] = o.torque_loop_gain
         sim_kw: dict[str, Any] = {
             "plant": PlantConfig(**plant_kw),
             "latency_periods": o.latency_periods,

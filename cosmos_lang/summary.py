@@ -133,6 +133,8 @@ def plant_parameters(session: Session) -> dict[str, Any]:
         "latency_periods": getattr(cfg, "latency_periods", None),
         "friction": getattr(pc, "friction", None),
         "noise_N": getattr(pc, "noise_N", None),
+        "deadband_fraction": getattr(pc, "deadband_fraction", None),
+        "torque_loop_gain": getattr(pc, "torque_loop_gain", None),
         "seed": getattr(pc, "seed", None),
     }
     return {k: (float(v) if isinstance(v, np.floating) else v) for k, v in out.items()}

@@ -77,6 +77,13 @@ class PlantConfig:
     seed: int = 0
     table_gap_m: float = 0.010
     """Distance from the tool tip at the home pose down to the table top."""
+    deadband_fraction: float = 0.0
+    """The actuators' torque dead band (the paper's section 9: up to 20 % on the PUMA),
+    as a fraction of each joint's maximum torque: a joint delivers
+    sign(Γ) max(|Γ| − d, 0), d = fraction × limit (a continuous dead zone). 0 = none."""
+    torque_loop_gain: float = 0.0
+    """Joint torque sensing (the paper's remedy): an analog loop per joint, gain K, on the
+    delivered torque; statically it leaves d / (1 + K) of the dead band. 0 = no loop."""
 
     def __post_init__(self) -> None:
         if self.k_sensor_N_m is not None and not self.k_sensor_N_m > 0:
@@ -89,6 +96,13 @@ class PlantConfig:
             raise PlantError(f"noise must be >= 0 N, got {self.noise_N}")
         if not math.isfinite(self.table_gap_m):
             raise PlantError("table gap must be finite")
+        if not 0.0 <= self.deadband_fraction < 1.0:
+            raise PlantError(
+                f"dead band must be a fraction in [0, 1) of the maximum torque, "
+                f"got {self.deadband_fraction}"
+            )
+        if not (math.isfinite(self.torque_loop_gain) and self.torque_loop_gain >= 0.0):
+            raise PlantError(f"torque loop gain must be >= 0, got {self.torque_loop_gain}")
 
 
 def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool) -> None:
@@ -236,6 +250,14 @@ class Plant:
         self.torque_limits_Nm: np.ndarray = m.actuator_ctrlrange[:, 1].copy()
         self.torque_limits_Nm.setflags(write=False)
         self._neg_limits = -self.torque_limits_Nm
+        # Dead band: the half-width each joint does not deliver, after the torque loop.
+        self._deadband = config.deadband_fraction > 0.0
+        self.deadband_Nm: np.ndarray = (
+            config.deadband_fraction / (1.0 + config.torque_loop_gain)
+        ) * self.torque_limits_Nm
+        self.deadband_Nm.setflags(write=False)
+        self._db_abs = np.zeros(NV)
+        self._db_sign = np.zeros(NV)
 
         # Contact spring (direct solref, see module docstring).
         A = float(m.body_invweight0[self._tool_body, 0])
@@ -340,11 +362,19 @@ class Plant:
     # -- the hot path ------------------------------------------------------------------
 
     def apply_torque(self, tau: np.ndarray) -> bool:
-        """Set the joint torques (N m), clipped to the limits; True if any was clipped."""
+        """Set the joint torques (N m), clipped to the limits; True if any was clipped.
+        With a dead band (``PlantConfig.deadband_fraction``) each joint delivers
+        sign(Γ) max(|Γ| − d, 0) of the clipped torque (``data.ctrl`` holds that)."""
         ctrl = self._ctrl
         np.maximum(tau, self._neg_limits, out=ctrl)  # (faster than np.clip on 6 numbers)
         np.minimum(ctrl, self.torque_limits_Nm, out=ctrl)
         np.not_equal(ctrl, tau, out=self._clipped)
+        if self._deadband:  # delivered: sign(Γ) max(|Γ| − d, 0)
+            np.sign(ctrl, out=self._db_sign)
+            np.abs(ctrl, out=self._db_abs)
+            self._db_abs -= self.deadband_Nm
+            np.maximum(self._db_abs, 0.0, out=self._db_abs)
+            np.multiply(self._db_sign, self._db_abs, out=ctrl)
         return self._clipped.tobytes() != _NO_FLAGS  # any(), without a reduction
 
     def step(self, n: int = 1) -> None:

@@ -83,7 +83,7 @@ def test_options_override_the_script(tmp_path: Path, short: Path,
     js = tmp_path / "s.json"
     code = cosmos(["run", str(short), "--sensor", "wrist", "--friction", "off", "--seed", "3",
                    "--latency", "1", "--servo-rate", "250", "--dynamics-rate", "125Hz",
-                   "--k-env", "5e5", "--summary-json", str(js), "-q"])
+                   "--k-env", "5e5", "--deadband", "0.05", "--summary-json", str(js), "-q"])
     capsys.readouterr()
     plant = json.loads(js.read_text())["plant"]
     assert code in (0, 1)  # the wrist at these settings may fault; the set-up is what counts
@@ -91,6 +91,7 @@ def test_options_override_the_script(tmp_path: Path, short: Path,
     assert plant["latency_periods"] == 1
     assert plant["servo_rate_hz"] == 250 and plant["dynamics_rate_hz"] == 125
     assert plant["k_env_N_m"] == 5e5
+    assert plant["deadband_fraction"] == 0.05
 
 
 def test_compile_error_exit_1_with_caret(tmp_path: Path,
@@ -129,6 +130,8 @@ def test_fault_exit_1_after_safe_stop_and_trace_kept(
         ["--servo-rate", "-5"],
         ["--latency", "-1"],
         ["--friction", "maybe"],
+        ["--deadband", "1.5"],
+        ["--deadband", "x"],
         ["--sensor", "toe"],
         ["--servo-rate", "333"],  # not a whole number of physics steps
         ["--trace", "/no/such/folder/t.csv"],

@@ -147,6 +147,35 @@ def test_apply_torque_clips_to_the_limits(finger_nf: Plant) -> None:
     np.testing.assert_allclose(finger_nf.data.ctrl, [0.0, -186.4, 0.0, 0.0, 20.1, 0.0])
 
 
+def test_dead_band_is_off_by_default_and_a_continuous_dead_zone() -> None:
+    lim = Plant(PlantConfig(friction=False)).torque_limits_Nm
+    assert not np.any(Plant(PlantConfig(friction=False)).deadband_Nm)
+    p = Plant(PlantConfig(friction=False, deadband_fraction=0.1))
+    np.testing.assert_allclose(p.deadband_Nm, 0.1 * lim)
+    tau = np.array([0.05, -0.05, 0.2, -0.2, 2.0, 0.0]) * lim  # 2× limit on joint 5: clipped
+    assert p.apply_torque(tau) is True
+    np.testing.assert_allclose(p.data.ctrl, np.array([0.0, 0.0, 0.1, -0.1, 0.9, 0.0]) * lim)
+    # The torque loop leaves d / (1 + K) of it.
+    k = Plant(PlantConfig(friction=False, deadband_fraction=0.2, torque_loop_gain=9.0))
+    np.testing.assert_allclose(k.deadband_Nm, 0.02 * lim)
+    with pytest.raises(CosmosError):
+        PlantConfig(deadband_fraction=1.0)
+    with pytest.raises(CosmosError):
+        PlantConfig(deadband_fraction=-0.1)
+    with pytest.raises(CosmosError):
+        PlantConfig(torque_loop_gain=-1.0)
+
+
+def test_dead_band_zero_is_bit_for_bit_the_plant_without_it() -> None:
+    a, b = Plant(PlantConfig()), Plant(PlantConfig(deadband_fraction=0.0))
+    tau = np.array([3.0, -40.0, 5.0, 0.3, -0.2, 0.1])
+    for p in (a, b):
+        for _ in range(50):
+            p.apply_torque(tau + p.data.qfrc_bias[:6])
+            p.step(1)
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.qd, b.qd)
+
+
 def test_state_views_and_reset(finger_nf: Plant) -> None:
     p = finger_nf
     p.reset()
