@@ -97,7 +97,7 @@ _GAINS: dict[str, dict[str, str]] = {
     "motion": {"kp": "kp_pos", "kv": "kv_pos"},
     "orient": {"kp": "kp_ori", "kv": "kv_ori"},
     "force": {"kf": "kf", "kv": "kv_force", "ki": "ki_force"},
-    "impact": {"kv": "kv_impact"},
+    "impact": {"kv": "kv_impact", "hold": "impact_hold"},
 }
 
 

@@ -109,6 +109,13 @@ class DecoderSettings:
     smooth_takeover: bool = True
     """False: F_d steps at the switch (for comparison)."""
     force_ramp_s: float = 0.020
+    # the impact transition (eq. 24) and what keeps the contact during it
+    impact_hold_N: float = 1.0
+    """Holding force along the approach during the impact transition (× the gains'
+    ``impact_hold``; the compiler's 1 N contact preload). Eq. 24's pure damping lets the
+    contact spring push the tool back until the force is about zero."""
+    impact_hold_ramp_s: float = 0.030
+    """The holding force ramps in from 0 over this time (nothing added at the impact)."""
     # contact lost while force-controlled
     contact_lost_rel: float = 0.10
     contact_lost_min_N: float = 0.25
@@ -240,6 +247,9 @@ class _Active:
     peak_force_N: float = 0.0
     contact_time_s: float | None = None
     travel_m: float | None = None
+    hold_F: np.ndarray | None = None
+    """IMPACT: the full holding force (6,), base frame, that F_d ramps to."""
+    hold_ramp_k: int = 0
 
 
 class Decoder:
@@ -273,6 +283,8 @@ class Decoder:
         self._sim: Any = None
         self._gains: Any = None
         self._prev_phase: Phase | None = None
+        self._contact_dir: np.ndarray | None = None
+        """The direction (3,) the last approach made contact along (None: none yet)."""
 
     # --- what the decoder reads from the Simulation (one place to adapt) ---------
 
@@ -462,6 +474,7 @@ class Decoder:
             self._contact_made = True
         if instr.phase is Phase.IMPACT:
             a.contact_time_s = t0
+            self._start_hold(a, gains)
         n_win = max(2, round(s.settle_window_s / T))
         a.settle_buf = np.zeros((n_win, max(1, len(frc))))
         a.lost_ticks = [0] * len(frc)
@@ -469,6 +482,22 @@ class Decoder:
         sim.servo.set_task(instr.spec, instr.phase, a.F_d.copy(), gains)
         self._active = a
         return a
+
+    def _start_hold(self, a: _Active, gains: Any) -> None:
+        """The impact transition's holding force: ``impact_hold_N`` × the gains'
+        ``impact_hold`` along the contact direction, on the instruction's force axes,
+        ramped in from 0 over ``impact_hold_ramp_s`` (none without a contact direction,
+        or with ``gains impact hold 0``: the paper's pure eq. 24)."""
+        scale = float(getattr(gains, "impact_hold", 0.0) or 0.0)
+        if self._contact_dir is None or scale <= 0.0 or self.settings.impact_hold_N <= 0.0:
+            return
+        F = np.zeros(6)
+        F[:3] = (scale * self.settings.impact_hold_N) * self._contact_dir
+        F = a.instr.spec.Omega_tilde @ F
+        if not np.any(F):
+            return
+        a.hold_F = F
+        a.hold_ramp_k = max(1, round(self.settings.impact_hold_ramp_s / self._period_s))
 
     def _takeover(self, instr: Instruction) -> bool:
         """A force instruction right after an impact, or right after contact was made."""
@@ -484,8 +513,8 @@ class Decoder:
 
         gives what the previous law gave at this tick:
 
-        - after IMPACT (eq. 24, F*_a = −k_v,impact Λ_D ẋ):
-          F_d0 = (k_f F_s + (k_v,force − k_v,impact) Λ_D ẋ) / (1 + k_f);
+        - after IMPACT (eq. 24 with the held force H, F*_a = H − k_v,impact Λ_D ẋ):
+          F_d0 = (k_f F_s + H + (k_v,force − k_v,impact) Λ_D ẋ) / (1 + k_f);
         - after a FREE approach where the axis was free (F_d = 0): F_d0 = 0;
         - after a FREE approach where the axis was position-controlled: the
           position law was holding the contact quasi-statically, F ≈ F_s, so F_d0 = F_s.
@@ -503,7 +532,8 @@ class Decoder:
             damping = getattr(getattr(sim.servo, "settings", None), "damping", "projected")
             LD_xdot = Omt @ Lam @ Omt @ xdot if damping == "projected" else Lam @ xdot
             dk = float(gains.kv_force) - float(prev_gains.kv_impact)
-            F0_axes = (kf * F_s + dk * LD_xdot) / (1.0 + kf)
+            held = np.asarray(getattr(sim.servo, "F_d", np.zeros(6)), dtype=float)
+            F0_axes = (kf * F_s + held + dk * LD_xdot) / (1.0 + kf)
         else:
             assert self._prev_spec is not None
             Om_prev = self._prev_spec.Omega
@@ -539,6 +569,9 @@ class Decoder:
         t = a.k * self._period_s
         if a.ramp is not None and a.k > 0 and a.k <= a.ramp_done_k:
             a.ramp.sample(t, a.F_d)
+            sim.servo.set_task(a.instr.spec, a.instr.phase, a.F_d.copy(), self._gains)
+        elif a.hold_F is not None and a.k > 0 and a.k <= a.hold_ramp_k:
+            np.multiply(a.hold_F, a.k / a.hold_ramp_k, out=a.F_d)
             sim.servo.set_task(a.instr.spec, a.instr.phase, a.F_d.copy(), self._gains)
         if a.cart is not None:
             done = a.cart.sample(t, sp.x_d, sp.R_d, sp.v_d, sp.a_d)
@@ -795,6 +828,10 @@ class Decoder:
         self._prev_ending = ending
         if ending is Ending.CONTACT:
             self._contact_made = True
+            if a.contact_dir is not None:
+                self._contact_dir = np.array(a.contact_dir[:3], dtype=float)
+        elif a.instr.phase is Phase.FREE and a.instr.termination.contact is None:
+            self._contact_dir = None  # a free move: the contact is gone
         out = Outcome(
             index=a.index, instruction=a.instr, ended=ending, start_s=a.start_s,
             end_s=float(sim.t_s), ticks=a.k, force_end_N=tuple(float(f) for f in F_s),

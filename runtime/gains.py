@@ -68,6 +68,9 @@ class ResolvedGains:
     ki_force: float
     kv_impact: float
     force_law: str = FORCE_LAWS[0]
+    impact_hold: float = 1.0
+    """The impact transition's holding force, a multiple of the decoder's
+    ``impact_hold_N`` (0 = eq. 24's pure damping; claims, docs/decoder.md)."""
 
     def merged(self, overrides: Gains) -> ResolvedGains:
         """These gains with every non-None field of ``overrides`` taking precedence."""
@@ -80,6 +83,37 @@ class ResolvedGains:
         if merged.force_law == "paper":
             merged = replace(merged, ki_force=0.0)
         return merged
+
+
+# --- claims: the impact transition's damping (eq. 24) -------------------------------------
+IMPACT_SAMPLED_MARGIN = 1.1
+"""kv_impact is at least this × the sampled critical damping (model error in k_e, m_eff)."""
+
+
+def sampled_critical_kv(T: float, k_e_N_m: float, m_eff_kg: float, m_z_kg: float) -> float:
+    """The smallest k_v (1/s) at which the sampled damper F = −m_z k_v ż(kT), held over T,
+    on the contact m_eff z̈ + k_e z = F has real poles (no ringing, so no bounce). With
+    x = ω₀T, ω₀ = sqrt(k_e/m_eff), the zero-order-hold loop's trace and determinant give
+    c = 2 m_eff ω₀ (1 − sin(x/2)) / cos(x/2) — below the continuous 2 m_eff ω₀, and
+    stable while c sin(x)/(m_eff ω₀) < 1 + cos(x). inf where x ≥ π (no damper helps)."""
+    w0 = math.sqrt(k_e_N_m / m_eff_kg)
+    x = w0 * T
+    if x >= math.pi:
+        return math.inf
+    c = 2.0 * m_eff_kg * w0 * (1.0 - math.sin(0.5 * x)) / math.cos(0.5 * x)
+    return c / m_z_kg
+
+
+def impact_kv(T: float, k_e_N_m: float, m_eff_kg: float, m_z_kg: float, kv_cap: float) -> float:
+    """eq. 24's damping: critically damped or more — the continuous critical value
+    2 ω₀ m_eff / m_z, at least ``IMPACT_SAMPLED_MARGIN`` × the sampled one — within the
+    sampled-damping bound ``kv_cap`` (where the bound wins the loop rings: see
+    docs/decoder.md, the holding force keeps the contact then)."""
+    w0 = math.sqrt(k_e_N_m / m_eff_kg)
+    kv = max(2.0 * w0 * m_eff_kg / m_z_kg,
+             IMPACT_SAMPLED_MARGIN * sampled_critical_kv(T, k_e_N_m, m_eff_kg, m_z_kg))
+    return min(kv, kv_cap)
+# --- end claims ---
 
 
 def default_gains(
@@ -115,8 +149,7 @@ def default_gains(
     kv_cap = DAMPING_KVT / (factor * T_eff)
     kv_force = min(2.0 * FORCE_ZETA * omega_f * m_eff_kg / m_z, kv_cap)
     ki_force = (1.0 + kf) * INTEGRAL_FRACTION * omega_f
-    # Impact (eq. 24): critically damp the bare contact, within the same bound.
-    kv_impact = min(2.0 * omega_0 * m_eff_kg / m_z, kv_cap)
+    kv_impact = impact_kv(T_eff, k_e_N_m, m_eff_kg, m_z, kv_cap)
 
     omega_m = 2.0 * math.pi * min(MOTION_HZ_MAX, 1.0 / (T * MOTION_RATE_RATIO))
     omega_m /= 1 + latency_periods

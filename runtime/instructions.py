@@ -183,6 +183,9 @@ class Gains:
     kv_force: float | None = None
     ki_force: float | None = None
     kv_impact: float | None = None
+    impact_hold: float | None = None
+    """The impact transition's holding force along the approach, as a multiple of the
+    decoder's ``impact_hold_N`` (``gains impact hold H``; 0 = the paper's pure eq. 24)."""
     force_law: str | None = None
     """The force law's name (``gains force law NAME``; ``runtime.gains.FORCE_LAWS``)."""
 

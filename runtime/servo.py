@@ -12,7 +12,8 @@ Fast level (``tick``, the servo rate): one product Γ = W z with
 which is eq. 18, Γ = Jᵀ[Λ Ω F*_m + Ω̃ F*_a] + b̃ + g, with
 F*_m = a_d − K_p e − K_v (ẋ − v_d) (eq. 7, position and orientation),
 F*_a = Ω̃(F_d + k_f (F_d − F_s) + k_i ∫(F_d − F_s)) − D ẋ (eq. 22/23) or, in the
-impact phase, F*_a = −D ẋ (eq. 24), and b̃ = B[q̇q̇] + C[q̇²] (eq. 10). D is the
+impact phase, F*_a = Ω̃ F_d − D ẋ with F_d the decoder's holding force (0: eq. 24's
+pure damping; see docs/decoder.md), and b̃ = B[q̇q̇] + C[q̇²] (eq. 10). D is the
 damping on the force axes: k_v Ω̃ Λ Ω̃ ("projected", eq. 22's −m_z k_v ż) or the
 literal vector form k_v Λ ("full"; eq. 18's Ω̃ then projects Ω̃ Λ ẋ).
 
@@ -246,10 +247,7 @@ class Servo:
         np.negative(t2, out=W_qd)  # −(JᵀΛΩ K_v J + JᵀΩ̃ D J)
         W_ad[:] = M1
         np.multiply(M1, self._neg_kp6, out=W_e)  # −JᵀΛΩ K_p
-        if self.phase is Phase.IMPACT:
-            W_fa[:] = 0.0  # eq. 24: damping only
-        else:
-            W_fa[:] = M2
+        W_fa[:] = M2  # in IMPACT z carries only the held force (0: eq. 24, damping only)
         W_b[:] = c.B
         W_c[:] = c.C
         W_one[:] = c.g
@@ -267,8 +265,12 @@ class Servo:
         Omt = spec.Omega_tilde
         # FREE: force axes regulated to zero force.
         self.F_d[:] = 0.0 if phase is Phase.FREE else Omt @ np.asarray(F_d, dtype=float)
-        self._kf = gains.kf
-        self._Fd_term[:] = (1.0 + gains.kf) * self.F_d
+        # --- claims: the impact transition (eq. 24 + an optional held force) ---
+        # IMPACT: no force feedback, F*_a = Ω̃ F_d − D ẋ, F_d the decoder's holding force
+        # along the approach (0 = the paper's pure damping, eq. 24).
+        self._kf = 0.0 if phase is Phase.IMPACT else gains.kf
+        # --- end claims ---
+        self._Fd_term[:] = (1.0 + self._kf) * self.F_d
         R6 = spec.task_rotation
         self._Omt_ki_T[:] = R6 @ ((gains.ki_force * self.period_s) * Omt)
         self._task_T[:] = R6.T

@@ -39,6 +39,7 @@ from runtime.instructions import (
     Spec,
     Termination,
 )
+from runtime.instructions import Gains as GainsOverride
 from runtime.sensors import sensor_spec
 from runtime.servo import Setpoint
 from runtime.trajectory import orientation_error, rotvec_to_matrix
@@ -165,9 +166,12 @@ def ins(
     kind: Kind = Kind.MOVE,
     line: int = 1,
     limits: Limits | None = None,
+    gains: Any = None,
     **term: Any,
 ) -> Instruction:
+    extra = {} if gains is None else {"gains": gains}
     return Instruction(
+        **extra,
         kind=kind,
         phase=phase,
         spec=spec,
@@ -717,3 +721,69 @@ def test_hold_pose_in_a_tilted_task_frame() -> None:
     assert float(z_f @ (x - X_HOME)) == pytest.approx(float(z_f @ offset), abs=1e-15)
     resid = (x - X_HOME) - (z_f @ (x - X_HOME)) * z_f
     assert np.linalg.norm(resid) < 1e-15
+
+
+# --- the impact transition: eq. 24's damping and the holding force (claims) ------------
+
+
+def test_sampled_critical_kv_gives_a_double_real_pole() -> None:
+    """At the designed k_v the zero-order-hold loop of a damper on the contact has a
+    double real pole (the discriminant vanishes); 10 % less rings, 10 % more does not."""
+    from runtime.gains import sampled_critical_kv
+
+    def poles(kv: float, T: float, k: float, m: float, mz: float) -> np.ndarray:
+        w = math.sqrt(k / m)
+        C, S = math.cos(w * T), math.sin(w * T)
+        Ad = np.array([[C, S / w], [-w * S, C]])
+        Bd = np.array([[(1 - C) / (m * w * w)], [S / (m * w)]])
+        return np.linalg.eigvals(Ad - Bd @ np.array([[0.0, kv * mz]]))
+
+    for T, k, m, mz in ((1 / 200, 47619.0, 7.03, 13.44), (1 / 500, 166667.0, 9.67, 14.99),
+                        (1 / 200, 166667.0, 9.67, 14.99)):
+        kv = sampled_critical_kv(T, k, m, mz)
+        assert kv < 2 * math.sqrt(k / m) * m / mz  # below the continuous critical value
+        p = poles(kv, T, k, m, mz)
+        assert abs(p[0].imag) < 1e-6 and abs(p[0] - p[1]) < 1e-3
+        assert np.all(np.abs(poles(0.9 * kv, T, k, m, mz).imag) > 1e-3)
+        assert np.all(np.abs(poles(1.1 * kv, T, k, m, mz).imag) < 1e-12)
+    assert sampled_critical_kv(1.0, 1e6, 1.0, 1.0) == math.inf
+
+
+def _impact_run(hold: float, *, friction: bool, sensor: Sensor, speed_m_s: float = 0.1016,
+                rate_hz: float = 200.0) -> tuple[Any, Decoder, np.ndarray]:
+    from runtime.plant import PlantConfig
+    from runtime.simulation import SimConfig, Simulation
+
+    sim = Simulation(SimConfig(servo_rate_hz=rate_hz, dynamics_rate_hz=100.0,
+                               plant=PlantConfig(sensor=sensor, friction=friction)))
+    g = GainsOverride(impact_hold=hold)
+    prog = [
+        ins(Approach((0.0, 0.0, -speed_m_s)), kind=Kind.APPROACH, line=1,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=0.5, travel_m=0.03)),
+        ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=1, duration_s=0.1,
+            gains=g),
+    ]
+    fz: list[float] = []
+    dec = Decoder(prog)
+    res = sim.run(dec, max_time_s=2.0, on_tick=lambda s: fz.append(float(s.F_s[2])))
+    assert res.ok, res.fault
+    return sim, dec, -np.array(fz)
+
+
+@pytest.mark.parametrize("sensor", [Sensor.FINGER, Sensor.WRIST])
+def test_impact_hold_keeps_the_contact_that_pure_damping_loses(sensor: Sensor) -> None:
+    """Friction off, 4 in/s, 200 Hz: eq. 24's pure damping lets the contact spring push
+    the tool back, the force decaying to about nothing by the end of the 0.10 s (the
+    force law then starts from there: the bounce the ablation counts); the held force
+    keeps it above one sensor resolution at every tick and ends near the hold (1 N)."""
+    res_N = sensor_spec(sensor).resolution_N
+    for hold in (0.0, 1.0):
+        sim, dec, f = _impact_run(hold, friction=False, sensor=sensor)
+        _, imp = dec.outcomes
+        k0 = round(imp.start_s / sim.servo_period_s)
+        during = f[k0: k0 + round(imp.duration_s / sim.servo_period_s)]
+        if hold == 0.0:  # decayed to about nothing by the end
+            assert np.abs(during[-1]) < 0.3 and np.abs(during[-3:]).max() < 0.5
+        else:
+            assert during.min() > res_N
+            assert during[-5:].mean() == pytest.approx(1.0, abs=0.5)

@@ -63,8 +63,8 @@ def direct_eq18(
     Om, Ot = spec.Omega, spec.Omega_tilde
     kv_a = g.kv_impact if phase is Phase.IMPACT else g.kv_force
     damp = kv_a * (Ot @ Lam @ Ot @ xdot if damping == "projected" else Lam @ xdot)
-    if phase is Phase.IMPACT:
-        Fa = -damp
+    if phase is Phase.IMPACT:  # eq. 24 plus the decoder's held force (no force feedback)
+        Fa = Ot @ F_d - damp
     else:
         Fd = np.zeros(6) if phase is Phase.FREE else Ot @ F_d
         Fa = Ot @ (Fd + g.kf * (Fd - F_s)) - damp
