@@ -1,4 +1,4 @@
-"""The ``cosmos`` command: compile, check, run, repl.
+"""The ``cosmos`` command: compile, check, run, repl, identify.
 
 Exit codes: 0 fine, 1 the user's error (the script, a missing file), 2 bad
 usage, 3 an internal error (traceback only with COSMOS_DEBUG=1).
@@ -18,7 +18,8 @@ from types import ModuleType
 
 from runtime.errors import CosmosError
 
-_LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl"}
+_LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl",
+         "identify": "cosmos_lang.identify"}
 
 
 def _optional(name: str) -> ModuleType | None:
@@ -57,7 +58,8 @@ def _compile(args: argparse.Namespace) -> int:
     return 0
 
 
-_HELPS = {"run": "run a script on the simulated arm", "repl": "interactive session"}
+_HELPS = {"run": "run a script on the simulated arm", "repl": "interactive session",
+          "identify": "fit the contact model (k_e, m_eff, resonance) from an excitation"}
 
 
 def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.ArgumentParser:

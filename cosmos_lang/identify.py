@@ -1,0 +1,93 @@
+"""`cosmos identify`: fit the contact model along the force axis (runtime/identify.py)
+and print it — k_e, m_eff and, for the wrist, its first resonance, each with its
+one-sigma uncertainty — or, with ``--json``, ``{"k_e_N_m", "m_eff_kg",
+"resonance_hz"}`` (null where none) plus the uncertainties and the plant's values.
+
+(``--robot`` waits for the robots branch's ``PlantConfig.robot``: not offered yet.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from runtime.instructions import Sensor
+from runtime.rates import servo_rate_problem
+
+
+def _rate(text: str) -> float:
+    try:
+        v = float(text.removesuffix("Hz").removesuffix("hz"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a rate: {text!r}") from None
+    problem = servo_rate_problem(v)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return v
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of `cosmos identify`."""
+    from runtime.identify import IDENTIFY_SERVO_RATE_HZ
+
+    p.add_argument("--sensor", choices=[s.value for s in Sensor], default="finger",
+                   help="force sensor (default finger)")
+    p.add_argument("--friction", choices=["on", "off"], default="on",
+                   help="joint friction in the plant (default on; it biases m_eff up ~7 %%)")
+    p.add_argument("--servo-rate", type=_rate, default=IDENTIFY_SERVO_RATE_HZ, metavar="HZ",
+                   help=f"servo rate of the experiment (default {IDENTIFY_SERVO_RATE_HZ:g}: "
+                        "the wrist's mode is near 150 Hz)")
+    p.add_argument("--json", action="store_true", help="print the fit as JSON")
+
+
+def to_dict(ident: Any) -> dict[str, Any]:
+    """The fit as plain numbers (the --json output)."""
+    res = ident.resonance_hz
+    return {
+        "sensor": ident.sensor,
+        "servo_rate_hz": ident.servo_rate_hz,
+        "k_e_N_m": ident.k_e_N_m.value,
+        "m_eff_kg": ident.m_eff_kg.value,
+        "resonance_hz": None if res is None else res.value,
+        "sigma": {"k_e_N_m": ident.k_e_N_m.sigma, "m_eff_kg": ident.m_eff_kg.sigma,
+                  "resonance_hz": None if res is None else res.sigma},
+        "friction_N": ident.friction_N,
+        "samples": ident.samples,
+        "plant": dict(ident.truth),
+    }
+
+
+def _line(name: str, est: Any, unit: str, true: float | None, fmt: str) -> str:
+    if est is None:
+        plant = "" if true is None else f"  (plant: {true:{fmt}} {unit})"
+        return f"{name:13s} none found{plant}"
+    rel = 100.0 * est.relative
+    s = f"{name:13s} {est.value:{fmt}} ± {est.sigma:{fmt}} {unit} ({rel:.1f} %)"
+    if true is not None:
+        s += f"  (plant: {true:{fmt}} {unit}, {100.0 * (est.value / true - 1.0):+.1f} %)"
+    return s
+
+
+def main(args: argparse.Namespace) -> int:
+    from runtime.errors import CosmosError
+    from runtime.identify import identify
+
+    try:
+        ident = identify(Sensor(args.sensor), servo_rate_hz=args.servo_rate,
+                         friction=args.friction == "on")
+    except CosmosError as e:
+        print(f"cosmos identify: {e}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(to_dict(ident), indent=2))
+        return 0
+    t = ident.truth
+    print(f"contact model along z, {ident.sensor} sensor, servo {ident.servo_rate_hz:g} Hz, "
+          f"friction {args.friction} ({ident.samples} sliding ticks in the mass fit)")
+    print(_line("k_e", ident.k_e_N_m, "N/m", t.get("k_e_N_m"), ".4g"))
+    print(_line("m_eff", ident.m_eff_kg, "kg", t.get("m_eff_kg"), ".3g"))
+    print(_line("resonance", ident.resonance_hz, "Hz", t.get("resonance_hz"), ".4g"))
+    print(f"{'friction':13s} {ident.friction_N:.2g} N (Coulomb, along z; not a plant value)")
+    return 0
