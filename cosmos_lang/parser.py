@@ -26,11 +26,7 @@ from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.errors import CosmosSyntaxError, Diagnostic, Span, error
 from cosmos_lang.units import UNITS
 
-STATEMENT_WORDS: tuple[str, ...] = (
-    "sensor", "rates", "gains", "frame", "limit", "speed", "move", "home", "contact",
-    "force", "torque", "free", "wait", "let", "repeat", "proc",
-)  # fmt: skip
-"""The words a statement can start with (for 'did you mean')."""
+STATEMENT_WORDS = S.STATEMENT_WORDS
 
 _SPACED_UNIT = re.compile(r"(?<![A-Za-z_0-9.])(\d+\.?\d*|\.\d+)\s+([A-Za-z][A-Za-z*/]*)(?=\s*$|\s)")
 """'2 in' (a number, a space, a unit): a common slip, reported as such."""
@@ -519,6 +515,24 @@ def _block_end(lines: list[str], line: int, col: int) -> tuple[int, int]:
     return len(lines), len(lines[-1]) + 1
 
 
+def _dedent_end(lines: list[str], line: int) -> int:
+    """The last line of the block whose head is at ``line`` when its '}' is missing:
+    the last line with code before the next one indented no deeper than the head."""
+    def indent(raw: str) -> int:
+        return len(raw.expandtabs(4)) - len(raw.expandtabs(4).lstrip())
+
+    head = indent(lines[line - 1])
+    last = line
+    for n in range(line + 1, len(lines) + 1):
+        code = _code(lines[n - 1])
+        if not code.strip():
+            continue
+        if indent(code) <= head:
+            break
+        last = n
+    return last
+
+
 def _next_brace(lines: list[str], line: int, col: int) -> tuple[int, int] | None:
     """The '{' at or after (line, col) if it is the next thing in the text."""
     for n in range(line, len(lines) + 1):
@@ -593,18 +607,24 @@ def _recover(text: str, src: _Source, first: UnexpectedInput
         diags.append(error("'}' closes no block", src.span(line, col),
                            "remove it, or open the block with '{' after 'repeat N' or a "
                            "'proc' head"))  # fmt: skip
-    if unclosed:
-        line, col = unclosed[0]
-        end = src.last_line()
+    for line, col in unclosed:
+        end = _dedent_end(src.lines, line)
         diags.append(error(
-            f"the block opened at line {line} is not closed: expected '}}' before the end "
-            f"of the script", src.span(end, len(src.line_text(end).rstrip()) + 1),
-            f"the '{{' at line {line}, column {col}",
+            "this block is not closed: expected '}'", src.span(line, col),
+            f"write '}}' after line {end}: the block is taken to end there (the next line "
+            f"is indented no deeper than its head)",
         ))  # fmt: skip
     stray2, unclosed2 = _braces(lines)
     for line, col in stray2:
         _blank(lines, line, col, line, col + 1)
-    cleaned = "\n".join(lines) + "\n}" * len(unclosed2)
+    # an unclosed block ends where the indentation says (not at the end of the script:
+    # the statements after it would become its body, and report errors of their own)
+    for line, _ in reversed(unclosed2):
+        end = _dedent_end(lines, line)
+        raw = lines[end - 1]
+        k = _code(raw).rstrip().__len__()
+        lines[end - 1] = raw[:k] + " }" + raw[k:]
+    cleaned = "\n".join(lines)
     if not diags:
         diags.append(_diagnostic(first, src))
     diags = sorted(set(diags), key=_position)
@@ -683,7 +703,9 @@ class _Builder:
         if t.data == "cond_settled":
             return S.CondSettled(span)
         axis, op, value = t.children
-        return S.CondCompare(str(t.data)[5:], str(axis), str(op), self.expr(value), span)
+        assert isinstance(axis, Token)
+        return S.CondCompare(str(t.data)[5:], str(axis), str(op), self.expr(value), span,
+                             self.src.tok(axis))  # fmt: skip
 
     def ending(self, t: Tree | None) -> S.Ending | None:
         if t is None:
@@ -721,7 +743,8 @@ class _Builder:
             matrix = None
             if spec.data == "frame_rotations":
                 rotations = tuple(
-                    S.Rotation(str(r.children[0]), self.expr(r.children[1]), src.node(r))
+                    S.Rotation(str(r.children[0]), self.expr(r.children[1]), src.node(r),
+                               src.tok(r.children[0]))
                     for r in spec.children
                 )
             elif spec.data == "frame_matrix":
