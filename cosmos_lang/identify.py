@@ -2,8 +2,6 @@
 and print it — k_e, m_eff and, for the wrist, its first resonance, each with its
 one-sigma uncertainty — or, with ``--json``, ``{"k_e_N_m", "m_eff_kg",
 "resonance_hz"}`` (null where none) plus the uncertainties and the plant's values.
-
-(``--robot`` waits for the robots branch's ``PlantConfig.robot``: not offered yet.)
 """
 
 from __future__ import annotations
@@ -39,6 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--servo-rate", type=_rate, default=IDENTIFY_SERVO_RATE_HZ, metavar="HZ",
                    help=f"servo rate of the experiment (default {IDENTIFY_SERVO_RATE_HZ:g}: "
                         "the wrist's mode is near 150 Hz)")
+    p.add_argument("--robot", default=None, metavar="NAME|FILE.toml",
+                   help="the arm (a built-in name, `cosmos robots`, or a description file; "
+                        "default the PUMA 560)")
     p.add_argument("--json", action="store_true", help="print the fit as JSON")
 
 
@@ -76,7 +77,7 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         ident = identify(Sensor(args.sensor), servo_rate_hz=args.servo_rate,
-                         friction=args.friction == "on")
+                         friction=args.friction == "on", robot=args.robot)
     except CosmosError as e:
         print(f"cosmos identify: {e}", file=sys.stderr)
         return 1
@@ -84,7 +85,8 @@ def main(args: argparse.Namespace) -> int:
         print(json.dumps(to_dict(ident), indent=2))
         return 0
     t = ident.truth
-    print(f"contact model along z, {ident.sensor} sensor, servo {ident.servo_rate_hz:g} Hz, "
+    arm = f"{args.robot}, " if args.robot else ""
+    print(f"contact model along z, {arm}{ident.sensor} sensor, servo {ident.servo_rate_hz:g} Hz, "
           f"friction {args.friction} ({ident.samples} sliding ticks in the mass fit)")
     print(_line("k_e", ident.k_e_N_m, "N/m", t.get("k_e_N_m"), ".4g"))
     print(_line("m_eff", ident.m_eff_kg, "kg", t.get("m_eff_kg"), ".3g"))

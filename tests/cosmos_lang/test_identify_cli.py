@@ -31,3 +31,11 @@ def test_identify_prints_each_figure_with_its_uncertainty(
 def test_identify_bad_usage_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert cosmos(["identify", *argv]) == 2
     assert capsys.readouterr().err.strip()
+
+
+def test_identify_on_another_arm(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cosmos(["identify", "--robot", "panda", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["m_eff_kg"] == pytest.approx(data["plant"]["m_eff_kg"], rel=0.1)
+    assert cosmos(["identify", "--robot", "nosuch"]) == 1
+    assert "unknown robot" in capsys.readouterr().err
