@@ -78,7 +78,7 @@ GAINS: dict[str, dict[str, str]] = {
     "motion": {"kp": "kp_pos", "kv": "kv_pos"},
     "orient": {"kp": "kp_ori", "kv": "kv_ori"},
     "force": {"kf": "kf", "kv": "kv_force", "ki": "ki_force"},
-    "impact": {"kv": "kv_impact"},
+    "impact": {"kv": "kv_impact", "hold": "impact_hold"},
 }
 """``gains GROUP NAME VALUE``: the group's gain names → ``Gains`` fields."""
 
