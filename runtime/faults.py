@@ -157,12 +157,8 @@ class Injector:
         self._ring[:] = 0.0
 
     def sensor(self, k: int, F_s: np.ndarray) -> None:
-        """The reading of tick k as the servo gets it (in place)."""
-        if self._freeze_k is not None and k >= self._freeze_k:
-            if self._frozen is None:
-                self._frozen = F_s.copy()
-            F_s[:] = self._frozen
-            return
+        """The reading of tick k as the servo gets it (in place): biased, spiked, and
+        frozen last (a frozen sensor keeps giving what it gave)."""
         bias = 0.0
         for k0, f in self._biases:
             if k >= k0:
@@ -172,6 +168,10 @@ class Injector:
             bias += spike
         if bias:
             F_s[2] += bias
+        if self._freeze_k is not None and k >= self._freeze_k:
+            if self._frozen is None:
+                self._frozen = F_s.copy()
+            F_s[:] = self._frozen
 
     def torque(self, k: int, tau: np.ndarray) -> np.ndarray:
         """What the motors deliver at tick k when the servo commands ``tau``."""

@@ -95,6 +95,10 @@ class Watchdogs:
     range_fraction: float = 0.025
     """Jumps below max(``min_jump_N``, this fraction of the sensor's range, the
     quantisation and noise margins) are never questioned (the wrist payload rings)."""
+    ring_factor: float = 1.5
+    """A payload on the sensor's spring (the wrist's 1.36 kg; the finger's tip is rigid)
+    rings at ω = √(k_s/m_past): its reading may change by ``ring_factor`` · ωT · (the
+    recent peak reading) per tick."""
     max_rejected: int = 2
     freeze_counts: float = 20.0
     torque_window_s: float = 0.02
@@ -402,6 +406,14 @@ class Simulation:
         self._jump_floor = max(w.min_jump_N, w.range_fraction * self._sensor_range_N,
                                w.quant_counts * self._sensor_res_N
                                + w.noise_sigmas * noise * math.sqrt(2.0))
+        # The wrist's payload rings on the sensor spring (no contact needed).
+        self._ring_wT = 0.0
+        self._ring_decay = 0.0
+        if m_past >= 0.1:
+            omega = math.sqrt(k_s / m_past)
+            self._ring_wT = w.ring_factor * min(omega * T, 2.0)
+            self._ring_decay = math.exp(-T * omega / (2.0 * math.pi))  # e-fold per period
+        self._env = 0.0
         self._good = np.zeros(6)
         self._good_l = [0.0] * 6
         self._n_rejected = 0
@@ -668,6 +680,7 @@ class Simulation:
         self._good_l = self.F_s.tolist()
         self._n_rejected = 0
         self._fresh = 2
+        self._env = 0.0
         self._freeze_ref = None
         self._v_prev = 0.0
         self._xd_prev = [0.0] * 3
@@ -685,6 +698,9 @@ class Simulation:
         fx, fy, fz, _, _, _ = F = F_s.tolist()
         gx, gy, gz = self._good_l[:3]
         jump = max(abs(fx - gx), abs(fy - gy), abs(fz - gz))
+        if self._ring_wT:
+            m = max(abs(gx), abs(gy), abs(gz))
+            self._env = max(m, self._env * self._ring_decay)
         vx, vy, vz, _, _, _ = self.servo.xdot.tolist()
         v = math.sqrt(vx * vx + vy * vy + vz * vz)
         if self._fresh:
@@ -703,7 +719,8 @@ class Simulation:
                      math.sqrt((vx - px) ** 2 + (vy - py) ** 2 + (vz - pz) ** 2))
             v_max = max(v, self._v_prev, math.sqrt(wx * wx + wy * wy + wz * wz))
             n = self._n_rejected + 1  # ticks since the last good reading
-            bound = n * (self._jump_kT * v_max + self._jump_ma * dv) + self._jump_floor
+            bound = n * (self._jump_kT * v_max + self._jump_ma * dv
+                         + self._ring_wT * self._env) + self._jump_floor
             if jump > self.watch_peak["reading"] * bound:
                 self.watch_peak["reading"] = jump / bound
             if jump > bound:
@@ -711,8 +728,8 @@ class Simulation:
                 if n > self.config.watch.max_rejected:
                     raise self._fault(
                         "sensor_fault",
-                        f"the {self._sensor_name} force sensor's reading jumped {jump:.2f} N in {n} ticks, more "
-                        f"than any contact allows ({bound:.2f} N at "
+                        f"the {self._sensor_name} force sensor's reading jumped {jump:.2f} N "
+                        f"in {n} ticks, more than any contact allows ({bound:.2f} N at "
                         f"{v_max * 1e3:.0f} mm/s): a faulty sensor", driver)
                 if n == 1:
                     where = "" if driver is None or driver.current_source is None else \
@@ -740,9 +757,10 @@ class Simulation:
                     if abs(d) * self._k_eff > self._freeze_N:
                         raise self._fault(
                             "sensor_fault",
-                            f"the {self._sensor_name} force sensor's reading stays at {f:.2f} N while the tool "
-                            f"moved {abs(d) * 1e3:.2f} mm along it (a contact's force would "
-                            "change): a frozen or offset sensor", driver)
+                            f"the {self._sensor_name} force sensor's reading stays at "
+                            f"{f:.2f} N while the tool moved {abs(d) * 1e3:.2f} mm along it "
+                            "(a contact's force would change): a frozen or offset sensor",
+                            driver)
             else:
                 self._freeze_ref = None
         else:

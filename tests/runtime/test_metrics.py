@@ -90,3 +90,19 @@ def test_impact_peak_and_bounces() -> None:
 def test_real_time_factor() -> None:
     assert metrics.real_time_factor(2.0, 0.05) == pytest.approx(40.0)
     assert metrics.real_time_factor(1.0, 0.0) == math.inf
+
+
+def test_saturation_intervals_are_the_runs_at_the_range() -> None:
+    T = 0.002
+    t = np.arange(20) * T
+    F = np.zeros((20, 3))
+    F[3:6, 2] = -24.458  # three ticks at the (negative) range
+    F[10, 0] = 24.458  # one tick, another axis
+    F[12, 1] = 24.0  # below the level
+    level = metrics.saturation_level_N(24.465, 0.0196)
+    ivs = metrics.saturation_intervals(t, F, level, period_s=T)
+    assert [(round(i.start_s, 6), round(i.end_s, 6)) for i in ivs] == [(0.006, 0.012),
+                                                                      (0.02, 0.022)]
+    assert ivs[0].duration_s == pytest.approx(3 * T)
+    assert metrics.saturation_intervals(t, np.zeros((20, 3)), level) == []
+    assert metrics.saturation_intervals(t[:0], F[:0], level) == []

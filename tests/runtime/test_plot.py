@@ -94,3 +94,22 @@ def test_an_impact_spike_far_beyond_the_setpoints_is_clipped_and_labelled() -> N
         import matplotlib.pyplot as plt
 
         plt.close(fig)
+
+
+def test_sensor_saturation_is_hatched_and_a_clipped_peak_is_a_lower_bound() -> None:
+    t, f, f_d, phase = synthetic()
+    f = f.copy()
+    f[250:255] = -250 * OZ[1]  # clipped at the range for five ticks
+    span = (float(t[250]), float(t[255]))
+    fig = force_figure(t, f, f_d, phase, unit=OZ, saturation=[span])
+    try:
+        ax = fig.axes[0]
+        texts = [a.get_text() for a in ax.texts]
+        assert any("≥ -250" in x for x in texts)
+        assert any("sensor saturated" in x for x in texts)
+        labels = ax.get_legend_handles_labels()[1]
+        assert "sensor at its full range (clipped)" in labels
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)

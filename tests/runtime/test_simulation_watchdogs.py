@@ -1,0 +1,170 @@
+"""runtime/simulation.py: the watchdogs on injected faults (runtime/faults.py), a fault's
+cause after an impact, and `limit torque` in the loop.
+
+Detection times are printed by bench/watchdogs.py; here: that each watchdog fires on its
+fault, names the sensor or the joint, ends in the safe stop with the trace kept — and
+does not fire on a clean contact run at any documented rate, with either sensor."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from runtime.faults import parse_injection
+from runtime.instructions import AxisMode, Limits, Phase, Sensor, Source, Spec
+from runtime.plant import PlantConfig
+from runtime.simulation import RunResult, ScriptedDriver, Segment, SimConfig, Simulation
+
+OZ = 0.27801385  # N
+IN_S = 0.0254  # m/s
+FZ = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+
+
+def press(steps_oz: tuple[float, ...] = (-20.0, -40.0, -20.0), step_s: float = 0.3,
+          impact_s: float | None = 0.1) -> list[Segment]:
+    """Approach at 4 in/s until contact (line 1), the impact phase (2), force steps (3...)."""
+    segs = [Segment(0.5, velocity_m_s=(0.0, 0.0, -4.0 * IN_S), contact_N=0.5, line=1)]
+    if impact_s:
+        segs.append(Segment(impact_s, FZ, Phase.IMPACT, line=2))
+    for i, f in enumerate(steps_oz):
+        segs.append(Segment(step_s, FZ, Phase.FORCE, F_d=(0.0, 0.0, f * OZ, 0.0, 0.0, 0.0),
+                            line=3 + i))
+    return segs
+
+
+def run(inject: tuple[str, ...] = (), sensor: Sensor = Sensor.FINGER, rate: float = 500.0,
+        segments: list[Segment] | None = None) -> tuple[Simulation, RunResult]:
+    sim = Simulation(SimConfig(servo_rate_hz=rate, plant=PlantConfig(sensor=sensor),
+                               inject=tuple(parse_injection(i) for i in inject)))
+    res = sim.run(ScriptedDriver(segments if segments is not None else press()))
+    return sim, res
+
+
+def assert_safe_stop(sim: Simulation, res: RunResult) -> None:
+    assert res.fault is not None and res.fault.t_s is not None
+    t = sim.trace["t"]
+    assert t[-1] - res.fault.t_s == pytest.approx(0.3, abs=3e-3)  # the settle is traced
+
+
+@pytest.mark.parametrize("sensor", [Sensor.FINGER, Sensor.WRIST])
+@pytest.mark.parametrize("rate", [200.0, 500.0, 1000.0])
+def test_no_watchdog_fires_on_a_clean_contact_run(sensor: Sensor, rate: float) -> None:
+    sim, res = run(sensor=sensor, rate=rate)
+    assert res.ok, res.fault
+    assert res.warnings == ()
+    # margins left (1 trips). Measured: reading 0.61 (the wrist payload rings after this
+    # driver's abrupt 4 in/s start; 0.17 on the examples' smooth profiles), torque 0.70.
+    assert sim.watch_peak["reading"] < 0.8 and sim.watch_peak["torque"] < 0.85
+
+
+def test_a_lone_spike_is_rejected_with_a_warning() -> None:
+    sim, res = run(("sensor-spike@0.5=20",))
+    assert res.ok
+    assert len(res.warnings) == 1 and "rejected" in res.warnings[0]
+    assert "t = 0.500 s" in res.warnings[0] and res.warnings[0].startswith("<script>:3:1")
+    # the servo never saw it: the traced reading stays near the set-point
+    t, fz = sim.trace["t"], sim.trace["fz"]
+    assert abs(fz[np.argmin(np.abs(t - 0.5))]) < 8.0
+
+
+def test_a_frozen_reading_in_contact_faults_once_the_tool_moves() -> None:
+    """Frozen during the −20 oz hold: nothing moves until the step to −40 oz at 0.61 s."""
+    sim, res = run(("sensor-freeze@0.45",))
+    f = res.fault
+    assert f is not None and f.kind == "sensor_fault" and "finger force sensor" in f.message
+    assert "frozen" in f.message and f.source is not None and f.source.line == 4
+    assert f.t_s is not None and f.t_s < 0.7
+    assert_safe_stop(sim, res)
+
+
+def test_a_sudden_bias_is_an_implausible_jump() -> None:
+    sim, res = run(("sensor-bias@0.45=3",))  # during a hold: the tool at rest
+    f = res.fault
+    assert f is not None and f.kind == "sensor_fault" and "jumped" in f.message
+    assert f.t_s is not None and f.t_s - 0.45 < 0.02
+    assert_safe_stop(sim, res)
+
+
+def test_a_small_bias_cannot_be_detected() -> None:
+    """What the watchdog cannot see (docs/run.md): an offset below its floor."""
+    _, res = run(("sensor-bias@0.5=0.5",))
+    assert res.ok and res.warnings == ()
+
+
+@pytest.mark.parametrize("joint", [2, 3])
+def test_a_lost_motor_is_named_by_its_joint(joint: int) -> None:
+    sim, res = run((f"torque-loss@0.5={joint}",), sensor=Sensor.WRIST)
+    f = res.fault
+    assert f is not None
+    assert f.kind in ("actuator_fault", "saturation")
+    if f.kind == "actuator_fault":
+        assert f"joint {joint} does not follow its torque" in f.message
+    assert f.t_s is not None and f.t_s - 0.5 < 0.1
+    assert_safe_stop(sim, res)
+
+
+def test_shoulder_motor_loss_is_caught_by_the_torque_watchdog() -> None:
+    _, res = run(("torque-loss@0.5=2",))
+    f = res.fault
+    assert f is not None and f.kind == "actuator_fault" and "joint 2" in f.message
+    assert f.t_s is not None and 0.5 < f.t_s < 0.58
+
+
+def test_watchdogs_off_let_the_fault_through() -> None:
+    sim = Simulation(SimConfig(watchdogs=False, inject=(parse_injection("sensor-spike@0.5=20"),)))
+    res = sim.run(ScriptedDriver(press()))
+    assert res.warnings == ()
+    t, fz = sim.trace["t"], sim.trace["fz"]
+    assert fz[np.argmin(np.abs(t - 0.5))] > 10.0  # the servo got the wild reading
+
+
+def test_an_impact_fault_names_the_contact_as_its_cause() -> None:
+    """Over the limit right after an undamped contact: at the force line (3), caused by
+    the approach (1) — issue 9.5."""
+    sim = Simulation()
+    sim.force_limit_N = 5.0  # the undamped impact peaks at about 9 N
+    res = sim.run(ScriptedDriver(press(steps_oz=(-10.0,), impact_s=None)))
+    f = res.fault
+    assert f is not None and f.kind == "force_limit"
+    assert f.source is not None and f.source.line == 3
+    assert f.cause is not None and f.cause.line == 1 and f.cause_differs
+    text = str(f)
+    assert text.startswith("<script>:1:1: fault:") and "impact of this contact" in text
+    assert "while running line 3" in text
+
+
+def test_a_fault_long_after_the_impact_has_no_cause() -> None:
+    sim = Simulation()
+    sim.force_limit_N = 15.0
+    res = sim.run(ScriptedDriver(press(steps_oz=(-20.0, -70.0), impact_s=None)))
+    f = res.fault
+    assert f is not None and f.kind == "force_limit" and f.source is not None
+    assert f.source.line == 4 and f.cause is None
+
+
+class _LimitedDriver(ScriptedDriver):
+    """A scripted driver whose instructions carry limits (like the decoder's)."""
+
+    def __init__(self, segments: list[Segment], limits: Limits) -> None:
+        super().__init__(segments)
+        self.current_limits = limits
+
+
+def test_limit_torque_is_checked_every_tick() -> None:
+    """A force off the tool axis presses a moment about the tip: over `limit torque`."""
+    sim = Simulation()
+    res = sim.run(_LimitedDriver(press(steps_oz=(-20.0,)), Limits(torque_Nm=1e-4)))
+    f = res.fault
+    assert f is not None and f.kind == "torque_limit" and "over the limit" in f.message
+    sim2 = Simulation()
+    res2 = sim2.run(_LimitedDriver(press(steps_oz=(-20.0,)), Limits(torque_Nm=10.0)))
+    assert res2.ok
+
+
+def test_fault_text_without_a_cause_is_unchanged() -> None:
+    from runtime.errors import Fault
+
+    f = Fault("force_limit", "over", Source(line=3, text="force z -1N"), 0.5)
+    assert str(f) == "<script>:3:1: fault: over (t = 0.500 s)\n    force z -1N"
+    f.cause = Source(line=3, text="force z -1N")
+    assert not f.cause_differs and str(f).startswith("<script>:3:1: fault: over")
