@@ -410,7 +410,8 @@ def main(args: argparse.Namespace) -> int:
         session.simulation  # noqa: B018 - build it now: bad rates fail before anything runs
     except CosmosError as e:
         usage = any(getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate",
-                                                          "k_sensor", "k_env"))
+                                                          "k_sensor", "k_env")) or bool(
+            args.inject)
         err.print(f"cosmos run: {e}", style="red", markup=False)
         return EXIT_USAGE if usage else EXIT_ERROR
     return _run(args, session, program, out, err)

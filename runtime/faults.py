@@ -70,8 +70,9 @@ class Injection:
         return f"{self.kind.value}@{self.t_s:g}{v}"
 
 
-def parse_injection(spec: str, n_joints: int = 6) -> Injection:
-    """``KIND@TIME[=VALUE]`` → Injection; raises InjectionError naming what is wrong."""
+def parse_injection(spec: str, n_joints: int | None = None) -> Injection:
+    """``KIND@TIME[=VALUE]`` → Injection; raises InjectionError naming what is wrong.
+    ``n_joints``: the arm's, when known (else the Injector checks the joint)."""
     text = spec.strip()
     head, _, value_text = text.partition("=")
     kind_text, at, time_text = head.partition("@")
@@ -110,9 +111,10 @@ def parse_injection(spec: str, n_joints: int = 6) -> Injection:
             raise InjectionError(f"{spec!r}: the value {value_text!r} is not a number") from None
         if not math.isfinite(value):
             raise InjectionError(f"{spec!r}: the value must be finite")
-        if kind is FaultKind.TORQUE_LOSS and not (
-                value == int(value) and 1 <= value <= n_joints):
-            raise InjectionError(f"{spec!r}: the joint must be a whole number 1..{n_joints}")
+        most = 99 if n_joints is None else n_joints
+        if kind is FaultKind.TORQUE_LOSS and not (value == int(value) and 1 <= value <= most):
+            raise InjectionError(f"{spec!r}: the joint must be a whole number 1.."
+                                 f"{n_joints if n_joints is not None else 'n'}")
         if kind is FaultKind.LATENCY and not (value == int(value) and 1 <= value <= 100):
             raise InjectionError(f"{spec!r}: the latency must be a whole number of servo "
                                  "periods, 1..100")
@@ -130,6 +132,10 @@ class Injector:
                  servo_period_s: float, n_joints: int = 6) -> None:
         self.injections = tuple(injections)
         T = float(servo_period_s)
+        for i in self.injections:
+            if i.kind is FaultKind.TORQUE_LOSS and not 1 <= int(i.value) <= n_joints:
+                raise InjectionError(f"--inject {i}: the arm has {n_joints} joints "
+                                     f"(1..{n_joints})")
 
         def tick_of(i: Injection) -> int:
             return round(i.t_s / T)

@@ -76,7 +76,8 @@ def test_an_impact_fault_is_located_at_the_contact(
 
 @pytest.mark.parametrize("spec, words", [
     ("bogus@1", "valid kinds: sensor-freeze, sensor-spike=F"),
-    ("torque-loss@1=9", "1..6"),
+    ("torque-loss@1=0", "1..n"),
+    ("torque-loss@1=9", "the arm has 6 joints"),
     ("sensor-spike@0.5", "needs a value"),
 ])
 def test_bad_inject_is_a_usage_error(spec: str, words: str, tmp_path: Path,

@@ -29,8 +29,8 @@ def test_parse(spec: str, kind: FaultKind, t: float, value: float) -> None:
     ("sensor-spike@-1=3", ">= 0 s"),
     ("sensor-spike@1", "needs a value"),
     ("sensor-freeze@1=2", "takes no value"),
-    ("torque-loss@1=7", "1..6"),
-    ("torque-loss@1=1.5", "1..6"),
+    ("torque-loss@1=0", "1..n"),
+    ("torque-loss@1=1.5", "1..n"),
     ("latency@1=0", "1..100"),
     ("sensor-bias@1=inf", "finite"),
 ])
@@ -38,6 +38,13 @@ def test_bad_specs_say_why(spec: str, words: str) -> None:
     with pytest.raises(InjectionError, match=None) as e:
         parse_injection(spec)
     assert words in str(e.value)
+
+
+def test_a_joint_the_arm_lacks_is_refused() -> None:
+    with pytest.raises(InjectionError, match=r"1\.\.6"):
+        parse_injection("torque-loss@1=7", 6)
+    with pytest.raises(InjectionError, match="the arm has 6 joints"):
+        Injector([parse_injection("torque-loss@1=7")], 0.002, 6)
 
 
 def test_sensor_freeze_spike_bias() -> None:
