@@ -80,7 +80,7 @@ class Watchdogs:
     resolutions' worth (k_eff · displacement along the reading's largest axis, the
     surface normal) since it last changed.
 
-    Torque: at the dynamics rate, over ``torque_window_s``, the torque the joint
+    Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque the joint
     received (A q̈ + g + Jᵀ F_s, the model's) against the mean commanded one; a
     difference over the joint's friction (Coulomb + viscous · |q̇|) plus
     ``torque_margin_Nm`` and ``torque_rel`` · |τ| on ``torque_windows`` windows in a
@@ -101,7 +101,9 @@ class Watchdogs:
     recent peak reading) per tick."""
     max_rejected: int = 2
     freeze_counts: float = 20.0
-    torque_window_s: float = 0.02
+    torque_window_s: float = 0.01
+    torque_window_min_ticks: int = 4
+    """At least this many ticks a window (q̈ from fewer is too noisy: 20 ms at 200 Hz)."""
     torque_margin_Nm: float = 5.0
     torque_rel: float = 0.3
     torque_windows: int = 3
@@ -431,7 +433,7 @@ class Simulation:
         dm = getattr(pm, "dof_damping", None)
         self._coulomb = np.array(fl[:n], dtype=float) if fl is not None else np.zeros(n)
         self._viscous = np.array(dm[:n], dtype=float) if dm is not None else np.zeros(n)
-        self._tq_every = max(1, round(w.torque_window_s / T))
+        self._tq_every = max(w.torque_window_min_ticks, round(w.torque_window_s / T))
         self._tau_sum = np.zeros(n)
         self._F_sum = np.zeros(6)
         self._tq_n = 0
@@ -797,7 +799,8 @@ class Simulation:
                 "actuator_fault",
                 f"joint {j + 1} does not follow its torque: commanded {commanded[j]:.1f} N·m, "
                 f"received {received[j]:.1f} N·m over the last "
-                f"{w.torque_windows * w.torque_window_s * 1e3:.0f} ms (motor or drive lost)",
+                f"{w.torque_windows * self._tq_every * self.servo_period_s * 1e3:.0f} ms "
+                "(motor or drive lost)",
                 driver)
 
     def run(
