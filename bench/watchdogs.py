@@ -63,7 +63,7 @@ def margins() -> int:
 
 
 DETECT = (
-    "sensor-freeze@0.6", "sensor-spike@0.6=20", "sensor-bias@0.6=3", "sensor-bias@0.6=0.5",
+    "sensor-freeze@0.6", "sensor-freeze@0.81", "sensor-spike@0.6=20", "sensor-bias@0.6=3", "sensor-bias@0.6=0.5",
     "torque-loss@0.6=2", "torque-loss@0.6=3", "torque-loss@0.6=1", "latency@0.6=3",
 )
 
