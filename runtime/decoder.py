@@ -314,8 +314,12 @@ class Decoder:
         """The instruction's null-space posture (None: the arm's home) to the servo (a
         redundant arm's; the servo ignores it otherwise)."""
         set_posture = getattr(sim.servo, "set_posture", None)
-        if set_posture is not None:
+        if set_posture is None:
+            return
+        try:
             set_posture(instr.posture_rad)
+        except ValueError as e:  # a posture of the wrong length for this arm
+            raise Fault("trajectory", str(e), instr.source, sim.t_s) from e
 
     @staticmethod
     def _resolve_gains(sim: Any, instr: Instruction) -> Any:

@@ -154,3 +154,30 @@ def test_a_posture_of_the_wrong_size_is_refused() -> None:
     servo = Servo(model, np.array(robots.PANDA.torque_limit_Nm))
     with pytest.raises(ValueError, match="7 finite joint angles"):
         servo.set_posture(np.zeros(6))
+
+
+def test_the_decoder_hands_the_posture_over_and_refuses_a_wrong_one() -> None:
+    """Each instruction's posture_rad reaches the servo (None: home); a posture of the
+    wrong length is a located fault, not a traceback."""
+    from runtime.decoder import Decoder
+    from runtime.instructions import Hold, Instruction, Kind, Source, Termination
+
+    sim = Simulation(SimConfig(plant=PlantConfig(robot="panda")))
+    home = np.array(robots.PANDA.home_rad)
+    other = tuple(home + 0.01)
+
+    def hold(posture: tuple[float, ...] | None, line: int) -> Instruction:
+        return Instruction(kind=Kind.WAIT, phase=Phase.FREE, spec=Spec.position_everywhere(),
+                           motion=Hold(), termination=Termination(duration_s=0.02),
+                           posture_rad=posture, source=Source(line=line))
+
+    seen: list[np.ndarray] = []
+    res = sim.run(Decoder([hold(other, 1), hold(None, 2)]),
+                  on_tick=lambda s: seen.append(s.servo.q_posture.copy()))
+    assert res.ok, res.fault
+    np.testing.assert_allclose(seen[0], other)
+    np.testing.assert_allclose(seen[-1], home)
+    res = sim.run(Decoder([hold((0.0,) * 6, 3)]))
+    assert res.fault is not None and res.fault.kind == "trajectory"
+    assert res.fault.source is not None and res.fault.source.line == 3
+    assert "7 finite joint angles" in res.fault.message
