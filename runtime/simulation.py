@@ -80,7 +80,7 @@ class Watchdogs:
     resolutions' worth (k_eff · displacement along the reading's largest axis, the
     surface normal) since it last changed.
 
-    Torque: at the dynamics rate, over ``torque_window_s``, the torque the joint
+    Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque the joint
     received (A q̈ + g + Jᵀ F_s, the model's) against the mean commanded one; a
     difference over the joint's friction (Coulomb + viscous · |q̇|) plus
     ``torque_margin_Nm`` and ``torque_rel`` · |τ| on ``torque_windows`` windows in a
@@ -95,9 +95,15 @@ class Watchdogs:
     range_fraction: float = 0.025
     """Jumps below max(``min_jump_N``, this fraction of the sensor's range, the
     quantisation and noise margins) are never questioned (the wrist payload rings)."""
+    ring_factor: float = 1.5
+    """A payload on the sensor's spring (the wrist's 1.36 kg; the finger's tip is rigid)
+    rings at ω = √(k_s/m_past): its reading may change by ``ring_factor`` · ωT · (the
+    recent peak reading) per tick."""
     max_rejected: int = 2
     freeze_counts: float = 20.0
-    torque_window_s: float = 0.02
+    torque_window_s: float = 0.01
+    torque_window_min_ticks: int = 4
+    """At least this many ticks a window (q̈ from fewer is too noisy: 20 ms at 200 Hz)."""
     torque_margin_Nm: float = 5.0
     torque_rel: float = 0.3
     torque_windows: int = 3
@@ -404,6 +410,14 @@ class Simulation:
         self._jump_floor = max(w.min_jump_N, w.range_fraction * self._sensor_range_N,
                                w.quant_counts * self._sensor_res_N
                                + w.noise_sigmas * noise * math.sqrt(2.0))
+        # The wrist's payload rings on the sensor spring (no contact needed).
+        self._ring_wT = 0.0
+        self._ring_decay = 0.0
+        if m_past >= 0.1:
+            omega = math.sqrt(k_s / m_past)
+            self._ring_wT = w.ring_factor * min(omega * T, 2.0)
+            self._ring_decay = math.exp(-T * omega / (2.0 * math.pi))  # e-fold per period
+        self._env = 0.0
         self._good = np.zeros(6)
         self._good_l = [0.0] * 6
         self._n_rejected = 0
@@ -419,7 +433,7 @@ class Simulation:
         dm = getattr(pm, "dof_damping", None)
         self._coulomb = np.array(fl[:n], dtype=float) if fl is not None else np.zeros(n)
         self._viscous = np.array(dm[:n], dtype=float) if dm is not None else np.zeros(n)
-        self._tq_every = max(1, round(w.torque_window_s / T))
+        self._tq_every = max(w.torque_window_min_ticks, round(w.torque_window_s / T))
         self._tau_sum = np.zeros(n)
         self._F_sum = np.zeros(6)
         self._tq_n = 0
@@ -670,6 +684,7 @@ class Simulation:
         self._good_l = self.F_s.tolist()
         self._n_rejected = 0
         self._fresh = 2
+        self._env = 0.0
         self._freeze_ref = None
         self._v_prev = 0.0
         self._xd_prev = [0.0] * 3
@@ -687,6 +702,9 @@ class Simulation:
         fx, fy, fz, _, _, _ = F = F_s.tolist()
         gx, gy, gz = self._good_l[:3]
         jump = max(abs(fx - gx), abs(fy - gy), abs(fz - gz))
+        if self._ring_wT:
+            m = max(abs(gx), abs(gy), abs(gz))
+            self._env = max(m, self._env * self._ring_decay)
         vx, vy, vz, _, _, _ = self.servo.xdot.tolist()
         v = math.sqrt(vx * vx + vy * vy + vz * vz)
         if self._fresh:
@@ -705,7 +723,8 @@ class Simulation:
                      math.sqrt((vx - px) ** 2 + (vy - py) ** 2 + (vz - pz) ** 2))
             v_max = max(v, self._v_prev, math.sqrt(wx * wx + wy * wy + wz * wz))
             n = self._n_rejected + 1  # ticks since the last good reading
-            bound = n * (self._jump_kT * v_max + self._jump_ma * dv) + self._jump_floor
+            bound = n * (self._jump_kT * v_max + self._jump_ma * dv
+                         + self._ring_wT * self._env) + self._jump_floor
             if jump > self.watch_peak["reading"] * bound:
                 self.watch_peak["reading"] = jump / bound
             if jump > bound:
@@ -713,8 +732,8 @@ class Simulation:
                 if n > self.config.watch.max_rejected:
                     raise self._fault(
                         "sensor_fault",
-                        f"the {self._sensor_name} force sensor's reading jumped {jump:.2f} N in {n} ticks, more "
-                        f"than any contact allows ({bound:.2f} N at "
+                        f"the {self._sensor_name} force sensor's reading jumped {jump:.2f} N "
+                        f"in {n} ticks, more than any contact allows ({bound:.2f} N at "
                         f"{v_max * 1e3:.0f} mm/s): a faulty sensor", driver)
                 if n == 1:
                     where = "" if driver is None or driver.current_source is None else \
@@ -742,9 +761,10 @@ class Simulation:
                     if abs(d) * self._k_eff > self._freeze_N:
                         raise self._fault(
                             "sensor_fault",
-                            f"the {self._sensor_name} force sensor's reading stays at {f:.2f} N while the tool "
-                            f"moved {abs(d) * 1e3:.2f} mm along it (a contact's force would "
-                            "change): a frozen or offset sensor", driver)
+                            f"the {self._sensor_name} force sensor's reading stays at "
+                            f"{f:.2f} N while the tool moved {abs(d) * 1e3:.2f} mm along it "
+                            "(a contact's force would change): a frozen or offset sensor",
+                            driver)
             else:
                 self._freeze_ref = None
         else:
@@ -779,7 +799,8 @@ class Simulation:
                 "actuator_fault",
                 f"joint {j + 1} does not follow its torque: commanded {commanded[j]:.1f} N·m, "
                 f"received {received[j]:.1f} N·m over the last "
-                f"{w.torque_windows * w.torque_window_s * 1e3:.0f} ms (motor or drive lost)",
+                f"{w.torque_windows * self._tq_every * self.servo_period_s * 1e3:.0f} ms "
+                "(motor or drive lost)",
                 driver)
 
     def run(
