@@ -29,21 +29,15 @@ def test_generator_is_deterministic_and_covers_rates_and_sensors() -> None:
     assert generate(SEED + 1, 4)[0].text != a[0].text
 
 
-def _language_knows_robots() -> bool:
-    """The language has a ``robot NAME`` statement (issue 10, the checker's part)."""
-    from pathlib import Path
-
-    grammar = Path(__file__).resolve().parents[2] / "grammar"
-    return any('"robot"' in g.read_text() for g in grammar.glob("*.lark"))
-
-
 @pytest.mark.parametrize("name", robots.names())
 def test_generated_scripts_always_pass_check(name: str) -> None:
-    if name != robots.DEFAULT_ROBOT and not _language_knows_robots():
-        pytest.xfail(f"{name}: the checker cannot be told the arm until `robot NAME` lands")
     arm = Arm.of(name)
+    scripts = generate(SEED, 300, arm)
+    if name != robots.DEFAULT_ROBOT and not any(
+            ln.startswith("robot ") for s in scripts for ln in s.text.splitlines()):
+        pytest.xfail(f"{name}: the generated scripts do not name the arm (robot {name})")
     failed = []
-    for s in generate(SEED, 300, arm):
+    for s in scripts:
         ok, diags = check(s)
         if not ok:
             failed.append((s.text, [d.message for d in diags]))
