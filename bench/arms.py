@@ -7,7 +7,8 @@
 examples/figure5.cos unchanged (its own rates overridden by --rates: the defaults,
 500/100 Hz), friction on, on each arm: rise (ms, the steps after the first), mean
 steady-state error (oz), overshoot (%), bounces, impact peak (oz), real-time factor
-(simulated s per wall s, Session.execute), and the effective mass at the tool. Targets:
+(simulated s per wall s, Session.execute; and per CPU s of this process, which a loaded
+shared machine inflates less), and the effective mass at the tool. Targets:
 rise < 6 ms, error < 0.3 oz, overshoot < 25 %, no bounce; RTF ≥ 20 on the Panda.
 
 Runs a script on another arm through the Python API: a Session whose simulation config
@@ -63,9 +64,10 @@ def run_on(robot: str, text: str, file: str, options: SessionOptions) -> Any:
     s.compiler.compile(text)
     prog = s.compiler.program()
     sim = s.simulation
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     r = s.execute(prog, handle_sigint=False)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    sim.cpu_rtf = sim.tick_count * sim.servo_period_s / cpu  # type: ignore[attr-defined]
     return s, r, summarize(s, r), wall, sim
 
 
@@ -119,23 +121,28 @@ def main() -> None:
     text = path.read_text()
     print(f"{args.script} at {servo:g}/{dyn:g} Hz, friction on, {args.sensor} sensor")
     print(f"{'arm':8s} {'m_eff kg':>8s} {'rise ms':>16s} {'err oz':>7s} {'over %':>7s} "
-          f"{'bounce':>6s} {'impact oz':>9s} {'RTF':>6s}  fault")
+          f"{'bounce':>6s} {'impact oz':>9s} {'RTF':>6s} {'CPU RTF':>7s}  fault")
     arms = args.arms.split(",")
     rtfs: dict[str, list[float]] = {a: [] for a in arms}
+    cpu_rtfs: dict[str, list[float]] = {a: [] for a in arms}
     opts = SessionOptions(servo_rate_hz=servo, dynamics_rate_hz=dyn, sensor=Sensor(args.sensor))
     for _ in range(args.reps - 1):  # interleaved, so the machine's load hits all arms alike
         for arm in arms:
-            rtfs[arm].append(run_on(arm, text, args.script, opts)[2].real_time_factor)
+            out = run_on(arm, text, args.script, opts)
+            rtfs[arm].append(out[2].real_time_factor)
+            cpu_rtfs[arm].append(out[4].cpu_rtf)
     for arm in arms:
         s, r, summ, wall, sim = run_on(arm, text, args.script, opts)
         rtfs[arm].append(summ.real_time_factor)
+        cpu_rtfs[arm].append(sim.cpu_rtf)
         outcome = f5.Outcome(s, r, summ, wall)
         rises, err, _, over = f5.figures(outcome)
         m_eff, _ = sim.effective_mass()
         fault = "" if r.fault is None else f"{r.fault.kind}: {r.fault.message}"
         rise = ", ".join(f"{v:.1f}" for v in rises)
         print(f"{arm:8s} {m_eff:8.2f} {rise:>16s} {err:7.3f} {over:7.1f} {summ.bounces:6d} "
-              f"{summ.impact_peak_N / OZ:9.1f} {statistics.median(rtfs[arm]):6.1f}  {fault}",
+              f"{summ.impact_peak_N / OZ:9.1f} {statistics.median(rtfs[arm]):6.1f} "
+              f"{statistics.median(cpu_rtfs[arm]):7.1f}  {fault}",
               flush=True)
     if args.costs:
         print(f"\n{'arm':8s} {'tick µs':>8s} {'slow µs':>8s} {'physics µs/period':>18s}")
