@@ -1,6 +1,6 @@
 """Speed of the controller's model and of the plant: µs per call, median over many calls.
 
-    cd /work/main && python3 bench/model.py [--sensor finger|wrist] [--calls N]
+    cd /work/main && python3 bench/model.py [--sensor finger|wrist] [--calls N] [--robot NAME]
 
 Prints one line per quantity. Nothing here is asserted: the figures go in the report
 and in docs/model.md.
@@ -18,8 +18,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from runtime import robots
 from runtime.instructions import Sensor
-from runtime.model import Q_HOME_RAD, Coefficients, RobotModel
+from runtime.model import RobotModel
 from runtime.plant import Plant, PlantConfig
 
 
@@ -40,14 +41,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sensor", choices=[s.value for s in Sensor], default="finger")
     ap.add_argument("--calls", type=int, default=5000)
+    ap.add_argument("--robot", default=robots.DEFAULT_ROBOT, help="a built-in arm or a .toml")
     args = ap.parse_args()
     sensor = Sensor(args.sensor)
-    plant = Plant(PlantConfig(sensor=sensor))
-    model = RobotModel(tool=plant.sensor.tool)
+    plant = Plant(PlantConfig(robot=args.robot, sensor=sensor))
+    model = RobotModel(plant.description, tool=plant.sensor.tool)
+    nv = model.nv
     rng = np.random.default_rng(0)
-    q = Q_HOME_RAD + rng.uniform(-0.2, 0.2, 6)
-    qd = rng.uniform(-1.0, 1.0, 6)
-    out = Coefficients()
+    q = model.q_home_rad + rng.uniform(-0.2, 0.2, nv)
+    qd = rng.uniform(-1.0, 1.0, nv)
+    out = model.coefficients()
     n = args.calls
     rows: list[tuple[str, float]] = [
         ("pose", median_us(lambda: model.pose(q), n)),
@@ -59,13 +62,14 @@ def main() -> None:
         ("Lambda", median_us(lambda: model.Lambda(q), n)),
         ("singularity", median_us(lambda: model.singularity(q), n)),
         ("b_tilde", median_us(lambda: model.b_tilde(q, qd), n)),
-        ("B_C (6 unit vectors, used)", median_us(lambda: model.B_C(q), n // 5)),
-        ("B_C (21-term polarisation)", median_us(lambda: model.B_C_polarisation(q), n // 5)),
+        (f"B_C ({nv} unit vectors, used)", median_us(lambda: model.B_C(q), n // 5)),
+        (f"B_C ({nv * (nv + 1) // 2}-term polarisation)",
+         median_us(lambda: model.B_C_polarisation(q), n // 5)),
         ("update (all slow-level terms)", median_us(lambda: model.update(q, out), n // 5)),
     ]
     # The plant, holding still in the air (friction on, torque = g at home).
     plant.reset()
-    plant.apply_torque(plant.data.qfrc_bias[:6].copy())
+    plant.apply_torque(plant.data.qfrc_bias[:nv].copy())
     tau = plant.data.ctrl.copy()
     rows += [
         ("plant.step(1), in the air", median_us(lambda: plant.step(1), n)),
@@ -76,7 +80,7 @@ def main() -> None:
     ]
     step_air_us = rows[-4][1]
     # Pressing on the table (friction off so that a constant torque gets there).
-    press = Plant(PlantConfig(sensor=sensor, friction=False))
+    press = Plant(PlantConfig(robot=args.robot, sensor=sensor, friction=False))
     push = np.array([0.0, 0.0, -10.0, 0.0, 0.0, 0.0])
     for _ in range(3000):  # g + Jᵀ F with joint damping: settles on the table
         q_now = press.q.copy()
@@ -90,7 +94,8 @@ def main() -> None:
         ("plant.sensed_force, in contact", median_us(press.sensed_force, n)),
         ("plant.contact_force, in contact", median_us(press.contact_force, n)),
     ]
-    print(f"COSMOS model/plant bench, sensor={sensor.value}, median of {n} calls (µs/call)")
+    print(f"COSMOS model/plant bench, {plant.description.name}, sensor={sensor.value}, "
+          f"median of {n} calls (µs/call)")
     for name, us in rows:
         print(f"  {name:42s} {us:9.2f}")
     dt = plant.config.timestep_s
