@@ -56,6 +56,24 @@ arm's effective mass along z at home; wrist: the mass past the sensor)."""
 SENSOR_DAMPING_RATIO = 0.05
 """Light damping of the wrist sensor's spring (mass past the sensor on k_s)."""
 TABLE_HALF_SIZE_M = (0.30, 0.30, 0.02)
+TABLE_BASE_CLEARANCE_M = 0.15
+"""The table (centred under the tool at home) keeps this far from the arm's base axis:
+an arm whose home is close in (the Panda's 0.31 m) gets a narrower table, not one
+through its shoulder. Nothing but the tip collides, so this is for the picture."""
+
+
+def table_half_size(tip_xy: tuple[float, float]) -> tuple[float, float, float]:
+    """The table's half sizes (m) for a tool tip at ``tip_xy`` (base frame) at home: the
+    default, narrowed along the tip's larger coordinate if the box would reach within
+    ``TABLE_BASE_CLEARANCE_M`` of the base axis."""
+    hx, hy, hz = TABLE_HALF_SIZE_M
+    ax, ay = abs(tip_xy[0]), abs(tip_xy[1])
+    if ax - hx < TABLE_BASE_CLEARANCE_M and ay - hy < TABLE_BASE_CLEARANCE_M:
+        if ax >= ay:
+            hx = max(0.05, ax - TABLE_BASE_CLEARANCE_M)
+        else:
+            hy = max(0.05, ay - TABLE_BASE_CLEARANCE_M)
+    return hx, hy, hz
 TABLE_FRICTION = 0.5
 """Sliding friction coefficient, tool tip on the table (chosen)."""
 FRICTIONLOSS_SOLREF = (0.001, 1.0)
@@ -238,11 +256,12 @@ def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool, flange_frame: st
         )
 
 
-def _add_table(spec: mujoco.MjSpec, centre: list[float]) -> None:
+def _add_table(spec: mujoco.MjSpec, centre: list[float],
+               half: tuple[float, float, float] = TABLE_HALF_SIZE_M) -> None:
     spec.worldbody.add_geom(
         name="table",
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=list(TABLE_HALF_SIZE_M),
+        size=list(half),
         pos=centre,
         contype=1,
         conaffinity=1,
@@ -256,7 +275,7 @@ def _add_table(spec: mujoco.MjSpec, centre: list[float]) -> None:
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.1],
         contype=0, conaffinity=0, rgba=[0.25, 0.27, 0.3, 1.0],
     )
-    top = centre[2] - TABLE_HALF_SIZE_M[2]
+    top = centre[2] - half[2]
     spec.worldbody.add_geom(
         name="table_leg", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
         fromto=[centre[0], centre[1], 0.0, centre[0], centre[1], top], size=[0.04, 0.0, 0.0],
@@ -297,7 +316,8 @@ class Plant:
         mujoco.mj_kinematics(m0, d0)
         tip_home = d0.site_xpos[m0.site("tool_tip").id].copy()
         self.table_height_m: float = float(tip_home[2] - gap)
-        _add_table(spec, [tip_home[0], tip_home[1], self.table_height_m - TABLE_HALF_SIZE_M[2]])
+        half = table_half_size((float(tip_home[0]), float(tip_home[1])))
+        _add_table(spec, [tip_home[0], tip_home[1], self.table_height_m - half[2]], half)
         self.model: mujoco.MjModel = spec.compile()
         self.data: mujoco.MjData = mujoco.MjData(self.model)
         m, d = self.model, self.data

@@ -398,3 +398,18 @@ def test_every_arm_holds_home_under_gravity_compensation(name: str) -> None:
         p.apply_torque(p.data.qfrc_bias[: p.nv])
         p.step(1)
     np.testing.assert_allclose(p.q, q0, atol=1e-4)
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_every_arm_table_is_under_the_tool_and_clear_of_the_base(name: str) -> None:
+    from runtime.plant import TABLE_BASE_CLEARANCE_M
+
+    p = Plant(PlantConfig(robot=name))
+    g = p.model.geom("table").id
+    centre, half = p.model.geom_pos[g], p.model.geom_size[g]
+    tip, _ = p.tool_pose()
+    np.testing.assert_allclose(centre[:2], tip[:2], atol=1e-12)
+    # the nearest point of the table's top to the base axis
+    near = np.maximum(np.abs(centre[:2]) - half[:2], 0.0)
+    assert np.linalg.norm(near) >= TABLE_BASE_CLEARANCE_M - 1e-12
+    assert half[0] >= 0.1 and half[1] >= 0.1  # room for the examples' moves
