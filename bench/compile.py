@@ -5,8 +5,8 @@
 Prints statements per second (parse, check+compile, total) on a generated
 script, and the wall time of `python -m cosmos_lang.cli check` on
 examples/figure5.cos (target: under 0.5 s). ``--compare-positions`` also times
-the lark parse alone with the parser's lean positions, with lark's own
-``propagate_positions=True`` (what the parser used before) and with none.
+the parse to the typed tree with the parser's spans (from each node's first and last
+token), with lark's own ``propagate_positions=True``, and the bare lark parse.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -57,20 +58,28 @@ def compare_positions(text: str, runs: int) -> None:
     from cosmos_lang import parser as P  # noqa: N812
 
     kw = dict(parser="lalr", lexer="contextual", start=["script", "line"],
-              maybe_placeholders=True, cache=True)  # fmt: skip
-    parsers = {
-        "lean positions (parser._positioned)": P._lark(),
-        "lark propagate_positions=True": Lark(P._grammar_text(), propagate_positions=True, **kw),
-        "no positions": Lark(P._grammar_text(), propagate_positions=False, **kw),
+              maybe_placeholders=True, keep_all_tokens=True, cache=True)  # fmt: skip
+
+    class MetaSource(P._Source):  # spans from lark's propagated positions
+        def node(self, tree: Any) -> Any:
+            m = tree.meta
+            return self.span(m.line, m.column, m.end_line, m.end_column)
+
+    larks = Lark(P._grammar_text(), propagate_positions=True, **kw)
+    ways = {
+        "token spans (the parser's own)": lambda: P.parse(text, "bench.cos"),
+        "lark propagate_positions=True": lambda: P._Builder(MetaSource(text, "bench.cos"))
+        .script(larks.parse(text, start="script"), text),
+        "lark parse alone, no spans": lambda: P._lark().parse(text, start="script"),
     }
-    times: dict[str, list[float]] = {k: [] for k in parsers}
+    times: dict[str, list[float]] = {k: [] for k in ways}
     for _ in range(runs):  # interleaved: the machine's load hits all alike
-        for name, lark in parsers.items():
+        for name, way in ways.items():
             t0 = time.perf_counter()
-            lark.parse(text, start="script")
+            way()
             times[name].append(time.perf_counter() - t0)
     for name, ts in times.items():
-        print(f"lark parse, {name:36s} median {statistics.median(ts) * 1e3:7.1f} ms, "
+        print(f"parse + typed tree, {name:32s} median {statistics.median(ts) * 1e3:7.1f} ms, "
               f"min {min(ts) * 1e3:7.1f} ms")  # fmt: skip
 
 

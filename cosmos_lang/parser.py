@@ -11,7 +11,6 @@ from __future__ import annotations
 import bisect
 import difflib
 import re
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from importlib import resources
@@ -42,78 +41,59 @@ def _grammar_text() -> str:
     return (resources.files("cosmos_lang.grammar") / "cosmos.lark").read_text(encoding="utf-8")
 
 
-def _positioned(build: Callable[[list[Any]], Any]) -> Callable[[list[Any]], Any]:
-    """A lean stand-in for lark's ``propagate_positions`` (it took a third of the parse
-    time): a new node spans from its first to its last child with a position, tokens
-    included (keywords and brackets leave the tree only after this looks). A node passed
-    up through brackets, ``(a + b)``, keeps its own span but remembers the brackets'
-    (``container_*``, as lark does) for the span of the node that holds it."""
+_NAMED = frozenset(("QUANTITY", "NUMBER", "BAD_QUANTITY", "NAME", "AXIS", "UNIT", "RATE",
+                    "COMPARE", "ROBOT_FILE"))
+"""The grammar's named terminals: the tokens the builder reads. The parser keeps every
+token (``keep_all_tokens``) so that a node's span can run from its first token to its
+last, keywords and brackets included; ``_kids`` drops the others."""
 
-    def node(children: list[Any]) -> Any:
-        res = build(children)
-        if type(res) is not Tree:
-            return res
-        m = res._meta
-        if m is not None:  # a child passed up by a ?rule: already positioned
-            if len(children) > 1 and not m.empty:
-                a, b = children[0], children[-1]
-                if type(a) is Token:
-                    m.container_line, m.container_column = a.line, a.column  # type: ignore[attr-defined]
-                if type(b) is Token:
-                    m.container_end_line = b.end_line  # type: ignore[attr-defined]
-                    m.container_end_column = b.end_column  # type: ignore[attr-defined]
-            return res
-        m = res.meta
-        for c in children:
-            if type(c) is Token:
-                m.line, m.column = c.line or 1, c.column or 1
-                break
-            if type(c) is Tree and c._meta is not None and not c._meta.empty:
-                cm = c._meta
-                m.line = getattr(cm, "container_line", cm.line)
-                m.column = getattr(cm, "container_column", cm.column)
-                break
-        else:
-            return res  # empty: nothing written
-        for c in reversed(children):
-            if type(c) is Token:
-                m.end_line, m.end_column = c.end_line or 1, c.end_column or 1
-                break
-            if type(c) is Tree and c._meta is not None and not c._meta.empty:
-                cm = c._meta
-                m.end_line = getattr(cm, "container_end_line", cm.end_line)
-                m.end_column = getattr(cm, "container_end_column", cm.end_column)
-                break
-        m.empty = False
-        return res
 
-    return node
+def _kids(t: Tree) -> list[Any]:
+    """A node's children as the builder reads them: subtrees, named tokens, and the
+    ``None`` of an optional part left out (keywords, brackets, separators dropped)."""
+    return [c for c in t.children if type(c) is not Token or c.type in _NAMED]
+
+
+def _first_token(t: Tree) -> Token | None:
+    for c in t.children:
+        if type(c) is Token:
+            return c
+        if type(c) is Tree:
+            tok = _first_token(c)
+            if tok is not None:
+                return tok
+    return None
+
+
+def _last_token(t: Tree) -> Token | None:
+    for c in reversed(t.children):
+        if type(c) is Token:
+            return c
+        if type(c) is Tree:
+            tok = _last_token(c)
+            if tok is not None:
+                return tok
+    return None
 
 
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
     # cache=True stores the LALR tables in the temp dir, keyed on the grammar and
     # the options: start-up of `cosmos check` stays well under 0.5 s.
+    # Positions: lark's propagate_positions costs a third of the parse; every token
+    # already has its position, so the parser keeps them all (keep_all_tokens) and a
+    # node's span is taken from its first and last token when the builder asks.
     kw: dict[str, Any] = dict(
         parser="lalr",
         lexer="contextual",
         start=["script", "line"],
-        propagate_positions=False,  # _positioned below does it for less
+        keep_all_tokens=True,
         maybe_placeholders=True,
     )
     try:
-        lark = Lark(_grammar_text(), cache=True, **kw)
+        return Lark(_grammar_text(), cache=True, **kw)
     except OSError:  # unwritable temp dir
-        lark = Lark(_grammar_text(), **kw)
-    # the parser holds this very dict (lark 1.x): wrap each rule's tree builder in place;
-    # should lark's internals differ, fall back to its own (slower) positions
-    callbacks = getattr(lark, "_callbacks", None)
-    if not isinstance(callbacks, dict) or not all(r in callbacks for r in lark.rules):
-        kw["propagate_positions"] = True
         return Lark(_grammar_text(), **kw)
-    for rule in lark.rules:
-        callbacks[rule] = _positioned(callbacks[rule])
-    return lark
 
 
 # --- error messages -----------------------------------------------------------------
@@ -304,13 +284,15 @@ class _Source:
                     self.lines[line - 1])  # fmt: skip
 
     def node(self, tree: Tree) -> Span:
-        m = tree.meta
-        if getattr(m, "empty", True):
+        """From the node's first token to its last (brackets and keywords included)."""
+        a, b = _first_token(tree), _last_token(tree)
+        if a is None or b is None:
             return self.span(1, 1)
-        line = m.line
+        line = a.line or 1
         if 0 < line <= len(self.lines):
-            return Span(self.file, line, m.column, m.end_line, m.end_column, self.lines[line - 1])
-        return self.span(line, m.column, m.end_line, m.end_column)
+            return Span(self.file, line, a.column or 1, b.end_line or line, b.end_column or 1,
+                        self.lines[line - 1])  # fmt: skip
+        return self.span(line, a.column or 1, b.end_line, b.end_column)
 
 
 def _accepted(e: UnexpectedToken) -> set[str]:
@@ -570,7 +552,7 @@ def _recover(text: str, src: _Source, first: UnexpectedInput
             diags.append(_diagnostic(e, src, chunk=ch))
             failed.append(ch)
             continue
-        node = tree.children[0]
+        node = _kids(tree)[0]
         brace = _next_brace(lines, ch.end_line, ch.end)
         if isinstance(node, Tree) and node.data in ("proc_head", "repeat_head"):
             if brace is not None and brace[0] == ch.end_line:
@@ -671,30 +653,32 @@ class _Builder:
                 return S.BadQuantity(str(t), src.tok(t))
             return S.Name(str(t), src.tok(t))
         d = t.data
+        if d == "atom":  # "(" expr ")": the expression keeps its own span
+            return self.expr(_kids(t)[0])
         if d == "neg":
-            return S.Neg(self.expr(t.children[0]), src.node(t))
+            return S.Neg(self.expr(_kids(t)[0]), src.node(t))
         if d == "pos":
-            return self.expr(t.children[0])
+            return self.expr(_kids(t)[0])
         ops = {"add": "+", "sub": "-", "mul": "*", "div": "/"}
         if d in ops:
-            left, right = t.children
+            left, right = _kids(t)
             return S.BinOp(ops[str(d)], self.expr(left), self.expr(right), src.node(t))
         raise TypeError(f"unexpected expression node {d}")  # pragma: no cover
 
     def vector(self, t: Tree) -> S.Vector:
-        return S.Vector(tuple(self.expr(c) for c in t.children), self.src.node(t))
+        return S.Vector(tuple(self.expr(c) for c in _kids(t)), self.src.node(t))
 
     def pace(self, t: Tree | None) -> S.Pace | None:
         if t is None:
             return None
-        return S.Pace("at" if t.data == "pace_at" else "in", self.expr(t.children[0]),
+        return S.Pace("at" if t.data == "pace_at" else "in", self.expr(_kids(t)[0]),
                       self.src.node(t))  # fmt: skip
 
     def until(self, t: Tree) -> S.Until:
-        *conds, timeout = t.children
+        *conds, timeout = _kids(t)
         return S.Until(
             tuple(self.cond(c) for c in conds),
-            self.expr(timeout.children[0]) if timeout is not None else None,
+            self.expr(_kids(timeout)[0]) if timeout is not None else None,
             self.src.node(t),
         )
 
@@ -704,7 +688,7 @@ class _Builder:
             return S.CondContact(span)
         if t.data == "cond_settled":
             return S.CondSettled(span)
-        axis, op, value = t.children
+        axis, op, value = _kids(t)
         assert isinstance(axis, Token)
         return S.CondCompare(str(t.data)[5:], str(axis), str(op), self.expr(value), span,
                              self.src.tok(axis))  # fmt: skip
@@ -713,19 +697,19 @@ class _Builder:
         if t is None:
             return None
         if t.data == "ending_for":
-            return S.For(self.expr(t.children[0]), self.src.node(t))
-        return self.until(t.children[0])
+            return S.For(self.expr(_kids(t)[0]), self.src.node(t))
+        return self.until(_kids(t)[0])
 
     def script(self, tree: Tree, text: str) -> S.Script:
-        return S.Script(tuple(self.stmt(c) for c in tree.children), self.src.file, text)
+        return S.Script(tuple(self.stmt(c) for c in _kids(tree)), self.src.file, text)
 
     def block(self, t: Tree) -> tuple[S.Stmt, ...]:
-        return tuple(self.stmt(c) for c in t.children)
+        return tuple(self.stmt(c) for c in _kids(t))
 
     # statements
     def stmt(self, t: Tree) -> S.Stmt:
         src, d = self.src, t.data
-        c: list[Any] = list(t.children)
+        c: list[Any] = list(_kids(t))
         span = src.node(t)
         if d == "sensor":
             return S.SensorStmt(str(c[0]), src.tok(c[0]), span)
@@ -738,11 +722,11 @@ class _Builder:
             return S.PostureStmt(self.vector(vec), str(unit), src.tok(unit), span)
         if d == "rates":
             return S.RatesStmt(
-                tuple((str(i.children[0]), self.expr(i.children[1])) for i in c), span
+                tuple((str(_kids(i)[0]), self.expr(_kids(i)[1])) for i in c), span
             )
         if d == "gains":
             items = tuple(
-                (str(i.children[0]), src.tok(i.children[0]), self.expr(i.children[1]))
+                (str(_kids(i)[0]), src.tok(_kids(i)[0]), self.expr(_kids(i)[1]))
                 for i in c[1:]
             )
             return S.GainsStmt(str(c[0]), src.tok(c[0]), items, span)
@@ -752,12 +736,12 @@ class _Builder:
             matrix = None
             if spec.data == "frame_rotations":
                 rotations = tuple(
-                    S.Rotation(str(r.children[0]), self.expr(r.children[1]), src.node(r),
-                               src.tok(r.children[0]))
-                    for r in spec.children
+                    S.Rotation(str(_kids(r)[0]), self.expr(_kids(r)[1]), src.node(r),
+                               src.tok(_kids(r)[0]))
+                    for r in _kids(spec)
                 )
             elif spec.data == "frame_matrix":
-                a, b, cc = (self.vector(v) for v in spec.children)
+                a, b, cc = (self.vector(v) for v in _kids(spec))
                 matrix = (a, b, cc)
             return S.FrameStmt(str(c[0]), src.tok(c[0]), rotations, matrix, span)
         if d == "limit":
@@ -777,9 +761,9 @@ class _Builder:
             vec, unit, orient, pace = c
             return S.MoveToStmt(
                 self.vector(vec), str(unit), src.tok(unit),
-                None if orient is None else self.vector(orient.children[0]),
-                None if orient is None else str(orient.children[1]),
-                None if orient is None else src.tok(orient.children[1]),
+                None if orient is None else self.vector(_kids(orient)[0]),
+                None if orient is None else str(_kids(orient)[1]),
+                None if orient is None else src.tok(_kids(orient)[1]),
                 self.pace(pace), span,
             )  # fmt: skip
         if d == "move_joints":
@@ -793,13 +777,13 @@ class _Builder:
             damping = False
             for o in c[1:]:
                 if o.data == "contact_at":
-                    velocity = self.expr(o.children[0])
+                    velocity = self.expr(_kids(o)[0])
                 elif o.data == "contact_damping":
                     damping = True
-                    if o.children[0] is not None:
-                        damping_time = self.expr(o.children[0])
+                    if _kids(o)[0] is not None:
+                        damping_time = self.expr(_kids(o)[0])
                 else:
-                    within = self.expr(o.children[0])
+                    within = self.expr(_kids(o)[0])
             return S.ContactStmt(str(c[0]), velocity, damping, damping_time, within, span,
                                  src.tok(c[0]))  # fmt: skip
         if d in ("force", "torque"):
@@ -815,10 +799,10 @@ class _Builder:
             return S.LetStmt(str(c[0]), src.tok(c[0]), self.expr(c[1]), span)
         if d == "repeat":
             head, body = c
-            return S.RepeatStmt(self.expr(head.children[0]), self.block(body), span)
+            return S.RepeatStmt(self.expr(_kids(head)[0]), self.block(body), span)
         if d == "proc":
             head, body = c
-            name, *params = head.children
+            name, *params = _kids(head)
             return S.ProcStmt(str(name), src.tok(name),
                               tuple(str(p) for p in params if p is not None),
                               self.block(body), span)  # fmt: skip

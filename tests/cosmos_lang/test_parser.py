@@ -118,8 +118,9 @@ def test_messages_say_what_was_expected(text: str, words: str) -> None:
     assert "end of the statement" not in message or "repeat" not in text
 
 
-def test_lean_positions_match_larks_own() -> None:
-    """_positioned (the cheap stand-in) gives every node lark's propagate_positions span."""
+def test_token_spans_match_larks_own_positions() -> None:
+    """Spans from a node's first and last token (the parser keeps every token) are the
+    spans lark's propagate_positions gives: the typed trees built both ways are equal."""
     from pathlib import Path
 
     from lark import Lark
@@ -127,25 +128,24 @@ def test_lean_positions_match_larks_own() -> None:
     from cosmos_lang import parser as P  # noqa: N812
 
     ref = Lark(P._grammar_text(), parser="lalr", lexer="contextual", start=["script", "line"],
-               propagate_positions=True, maybe_placeholders=True, cache=True)  # fmt: skip
+               propagate_positions=True, keep_all_tokens=True, maybe_placeholders=True)  # fmt: skip
+
+    class MetaSource(P._Source):
+        def node(self, tree):  # type: ignore[no-untyped-def]
+            m = tree.meta
+            return self.span(m.line, m.column, m.end_line, m.end_column)
+
     root = Path(__file__).resolve().parents[2]
     texts = [p.read_text() for p in sorted((root / "examples").glob("*.cos"))]
     texts.append("let a = -(2in + 3in)\nmove x (a) at (1in/s)\nforce z -(-(2N)) until force z "
                  "< (1N) timeout (2s)\nmove to ((1), 2, 3) m\nrepeat (2) { wait (1s) }\n"
-                 "proc p(f) { force z (f) }\np((2N))\nlet b = -((1N*2)/(3)); move; home\n")
-
-    def spans(tree: object) -> list[tuple[object, ...]]:
-        out: list[tuple[object, ...]] = []
-        for t in tree.iter_subtrees_topdown():  # type: ignore[attr-defined]
-            m = t.meta
-            out.append((t.data,) if m.empty else (t.data, m.line, m.column, m.end_line,
-                                                   m.end_column))  # fmt: skip
-        return out
-
+                 "proc p(f) { force z (f) }\np((2N))\nlet b = -((1N*2)/(3)); move; home\n"
+                 "contact z with damping\nrobot panda\nposture joints (0, 1) deg\n")
     for text in texts:
-        assert spans(P._lark().parse(text, start="script")) == spans(
-            ref.parse(text, start="script")
-        )
+        ours = parse(text, "t.cos")
+        theirs = P._Builder(MetaSource(text, "t.cos")).script(ref.parse(text, start="script"),
+                                                               text)  # fmt: skip
+        assert ours == theirs
 
 
 def test_unclosed_proc_is_reported_once_at_its_head() -> None:
