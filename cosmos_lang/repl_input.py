@@ -18,11 +18,13 @@ from prompt_toolkit.lexers import Lexer
 from prompt_toolkit.styles import Style
 
 from cosmos_lang.units import UNITS as LANGUAGE_UNITS
+from runtime import robots
+from runtime.gains import FORCE_LAWS
 
 # --- the words of the language (grammar/cosmos.lark) --------------------------
 
 KEYWORDS: tuple[str, ...] = (
-    "sensor", "rates", "gains", "frame", "limit", "speed",
+    "sensor", "robot", "rates", "gains", "frame", "limit", "speed", "posture", "law",
     "move", "to", "orient", "joints", "home", "at", "in",
     "contact", "with", "damping", "for", "within",
     "force", "torque", "free", "wait", "until", "or", "timeout", "settled", "position",
@@ -33,8 +35,8 @@ KEYWORDS: tuple[str, ...] = (
 AXES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
 SENSORS: tuple[str, ...] = ("finger", "wrist")
 GAIN_GROUPS: tuple[str, ...] = ("force", "motion", "orient", "impact")
-GAIN_ITEMS: tuple[str, ...] = ("kp", "kv", "kf", "ki")
-LIMIT_NAMES: tuple[str, ...] = ("force", "speed")
+GAIN_ITEMS: tuple[str, ...] = ("kp", "kv", "kf", "ki", "law")
+LIMIT_NAMES: tuple[str, ...] = ("force", "torque", "speed")
 RATE_NAMES: tuple[str, ...] = ("servo", "dynamics")
 
 UNITS: tuple[str, ...] = tuple(LANGUAGE_UNITS)
@@ -211,6 +213,9 @@ NamesProvider = Callable[[], SessionNames]
 
 _AFTER: dict[str, tuple[str, ...]] = {
     "sensor": SENSORS,
+    "robot": robots.names(),
+    "posture": ("joints",),
+    "law": FORCE_LAWS,
     "gains": GAIN_GROUPS,
     "limit": LIMIT_NAMES,
     "rates": RATE_NAMES,

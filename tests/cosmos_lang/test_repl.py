@@ -104,7 +104,7 @@ def test_completion_reads_the_live_session_names() -> None:
     assert set(_complete(c, "move ")) >= {"x", "y", "z", "rx", "to", "joints"}
     assert _complete(c, "force z -20o") == ["-20oz", "-20oz*in"]
     assert "-2in/s" in _complete(c, "contact z at -2in")
-    assert _complete(c, "gains force ") == ["kp", "kv", "kf", "ki"]
+    assert _complete(c, "gains force ") == ["kp", "kv", "kf", "ki", "law"]
     assert _complete(c, ":sta") == [":state"]
     assert _complete(c, "pre") == []
     names = SessionNames(bindings=("press",), procedures=("step",))  # a `let` and a `proc` ran
