@@ -103,7 +103,7 @@ def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
     from cosmos_lang.compiler import Compiler
     from cosmos_lang.errors import LanguageError
 
-    c = Compiler(file)
+    c = Compiler(file, robot=script.robot or None)  # the arm the run uses (like --robot)
     try:
         c.compile(script.text)
     except LanguageError as e:
