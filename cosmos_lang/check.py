@@ -192,6 +192,7 @@ class Checker:
         self.sensor_override = sensor
         self.robot_override = robot
         """The arm the run will use whatever the script says (``--robot``)."""
+        self._arms: dict[str, robots.RobotDescription] = {}
         # per-pass scratch
         self._s = CheckState()
         self._out: list[C.Node] = []
@@ -253,10 +254,14 @@ class Checker:
     def _arm(self) -> robots.RobotDescription:
         """The arm the joint checks are against (``--robot`` overrides the script)."""
         name = self.robot_override or self._s.setup.robot
-        try:
-            return robots.get(name)
-        except robots.RobotError:  # reported where it was set; check against the default
-            return robots.get(None)
+        arm = self._arms.get(name)
+        if arm is None:
+            try:
+                arm = robots.get(name)  # a descriptor file is read once
+            except robots.RobotError:  # reported where it was set; check against the default
+                arm = robots.get(None)
+            self._arms[name] = arm
+        return arm
 
     # --- statements -----------------------------------------------------------------
 
@@ -607,7 +612,7 @@ class Checker:
                         did_you_mean(name, robots.names()))  # fmt: skip
         self._setup_first("robot", st.span)
         try:
-            arm = robots.get(name)
+            arm = self._arms[name] = robots.get(name)
             if not arm.model_path.is_file():
                 raise robots.RobotError(f"robot {arm.name}: no model file {arm.model_path}")
         except robots.RobotError as e:

@@ -261,3 +261,15 @@ def test_limit_torque_is_checked_against_torques_and_the_sensor() -> None:
     assert "above the finger sensor's torque range" in w.message
     (d,) = _errors("limit torque 5N\n")
     assert "expected a torque" in d.message
+
+
+@pytest.mark.parametrize("head", ["robot pandas", "robot panda 7", "move\nrobot panda"])
+def test_a_failed_robot_statement_drops_the_joint_checks(head: str) -> None:
+    """As for the sensor: no joint count or limit error against the default arm after
+    a `robot` line that failed (unknown, not parsed, after motion)."""
+    from cosmos_lang.errors import LanguageError
+
+    with pytest.raises(LanguageError) as info:
+        Compiler("t.cos").compile(head + "\nmove joints (0, -45, 0, -135, 0, 90, 45) deg\n")
+    assert len(info.value.diagnostics) == 1, info.value.diagnostics
+    assert "robot" in info.value.diagnostics[0].span.text
