@@ -24,6 +24,7 @@ from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symb
 from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.errors import CosmosSyntaxError, Diagnostic, Span, error
 from cosmos_lang.units import UNITS
+from runtime.gains import FORCE_LAWS
 
 STATEMENT_WORDS = S.STATEMENT_WORDS
 
@@ -107,6 +108,7 @@ _WORDS = {
     "UNIT": "a unit such as in, mm, m, deg",
     "RATE": "'servo' or 'dynamics'",
     "COMPARE": "a comparison (<, <=, >, >=)",
+    "ROBOT_FILE": "a .toml descriptor's path",
     "_NL": "the end of the line",
     "$END": "the end of the script",
 }
@@ -190,6 +192,8 @@ _VALUE_CONTEXT: tuple[tuple[re.Pattern[str], str], ...] = tuple(
         (r"\btorque \w+ ?(<=|>=|<|>)$", "a torque", U.TORQUE, "2oz*in"),
         (r"\bposition \w+ ?(<=|>=|<|>)$", "a position", U.LENGTH, "0.3m"),
         (r"^gains\b.*\bk\w*$", "the gain's value, a bare number", None, ""),
+        (r"^gains force\b.*\blaw$", "the force law's name: " + " or ".join(FORCE_LAWS), None,
+         ""),
         (r"^let \w+ ?=$", "a value (a quantity such as 2in or -20oz, a number, or a name)",
          None, ""),
     )
@@ -373,7 +377,8 @@ def _diagnostic(e: UnexpectedInput, src: _Source, chunk: _Chunk | None = None) -
             words = _context(_AXIS_CONTEXT, stmt)
         elif "UNIT" in expected:
             words = _context(_UNIT_CONTEXT, stmt)
-        elif "NAME" in expected and len(expected - {"_NL", "$END", "SEMICOLON"}) == 1:
+        elif "NAME" in expected and len(expected - {"_NL", "$END", "SEMICOLON",
+                                                    "ROBOT_FILE"}) == 1:
             words = _context(_NAME_CONTEXT, stmt)
         hint = None
         if tok.type in ("NAME", "UNIT", "AXIS"):

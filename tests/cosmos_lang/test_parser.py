@@ -162,3 +162,14 @@ def test_unclosed_proc_is_reported_once_at_its_head() -> None:
     diags = info.value.diagnostics
     assert [(d.span.line, d.span.column) for d in diags if d.span] == [(1, 15)], diags
     assert "not closed" in diags[0].message and "after line 2" in (diags[0].hint or "")
+
+
+@pytest.mark.parametrize("text, words", [
+    ("robot\n", "expected the robot: a built-in arm's name"),
+    ("gains force law\n", "expected the force law's name: pi or paper"),
+    ("posture joints (0, 1)\n", "the joint angles' unit after ')'"),
+])  # fmt: skip
+def test_new_setup_statements_say_what_is_due(text: str, words: str) -> None:
+    with pytest.raises(CosmosSyntaxError) as info:
+        parse(text)
+    assert words in info.value.diagnostics[0].message
