@@ -101,12 +101,12 @@ class Watchdogs:
     recent peak reading) per tick."""
     max_rejected: int = 2
     freeze_counts: float = 20.0
-    torque_window_s: float = 0.01
+    torque_window_s: float = 0.015
     torque_window_min_ticks: int = 4
     """At least this many ticks a window (q̈ from fewer is too noisy: 20 ms at 200 Hz)."""
     torque_margin_Nm: float = 5.0
     torque_rel: float = 0.3
-    torque_windows: int = 3
+    torque_windows: int = 2
 
 
 def _default_plant_config() -> Any:
@@ -418,14 +418,11 @@ class Simulation:
             self._ring_wT = w.ring_factor * min(omega * T, 2.0)
             self._ring_decay = math.exp(-T * omega / (2.0 * math.pi))  # e-fold per period
         self._env = 0.0
-        self._good = np.zeros(6)
         self._good_l = [0.0] * 6
         self._n_rejected = 0
-        self._v_prev = 0.0
-        self._xd_prev = [0.0] * 3
         self._k_eff = float(plant.k_effective_N_m)
         self._freeze_N = w.freeze_counts * self._sensor_res_N + w.noise_sigmas * noise
-        self._freeze_ref: list[float] | None = None
+        self._freeze_ref: tuple[int, float, float] | None = None
         # torque: friction allowance per joint (the plant's own joint friction)
         n = self.n_joints
         pm = getattr(plant, "model", None)
@@ -433,12 +430,14 @@ class Simulation:
         dm = getattr(pm, "dof_damping", None)
         self._coulomb = np.array(fl[:n], dtype=float) if fl is not None else np.zeros(n)
         self._viscous = np.array(dm[:n], dtype=float) if dm is not None else np.zeros(n)
+        self._allow_list = (self._coulomb + w.torque_margin_Nm).tolist()
+        self._viscous_list = self._viscous.tolist()
         self._tq_every = max(w.torque_window_min_ticks, round(w.torque_window_s / T))
-        self._tau_sum = np.zeros(n)
-        self._F_sum = np.zeros(6)
+        self._tau_sum = np.zeros(n)  # the window's commanded torques, summed
+        self._F_sum = np.zeros(6)  # the reading at the window's start
         self._tq_n = 0
         self._qd0 = np.zeros(n)
-        self._tq_bad = np.zeros(n, dtype=int)
+        self._tq_bad = [0] * n
 
     @property
     def n_joints(self) -> int:
@@ -554,8 +553,7 @@ class Simulation:
             applied = queue[(k + 1) % (L + 1)]  # written L ticks ago
             sat = bool(self._sat_queue[(k + 1) % (L + 1)])
         if watching:
-            self._tau_sum += applied
-            self._F_sum += F_s
+            np.add(self._tau_sum, applied, out=self._tau_sum)
             self._tq_n += 1
         if self._inj_torque:  # between the servo's torque and the plant
             applied = self._injector.torque(k, applied)  # type: ignore[union-attr]
@@ -680,19 +678,16 @@ class Simulation:
 
     def _restart_watch(self) -> None:
         """Start the watchdogs afresh from the present reading and state."""
-        self._good[:] = self.F_s
         self._good_l = self.F_s.tolist()
         self._n_rejected = 0
         self._fresh = 2
         self._env = 0.0
         self._freeze_ref = None
-        self._v_prev = 0.0
-        self._xd_prev = [0.0] * 3
-        self._tau_sum[:] = 0.0
-        self._F_sum[:] = 0.0
         self._tq_n = 0
         self._qd0[:] = self.plant.qd
-        self._tq_bad[:] = 0
+        self._tau_sum[:] = 0.0
+        self._F_sum[:] = self.F_s
+        self._tq_bad[:] = [0] * len(self._tq_bad)
         self._touching = False
         self._onset_src = None
 
@@ -705,23 +700,20 @@ class Simulation:
         if self._ring_wT:
             m = max(abs(gx), abs(gy), abs(gz))
             self._env = max(m, self._env * self._ring_decay)
-        vx, vy, vz, _, _, _ = self.servo.xdot.tolist()
-        v = math.sqrt(vx * vx + vy * vy + vz * vz)
         if self._fresh:
             # The first two readings of a run are taken as they are: nothing to compare
             # the first with, and the plant's reading right after a reset is not yet
             # the physics' (the wrist reads a stray 1.9 N on x at t = 0).
             self._fresh -= 1
             jump = 0.0
-        if jump > self._jump_floor:
-            # ẋ now (the servo's estimate is a tick old: a force step moves the tool
-            # within the tick), and the last two estimates.
-            qd = self.plant.qd
-            wx, wy, wz = (self.servo.coef.J[:3] @ qd).tolist()
-            px, py, pz = self._xd_prev
-            dv = max(math.sqrt((wx - vx) ** 2 + (wy - vy) ** 2 + (wz - vz) ** 2),
-                     math.sqrt((vx - px) ** 2 + (vy - py) ** 2 + (vz - pz) ** 2))
-            v_max = max(v, self._v_prev, math.sqrt(wx * wx + wy * wy + wz * wz))
+        if jump > self._jump_floor:  # rare: only then the tool's speed is looked at
+            # ẋ now (J q̇; the servo's estimate is a tick old, and a force step moves the
+            # tool within the tick) and the servo's estimate: the speed over the period.
+            vx, vy, vz, _, _, _ = self.servo.xdot.tolist()
+            wx, wy, wz = (self.servo.coef.J[:3] @ self.plant.qd).tolist()
+            dv = math.sqrt((wx - vx) ** 2 + (wy - vy) ** 2 + (wz - vz) ** 2)
+            v_max = max(math.sqrt(vx * vx + vy * vy + vz * vz),
+                        math.sqrt(wx * wx + wy * wy + wz * wz))
             n = self._n_rejected + 1  # ticks since the last good reading
             bound = n * (self._jump_kT * v_max + self._jump_ma * dv
                          + self._ring_wT * self._env) + self._jump_floor
@@ -742,63 +734,80 @@ class Simulation:
                         f"{where}warning: a force reading {jump:.2f} N off the last one at "
                         f"t = {self.t_s:.3f} s was rejected (no contact changes that fast; "
                         "the last good reading was used)")
-                F_s[:] = self._good
-                self._v_prev, self._xd_prev = v, [vx, vy, vz]
+                F_s[:] = self._good_l
                 return
         self._n_rejected = 0
-        self._v_prev, self._xd_prev = v, [vx, vy, vz]
         if jump == 0.0 and fx == gx and fy == gy and fz == gz:
-            f = math.sqrt(fx * fx + fy * fy + fz * fz)
-            if f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < self._sensor_sat_N:
-                # Along the reading's largest axis (the surface's normal; friction is
-                # smaller): a tool sliding along the surface may read a constant force.
-                ax = 0 if abs(fx) >= max(abs(fy), abs(fz)) else (1 if abs(fy) >= abs(fz) else 2)
-                ref = self._freeze_ref
-                if ref is None:
-                    self._freeze_ref = self.servo.x.tolist()
+            ref = self._freeze_ref
+            if ref is None:  # the first repeat: in contact? then watch the normal axis
+                f = math.sqrt(fx * fx + fy * fy + fz * fz)
+                if f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < self._sensor_sat_N:
+                    # Along the reading's largest axis (the surface's normal; friction is
+                    # smaller): a tool sliding along the surface may read a constant force.
+                    ax = 0 if abs(fx) >= max(abs(fy), abs(fz)) else (
+                        1 if abs(fy) >= abs(fz) else 2)
+                    self._freeze_ref = (ax, float(self.servo.x[ax]), f)
                 else:
-                    d = float(self.servo.x[ax]) - ref[ax]
-                    if abs(d) * self._k_eff > self._freeze_N:
-                        raise self._fault(
-                            "sensor_fault",
-                            f"the {self._sensor_name} force sensor's reading stays at "
-                            f"{f:.2f} N while the tool moved {abs(d) * 1e3:.2f} mm along it "
-                            "(a contact's force would change): a frozen or offset sensor",
-                            driver)
-            else:
-                self._freeze_ref = None
+                    self._freeze_ref = (-1, 0.0, 0.0)  # no contact: nothing to watch
+            elif ref[0] >= 0:
+                ax, x0, f = ref
+                d = float(self.servo.x[ax]) - x0
+                if abs(d) * self._k_eff > self._freeze_N:
+                    raise self._fault(
+                        "sensor_fault",
+                        f"the {self._sensor_name} force sensor's reading stays at "
+                        f"{f:.2f} N while the tool moved {abs(d) * 1e3:.2f} mm along it "
+                        "(a contact's force would change): a frozen or offset sensor",
+                        driver)
         else:
             self._freeze_ref = None
-            self._good[:] = F_s
             self._good_l = F
 
     def _watch_torque(self, qd: np.ndarray, driver: Driver | None) -> None:
         """Over the last window: the torque each joint received (the model's A q̈ + g
         + Jᵀ F_s) against the mean torque commanded; a joint off by more than its
         friction and the margins on several windows in a row does not follow its torque."""
+        # Few numpy calls (each costs about a microsecond here), the rest on floats.
         w, coef = self.config.watch, self.servo.coef
         n = self._tq_n
-        qdd = (qd - self._qd0) / (n * self.servo_period_s)
-        received = coef.A @ qdd + coef.g + coef.J_T @ (self._F_sum / n)
-        commanded = self._tau_sum / n
-        miss = np.abs(commanded - received)
-        allow = (self._coulomb + self._viscous * np.abs(qd) + w.torque_margin_Nm
-                 + w.torque_rel * np.abs(commanded))
-        bad = miss > allow
-        r = float(np.max(miss / allow))
-        if r > self.watch_peak["torque"]:
-            self.watch_peak["torque"] = r
-        self._tq_bad[:] = np.where(bad, self._tq_bad + 1, 0)
+        inv_n = 1.0 / n
+        dqd = qd - self._qd0
+        dqd *= inv_n / self.servo_period_s  # q̈ over the window
+        received = coef.A @ dqd
+        received += coef.g
+        # the reading's mean over the window: the trapezoid of its ends (one numpy call
+        # a window instead of one a tick)
+        F0 = self._F_sum  # the reading at the window's start
+        F0 += self.F_s
+        F0 *= 0.5
+        received += coef.J_T @ F0
+        rel, need, bad_n = w.torque_rel, w.torque_windows, self._tq_bad
+        peak, worst, j = self.watch_peak["torque"], -math.inf, -1
+        for i, (c, r, v, a0, vis) in enumerate(zip(
+                self._tau_sum.tolist(), received.tolist(), qd.tolist(),
+                self._allow_list, self._viscous_list, strict=True)):
+            c *= inv_n
+            miss = abs(c - r)
+            allow = a0 + vis * abs(v) + rel * abs(c)
+            if miss > peak * allow:
+                peak = miss / allow
+            if miss > allow:
+                bad_n[i] += 1
+                if bad_n[i] >= need and miss - allow > worst:
+                    worst, j, cj, rj = miss - allow, i, c, r
+            else:
+                bad_n[i] = 0
+        self.watch_peak["torque"] = peak
         self._qd0[:] = qd
         self._tau_sum[:] = 0.0
-        self._F_sum[:] = 0.0
+        self._F_sum[:] = self.F_s
         self._tq_n = 0
-        if int(self._tq_bad.max()) >= w.torque_windows:
-            j = int(np.argmax(np.where(self._tq_bad >= w.torque_windows, miss - allow, -np.inf)))
+        if j >= 0:
+            commanded, received_j = cj, rj
             raise self._fault(
                 "actuator_fault",
-                f"joint {j + 1} does not follow its torque: commanded {commanded[j]:.1f} N·m, "
-                f"received {received[j]:.1f} N·m over the last "
+                f"joint {j + 1} does not follow its torque: commanded {commanded:.1f} N·m, "
+                f"received {received_j:.1f} N·m over the last "
                 f"{w.torque_windows * self._tq_every * self.servo_period_s * 1e3:.0f} ms "
                 "(motor or drive lost)",
                 driver)
