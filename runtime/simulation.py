@@ -107,6 +107,9 @@ class Watchdogs:
     torque_margin_Nm: float = 5.0
     torque_rel: float = 0.3
     torque_windows: int = 2
+    torque_saturated_fraction: float = 0.9
+    """A window in which the torque saturated counts only for joints whose mean command
+    stayed within this fraction of their limit (held there, not chattering)."""
 
 
 def _default_plant_config() -> Any:
@@ -432,6 +435,8 @@ class Simulation:
         self._viscous = np.array(dm[:n], dtype=float) if dm is not None else np.zeros(n)
         self._allow_list = (self._coulomb + w.torque_margin_Nm).tolist()
         self._viscous_list = self._viscous.tolist()
+        self._tq_limits = np.asarray(plant.torque_limits_Nm, dtype=float).tolist()
+        self._tq_sat = False
         self._tq_every = max(w.torque_window_min_ticks, round(w.torque_window_s / T))
         self._tau_sum = np.zeros(n)  # the window's commanded torques, summed
         self._F_sum = np.zeros(6)  # the reading at the window's start
@@ -555,6 +560,8 @@ class Simulation:
         if watching:
             np.add(self._tau_sum, applied, out=self._tau_sum)
             self._tq_n += 1
+            if sat:
+                self._tq_sat = True
         if self._inj_torque:  # between the servo's torque and the plant
             applied = self._injector.torque(k, applied)  # type: ignore[union-attr]
         sat = plant.apply_torque(applied) or sat
@@ -687,6 +694,7 @@ class Simulation:
         self._qd0[:] = self.plant.qd
         self._tau_sum[:] = 0.0
         self._F_sum[:] = self.F_s
+        self._tq_sat = False
         self._tq_bad[:] = [0] * len(self._tq_bad)
         self._touching = False
         self._onset_src = None
@@ -741,7 +749,8 @@ class Simulation:
             ref = self._freeze_ref
             if ref is None:  # the first repeat: in contact? then watch the normal axis
                 f = math.sqrt(fx * fx + fy * fy + fz * fz)
-                if f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < self._sensor_sat_N:
+                if (f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < self._sensor_sat_N
+                        and f > self._payload_inertia_N()):
                     # Along the reading's largest axis (the surface's normal; friction is
                     # smaller): a tool sliding along the surface may read a constant force.
                     ax = 0 if abs(fx) >= max(abs(fy), abs(fz)) else (
@@ -763,6 +772,16 @@ class Simulation:
             self._freeze_ref = None
             self._good_l = F
 
+    def _payload_inertia_N(self) -> float:
+        """What the payload past the sensor may read from the tool's acceleration alone
+        (``ma_factor`` · m_past · |Δẋ|/T, ẋ now against the servo's last estimate): a
+        steady acceleration reads a steady force, contact or not."""
+        if not self._jump_ma:
+            return 0.0
+        vx, vy, vz, _, _, _ = self.servo.xdot.tolist()
+        wx, wy, wz = (self.servo.coef.J[:3] @ self.plant.qd).tolist()
+        return self._jump_ma * math.sqrt((wx - vx) ** 2 + (wy - vy) ** 2 + (wz - vz) ** 2)
+
     def _watch_torque(self, qd: np.ndarray, driver: Driver | None) -> None:
         """Over the last window: the torque each joint received (the model's A q̈ + g
         + Jᵀ F_s) against the mean torque commanded; a joint off by more than its
@@ -783,10 +802,17 @@ class Simulation:
         received += coef.J_T @ F0
         rel, need, bad_n = w.torque_rel, w.torque_windows, self._tq_bad
         peak, worst, j = self.watch_peak["torque"], -math.inf, -1
-        for i, (c, r, v, a0, vis) in enumerate(zip(
+        sat = self._tq_sat
+        for i, (c, r, v, a0, vis, lim) in enumerate(zip(
                 self._tau_sum.tolist(), received.tolist(), qd.tolist(),
-                self._allow_list, self._viscous_list, strict=True)):
+                self._allow_list, self._viscous_list, self._tq_limits, strict=True)):
             c *= inv_n
+            if sat and abs(c) < w.torque_saturated_fraction * lim:
+                # Saturated within the window and not held at the limit: a torque
+                # chattering between its limits has a meaningless mean (the saturation
+                # monitor owns that case).
+                bad_n[i] = 0
+                continue
             miss = abs(c - r)
             allow = a0 + vis * abs(v) + rel * abs(c)
             if miss > peak * allow:
@@ -802,6 +828,7 @@ class Simulation:
         self._tau_sum[:] = 0.0
         self._F_sum[:] = self.F_s
         self._tq_n = 0
+        self._tq_sat = False
         if j >= 0:
             commanded, received_j = cj, rj
             raise self._fault(
