@@ -103,6 +103,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="pace the simulation to the wall clock")
     sim.add_argument("--max-time", type=_positive_float, default=None, metavar="S",
                      help="stop after this much simulated time (a safety net)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a top-level 'let' of the script (e.g. --set press=-30oz; "
+                        "checked like the script's own value); repeatable")
 
 
 def _options(args: argparse.Namespace) -> Any:
@@ -353,18 +356,23 @@ def main(args: argparse.Namespace) -> int:
             err.print(f"cosmos run: {e}", style="red", markup=False)
             return EXIT_ERROR
 
-    from cosmos_lang.compiler import Compiler, read_script
+    from cosmos_lang.compiler import read_script
     from cosmos_lang.errors import LanguageError, render_all
+    from cosmos_lang.params import ParamError, compile_with, parse_assignment
 
     color = err.is_terminal and "NO_COLOR" not in os.environ
     try:
+        overrides = dict(parse_assignment(a) for a in getattr(args, "set", None) or ())
         text = read_script(args.file)
-        compiler = Compiler(args.file, sensor=Sensor(args.sensor) if args.sensor else None)
-        compiler.compile(text)
+        compiler = compile_with(text, args.file, overrides,
+                                sensor=Sensor(args.sensor) if args.sensor else None)
         program = compiler.program()
     except LanguageError as e:
         print(render_all(e.diagnostics, color), file=sys.stderr)
         return EXIT_ERROR
+    except ParamError as e:
+        err.print(f"cosmos run: {e}", style="red", markup=False)
+        return EXIT_USAGE
     if compiler.diagnostics:
         print(render_all(compiler.diagnostics, color), file=sys.stderr)
 
