@@ -18,7 +18,7 @@ from types import ModuleType
 
 from runtime.errors import CosmosError
 
-_LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl"}
+_LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl", "sweep": "cosmos_lang.sweep"}
 
 
 def _optional(name: str) -> ModuleType | None:
@@ -57,7 +57,8 @@ def _compile(args: argparse.Namespace) -> int:
     return 0
 
 
-_HELPS = {"run": "run a script on the simulated arm", "repl": "interactive session"}
+_HELPS = {"run": "run a script on the simulated arm", "repl": "interactive session",
+          "sweep": "run a script over many parameters, in parallel"}
 
 
 def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.ArgumentParser:

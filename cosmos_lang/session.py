@@ -65,6 +65,14 @@ class SessionOptions:
     noise_N: float | None = None
     max_time_s: float | None = None
     """Cap on the simulated time of one ``execute`` (a fault ``timeout`` past it)."""
+    stiffness_factor: float = 1.0
+    """Plant mismatch: the true sensor stiffness / the rated one (``PlantConfig``)."""
+    payload_error_kg: float = 0.0
+    """Plant mismatch: mass past the sensor the model does not know."""
+    friction_factor: float = 1.0
+    """Plant mismatch: the joint friction / the arm's."""
+    plant_extra: tuple[tuple[str, Any], ...] = ()
+    """Any other ``PlantConfig`` fields, by name (e.g. ``("deadband_fraction", 0.1)``)."""
 
 
 @dataclass(frozen=True)
@@ -218,6 +226,10 @@ class Session:
             plant_kw["k_env_N_m"] = o.k_env_N_m
         if o.noise_N is not None:
             plant_kw["noise_N"] = o.noise_N
+        plant_kw.update(stiffness_factor=o.stiffness_factor,
+                        payload_error_kg=o.payload_error_kg,
+                        friction_factor=o.friction_factor)
+        plant_kw.update(dict(o.plant_extra))
         sim_kw: dict[str, Any] = {
             "plant": PlantConfig(**plant_kw),
             "latency_periods": o.latency_periods,

@@ -77,6 +77,15 @@ class PlantConfig:
     seed: int = 0
     table_gap_m: float = 0.010
     """Distance from the tool tip at the home pose down to the table top."""
+    # Mismatches between the plant and what the controller believes (sweeps study them):
+    stiffness_factor: float = 1.0
+    """The true sensor stiffness is this × the rated k_s (the gains are designed for
+    the rated one: ``Plant.k_effective_N_m`` stays nominal)."""
+    payload_error_kg: float = 0.0
+    """Mass added past the sensor that the model does not know (the reading is tared
+    with it: the sensor is zeroed with the payload on)."""
+    friction_factor: float = 1.0
+    """Joint damping and Coulomb friction are this × the arm's (with ``friction`` on)."""
 
     def __post_init__(self) -> None:
         if self.k_sensor_N_m is not None and not self.k_sensor_N_m > 0:
@@ -89,9 +98,16 @@ class PlantConfig:
             raise PlantError(f"noise must be >= 0 N, got {self.noise_N}")
         if not math.isfinite(self.table_gap_m):
             raise PlantError("table gap must be finite")
+        for name in ("stiffness_factor", "friction_factor"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0 and (v > 0 or name == "friction_factor")):
+                raise PlantError(f"{name.replace('_', ' ')} must be a finite number > 0"
+                                 f"{' (or 0)' if name == 'friction_factor' else ''}, got {v}")
+        if not math.isfinite(self.payload_error_kg):
+            raise PlantError(f"payload error must be finite, got {self.payload_error_kg}")
 
 
-def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool) -> None:
+def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool, payload_kg: float = 0.0) -> None:
     """Sensor body on the flange, the part past the sensor, the tip site and sphere."""
     flange = spec.site("flange")
     link6 = spec.body("link6")
@@ -120,7 +136,7 @@ def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool) -> None:
     past = sensor_body.add_body(
         name="tool",
         pos=[0.0, 0.0, z_s],
-        mass=ps.mass_kg,
+        mass=ps.mass_kg + payload_kg,
         ipos=[0.0, 0.0, ps.com_z_m - z_s],
         inertia=[ps.Ixx_kg_m2, ps.Ixx_kg_m2, ps.Izz_kg_m2],
         explicitinertial=True,
@@ -204,6 +220,12 @@ class Plant:
         wrist = config.sensor is Sensor.WRIST
         k_s, k_env = self.sensor.k_sensor_N_m, config.k_env_N_m
         self.k_effective_N_m: float = 1.0 / (1.0 / k_s + 1.0 / k_env)  # eq. 19
+        """Rated: what the gains are designed for (``stiffness_factor`` changes the true one)."""
+        k_s *= config.stiffness_factor
+        self.k_true_N_m: float = 1.0 / (1.0 / k_s + 1.0 / k_env)
+        if self.sensor.tool.past_sensor.mass_kg + config.payload_error_kg <= 0:
+            raise PlantError(f"payload error {config.payload_error_kg:g} kg leaves no mass "
+                             "past the sensor")
 
         spec = mujoco.MjSpec.from_file(str(model_path()))
         spec.option.timestep = config.timestep_s
@@ -211,7 +233,7 @@ class Plant:
         # direct-form solref maps exactly onto a normal stiffness (a pyramid spreads it
         # over 2(dim-1) edges with R scaled by 2 mu^2).
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-        _add_tool(spec, self.sensor.tool, wrist)
+        _add_tool(spec, self.sensor.tool, wrist, config.payload_error_kg)
         # The tip at home (sensor spring at rest) fixes the table: compile once without it.
         # (Moving a world geom after compiling is not seen by the collision detector.)
         m0 = spec.compile()
@@ -228,6 +250,9 @@ class Plant:
         if not config.friction:
             m.dof_damping[:NV] = 0.0
             m.dof_frictionloss[:NV] = 0.0
+        elif config.friction_factor != 1.0:
+            m.dof_damping[:NV] *= config.friction_factor
+            m.dof_frictionloss[:NV] *= config.friction_factor
 
         self._tool_body = m.body("tool").id
         self._tip_site = m.site("tool_tip").id
@@ -247,7 +272,7 @@ class Plant:
                 2.0 * SENSOR_DAMPING_RATIO * math.sqrt(k_s * self.sensor.mass_past_kg)
             )
         else:
-            k_contact, m_contact = self.k_effective_N_m, self._effective_mass_home_kg()
+            k_contact, m_contact = self.k_true_N_m, self._effective_mass_home_kg()
         c_contact = 2.0 * CONTACT_DAMPING_RATIO * math.sqrt(k_contact * m_contact)
         solref = [-k_contact * (1.0 - SOLIMP_D) * A, -c_contact * (1.0 - SOLIMP_D) * A]
         m.geom_solref[self._tip_geom] = solref
@@ -271,7 +296,7 @@ class Plant:
         # Tare: the weight of the mass past the sensor, m g (gravity is along base z), and
         # its moment about the tip, (c_z R e_z) × m g with c_z the COM's offset from the tip.
         past = self.sensor.tool.past_sensor
-        self._m_past = past.mass_kg
+        self._m_past = past.mass_kg + config.payload_error_kg
         if np.any(m.opt.gravity[:2]):
             raise PlantError("the plant assumes gravity along the base z axis")
         self._w_z = self._m_past * float(m.opt.gravity[2])
