@@ -180,7 +180,8 @@ def _fmt(v: float, unit: str) -> str:
     return f"{v:.10g}{unit}"
 
 
-def _expand(text: str, where: str, integer: bool) -> tuple[list[tuple[float, str]] | None,
+def _expand(text: str, where: str, integer: bool, random: bool = False
+            ) -> tuple[list[tuple[float, str]] | None,
                                                            tuple[float, float, str, bool] | None]:
     """A range's values (number, unit) and its interval; (None, None) if not a range."""
     m = _RANGE.match(text.strip())
@@ -194,6 +195,8 @@ def _expand(text: str, where: str, integer: bool) -> tuple[list[tuple[float, str
     log = m["log"] is not None
     if log and (a <= 0 or b <= 0):
         raise SweepError(f"{where}: a log range needs both ends > 0, got {text!r}")
+    if m["n"] is None and random:  # an interval to draw from: its ends stand for it
+        return [(a, unit), (b, unit)], (min(a, b), max(a, b), unit, log)
     if m["n"] is None:
         if log or a != int(a) or b != int(b) or b < a:
             raise SweepError(f"{where}: {text!r}: a range without a count is whole numbers "
@@ -218,7 +221,8 @@ def _expand(text: str, where: str, integer: bool) -> tuple[list[tuple[float, str
     return [(v, unit) for v in vals], (a, b, unit, log)
 
 
-def parse_axis(name: str, spec: str | Sequence[Value], lets: Sequence[str]) -> Axis:
+def parse_axis(name: str, spec: str | Sequence[Value], lets: Sequence[str],
+               random: bool = False) -> Axis:
     """One axis from its name and its values (``"1..10:5"``, ``"a,b,c"`` or a list)."""
     builtin = builtin_axes()
     where = f"--param {name}"
@@ -239,7 +243,7 @@ def parse_axis(name: str, spec: str | Sequence[Value], lets: Sequence[str]) -> A
     pieces: list[tuple[float, str]] | None = None
     interval = None
     if isinstance(spec, str) and (info is None or info.kind != "choice"):
-        pieces, interval = _expand(spec, where, integer)
+        pieces, interval = _expand(spec, where, integer, random)
     raw: list[Any]
     if pieces is not None:
         raw = [_fmt(v, u) for v, u in pieces] if info is None else [(v, u) for v, u in pieces]
@@ -377,7 +381,7 @@ def make_spec(script: str, params: Mapping[str, str | Sequence[Value]], *,
     lets = list(top_level_lets(tree))
     if not params:
         raise SweepError("a sweep needs at least one axis (--param NAME=VALUES)")
-    axes = tuple(parse_axis(n, v, lets) for n, v in params.items())
+    axes = tuple(parse_axis(n, v, lets, sample == "random") for n, v in params.items())
     fixed_vals: list[tuple[str, Value]] = []
     for n, v in (fixed or {}).items():
         a = parse_axis(n, [v] if not isinstance(v, str) else v, lets)
@@ -541,19 +545,28 @@ def execute(task: Task) -> dict[str, Any]:
     wall0 = time.perf_counter()
     row: dict[str, Any] = {"run": task.index, "run_id": task.run_id, **dict(task.point)}
     params = {**dict(task.fixed), **dict(task.point)}
-    timer: threading.Timer | None = None
+    timers: list[threading.Timer] = []
     fired = threading.Event()
+    done = threading.Event()
     try:
         session, program = prepare(task.script, task.text, params, task.max_time_s)
-        if task.timeout_s is not None:
-            def stop() -> None:
+
+        def arm(delay_s: float) -> None:
+            t = threading.Timer(delay_s, stop)
+            t.daemon = True
+            timers.append(t)
+            t.start()
+
+        def stop() -> None:  # again every 50 ms: execute clears a request made before it
+            if not done.is_set():
                 fired.set()
                 session.interrupt()
+                arm(0.05)
 
-            timer = threading.Timer(task.timeout_s, stop)
-            timer.daemon = True
-            timer.start()
+        if task.timeout_s is not None:
+            arm(task.timeout_s)
         result = session.execute(program, handle_sigint=False)
+        done.set()
         summary = summarize(session, result)
         row.update(figures(summary, task.n_steps))
         f = result.fault
@@ -570,8 +583,9 @@ def execute(task: Task) -> dict[str, Any]:
     except CosmosError as e:  # a value the checks could not see (e.g. a rate a let sets)
         row.update(status="error", message=str(e).splitlines()[0] if str(e) else type(e).__name__)
     finally:
-        if timer is not None:
-            timer.cancel()
+        done.set()
+        for t in timers:
+            t.cancel()
     row["wall_s"] = time.perf_counter() - wall0
     return row
 
@@ -591,8 +605,8 @@ PRELOAD = ["cosmos_lang.sweep", "cosmos_lang.session", "cosmos_lang.compiler",
            "runtime.decoder"]
 
 
-def _worker_main(conn: Connection) -> None:
-    """A pool worker: run tasks from ``conn`` until it sends None."""
+def _worker_main(conn: Connection, runner: Callable[[Task], dict[str, Any]] = execute) -> None:
+    """A pool worker: run tasks from ``conn`` with ``runner`` until it sends None."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
@@ -603,7 +617,7 @@ def _worker_main(conn: Connection) -> None:
             return
         if task is None:
             return
-        conn.send(execute(task))
+        conn.send(runner(task))
 
 
 @dataclass
@@ -623,9 +637,11 @@ def _context() -> Any:
         return mp.get_context("spawn")
 
 
-def run_local(tasks: Iterable[Task], on_row: OnRow, workers: int | None = None) -> None:
+def run_local(tasks: Iterable[Task], on_row: OnRow, workers: int | None = None,
+              runner: Callable[[Task], dict[str, Any]] = execute) -> None:
     """Run ``tasks`` on a pool of ``workers`` processes (default: all cores), calling
-    ``on_row`` in this process as each finishes. A crash or a hang is a failed row."""
+    ``on_row`` in this process as each finishes. A crash or a hang is a failed row.
+    ``runner`` (a module-level function) runs one task in a worker."""
     pending = list(tasks)
     pending.reverse()
     n = max(1, min(workers or os.cpu_count() or 1, len(pending)))
@@ -635,11 +651,12 @@ def run_local(tasks: Iterable[Task], on_row: OnRow, workers: int | None = None) 
 
     def start() -> _Worker:
         a, b = ctx.Pipe()
-        p = ctx.Process(target=_worker_main, args=(b,), daemon=True)
+        p = ctx.Process(target=_worker_main, args=(b, runner), daemon=True)
         p.start()
         b.close()
         return _Worker(p, a)
 
+    hard_kill_grace_s = HARD_KILL_GRACE_S
     pool = [start() for _ in range(n)]
     try:
         while True:
@@ -670,7 +687,7 @@ def run_local(tasks: Iterable[Task], on_row: OnRow, workers: int | None = None) 
                     on_row(failed_row(task, "crashed", f"the worker died (exit code "
                                       f"{w.proc.exitcode}) running this run", now - w.t0))
                 elif (task.timeout_s is not None
-                      and now - w.t0 > task.timeout_s + HARD_KILL_GRACE_S):
+                      and now - w.t0 > task.timeout_s + hard_kill_grace_s):
                     w.proc.kill()
                     w.proc.join(5)
                     on_row(failed_row(task, "timeout", f"over the {task.timeout_s:g} s "
