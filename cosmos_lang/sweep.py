@@ -404,10 +404,43 @@ def make_spec(script: str, params: Mapping[str, str | Sequence[Value]], *,
     spec = SweepSpec(script, text, axes, kind, runs, sample_seed, timeout_s, max_time_s,
                      tuple(fixed_vals))
     _check_lets(spec, tree)
+    _check_rates(spec)
     count = math.prod(len(a.values) for a in axes) if kind == "grid" else runs or 0
     if count > 1_000_000:
         raise SweepError(f"the sweep has {count} runs (over a million): narrow an axis")
     return spec
+
+
+def _check_rates(spec: SweepSpec) -> None:
+    """Every servo/dynamics rate pair the sweep can make runs (runtime.rates' rules)."""
+    from cosmos_lang.compiler import Compiler
+    from runtime import rates
+
+    c = Compiler(spec.script)
+    c.compile(spec.text)
+    setup = c.setup
+    by = {a.name: a for a in spec.axes}
+    fixed = dict(spec.fixed)
+
+    def values(name: str, script_value: float | None) -> list[tuple[float | None, str]]:
+        if name in by:
+            return [(float(v), f"--param {name}={v:g}") for v in by[name].values
+                    if isinstance(v, int | float)]
+        if name in fixed:
+            return [(float(fixed[name]), f"--set {name}={fixed[name]}")]
+        return [(script_value, f"the script's {name.replace('_', ' ')}")]
+
+    for servo, s_where in values("servo_rate", setup.servo_rate_hz):
+        servo_hz = servo if servo is not None else rates.DEFAULT_SERVO_RATE_HZ
+        problem = rates.servo_rate_problem(servo_hz)
+        if problem:
+            raise SweepError(f"{s_where}: {problem}")
+        for dyn, d_where in values("dynamics_rate", setup.dynamics_rate_hz):
+            dyn_hz = dyn if dyn is not None else rates.default_dynamics_rate(servo_hz)
+            problem = rates.dynamics_rate_problem(dyn_hz, servo_hz)
+            if problem:
+                raise SweepError(f"{s_where} with {d_where} ({dyn_hz:g} Hz): {problem}; "
+                                 "sweep or set dynamics_rate too")
 
 
 def _check_lets(spec: SweepSpec, tree: Any) -> None:
@@ -629,12 +662,25 @@ class _Worker:
 
 
 def _context() -> Any:
+    import sys
+
+    if sys.platform.startswith("linux"):
+        # fork: the workers start with this process's imports, grammar and model
+        # caches already warm (``_warm``) — no start-up cost per worker
+        return mp.get_context("fork")
     try:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(PRELOAD)  # imported once; each worker forks from it
         return ctx
     except ValueError:  # no forkserver on this platform
         return mp.get_context("spawn")
+
+
+def _warm(task: Task) -> None:
+    """Import the run-time and build one arm here, so that forked workers start warm."""
+    with contextlib.suppress(CosmosError):
+        session, _ = prepare(task.script, task.text, {**dict(task.fixed), **dict(task.point)})
+        session.simulation  # noqa: B018 - builds the model and the plant once
 
 
 def run_local(tasks: Iterable[Task], on_row: OnRow, workers: int | None = None,
@@ -657,6 +703,7 @@ def run_local(tasks: Iterable[Task], on_row: OnRow, workers: int | None = None,
         return _Worker(p, a)
 
     hard_kill_grace_s = HARD_KILL_GRACE_S
+    _warm(pending[-1])
     pool = [start() for _ in range(n)]
     try:
         while True:

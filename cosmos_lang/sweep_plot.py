@@ -110,7 +110,8 @@ def plot_metric(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, metric: str,
                     grid[j, i] = float(np.median(ok))
                 failed[j, i] = any(r.get("status") != STATUS_OK for r in cell)
                 bounced[j, i] = any(number(r.get("bounces")) > 0 for r in cell)
-        title = f"{facet.name} = {fv}" if facet is not None else metric
+        title = (f"{facet.name} = {fv:g}" if isinstance(fv, float) else f"{facet.name} = {fv}"
+                 ) if facet is not None else metric
         if y is None:
             ax.plot(range(len(xs)), grid[0], "o-", color="C0")
             for i in range(len(xs)):
@@ -125,19 +126,21 @@ def plot_metric(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, metric: str,
             jj, ii = np.nonzero(bounced & ~failed)
             ax.scatter(ii, jj, marker="o", facecolors="none", edgecolors="white", s=60,
                        label="bounced")
-            ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v)
+            ax.set_yticks(range(len(ys)), [f"{v:.3g}" if isinstance(v, float) else str(v)
                                            for v in ys])
             ax.set_ylabel(y.name)
             if x.name == "servo_rate" and y.name == "kf" and len(ys) > 1:
                 _boundary(ax, xs, ys, {facet.name: fv} if facet is not None else {},
                           dict(spec.fixed))
-        ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v)
+        ax.set_xticks(range(len(xs)), [f"{v:.3g}" if isinstance(v, float) else str(v)
                                        for v in xs])
         ax.set_xlabel(x.name)
         ax.set_title(title)
     if image is not None:
         fig.colorbar(image, ax=panels[0].tolist(), label=metric + " (median of ok runs)")
-        panels[0][0].legend(loc="upper left", fontsize=7, framealpha=0.6)
+        handles, labels = panels[0][0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8,
+                   facecolor="0.5", bbox_to_anchor=(0.45, -0.08))
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
