@@ -191,3 +191,18 @@ def test_ray_engine_gives_the_same_figures(script: Path, tmp_path: Path) -> None
         ray.shutdown()
     assert r.ran == 4
     assert _rows(tmp_path / "ray") == _rows(tmp_path / "serial")
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_what_finished(script: Path, tmp_path: Path) -> None:
+    spec = sw.make_spec(str(script), {"seed": "0..5"})
+    seen: list[int] = []
+
+    def on_row(row: dict[str, Any]) -> None:
+        seen.append(row["run"])
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    o = sw.run_sweep(spec, tmp_path / "o", workers=2, on_row=on_row)
+    assert o.interrupted and len(sw.read_csv(tmp_path / "o" / "results.csv")) == 2
+    rest = sw.run_sweep(spec, tmp_path / "o", workers=0)
+    assert (rest.skipped, rest.ran) == (2, 4)
