@@ -18,7 +18,7 @@ from types import ModuleType
 
 from runtime.errors import CosmosError
 
-_LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl", "sweep": "cosmos_lang.sweep"}
+_LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl", "sweep": "cosmos_lang.sweep_cli"}
 
 
 def _optional(name: str) -> ModuleType | None:
