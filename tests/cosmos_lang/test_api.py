@@ -61,3 +61,14 @@ def test_sweep_table(tmp_path: Path) -> None:
     again = api.sweep(SCRIPT, {"press": ["-10oz", "-30oz"], "kf": "4,8"}, workers=0,
                       out=tmp_path / "o")
     assert np.array_equal(again.column("error_N"), t.column("error_N"))
+
+
+def test_the_arm_is_an_axis() -> None:
+    from cosmos_lang.sweep import builtin_axes
+
+    arms = builtin_axes()["robot"].choices
+    assert "puma560" in arms and len(arms) > 1
+    other = next(a for a in arms if a != "puma560")
+    a, b = api.run(SCRIPT, robot="puma560"), api.run(SCRIPT, robot=other)
+    assert a.ok and b.ok
+    assert not np.array_equal(a.trace["q1"], b.trace["q1"])
