@@ -64,9 +64,11 @@ def main() -> int:
 
         sw.execute(tasks[0])  # warm this process (imports, first model) like a worker is
         serial: list[dict[str, Any]] = []
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sw.run_serial(tasks, serial.append)
         t_serial = time.perf_counter() - t0
+        serial_cpu = time.process_time() - c0
+        serial_share = serial_cpu / t_serial
 
         pooled: list[dict[str, Any]] = []
         first: list[float] = []
@@ -122,7 +124,11 @@ def main() -> int:
           "(target < 400 MB)")
     cpu = sum(r["cpu_s"] for r in pooled)
     print(f"CPU the workers got: {cpu / (t_pool * args.workers):.0%} of {args.workers} cores "
-          f"during the pool run (a shared machine: the rest went to other processes)")
+          f"during the pool run; the serial run got {serial_share:.0%} of one core "
+          "(a shared machine: the rest went to other processes)")
+    print(f"CPU per run: serial {serial_cpu / len(tasks) * 1e3:.1f} ms, in a pool worker "
+          f"{cpu / len(pooled) * 1e3:.1f} ms: with {args.workers} free cores the pool would "
+          f"run {args.workers * serial_cpu / cpu:.2f}x the serial rate (CPU-bound runs)")
     print(f"pool and serial figures identical: {same}")
     return 0
 
