@@ -40,8 +40,18 @@ def _compile(args: argparse.Namespace) -> int:
     from cosmos_lang.listing import render_text, to_json
 
     text = read_script(args.file)
-    c = Compiler(args.file)
-    c.compile(text)
+    sets = getattr(args, "set", None) or ()
+    if sets:  # the same overrides `cosmos run --set` would apply, checked the same way
+        from cosmos_lang.params import ParamError, compile_with, parse_assignment
+
+        try:
+            c = compile_with(text, args.file, dict(parse_assignment(a) for a in sets))
+        except ParamError as e:
+            print(f"cosmos {args.command}: {e}", file=sys.stderr)
+            return 2
+    else:
+        c = Compiler(args.file)
+        c.compile(text)
     if c.diagnostics:
         print(render_all(c.diagnostics, _color(sys.stderr)), file=sys.stderr)
     if args.command == "check":
@@ -71,6 +81,9 @@ def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.Argument
     pc.add_argument("--json", action="store_true", help="print the instructions as JSON")
     pk = sub.add_parser("check", help="check a script without running it")
     pk.add_argument("file")
+    for q in (pc, pk):
+        q.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                       help="override a top-level 'let' (as `cosmos run --set`)")
     for name in _LAZY:
         sp = sub.add_parser(name, help=_HELPS[name])
         mod = (lazy or {}).get(name)

@@ -448,6 +448,12 @@ def _check_lets(spec: SweepSpec, tree: Any) -> None:
     from cosmos_lang.compiler import Compiler
     from cosmos_lang.params import apply_overrides
 
+    fixed = {(n[4:] if n.startswith("let.") else n): str(v) for n, v in spec.fixed
+             if n.startswith("let.") or n not in builtin_axes()}
+    try:
+        base = apply_overrides(tree, fixed, option="--set")
+    except ParamError as e:
+        raise SweepError(str(e)) from None
     for a in spec.axes:
         if not a.is_let:
             continue
@@ -455,7 +461,7 @@ def _check_lets(spec: SweepSpec, tree: Any) -> None:
             _fmt(a.interval[0], a.interval[2]),)
         for v in vals:
             try:
-                script = apply_overrides(tree, {a.let_name: str(v)}, option="--param")
+                script = apply_overrides(base, {a.let_name: str(v)}, option="--param")
             except ParamError as e:
                 raise SweepError(str(e)) from None
             Compiler(spec.script).compile_script(script)

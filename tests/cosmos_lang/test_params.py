@@ -85,3 +85,12 @@ def test_cli_run_set(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
 
     steps = json.loads(out_json.read_text())["steps"]
     assert [round(s["setpoint_N"], 4) for s in steps] == [round(-20 * OZ_N, 4)]
+
+
+def test_cli_check_and_compile_take_set(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    f = tmp_path / "s.cos"
+    f.write_text(SCRIPT)
+    assert cli.main(["check", str(f), "--set", "press=-30"]) == 2
+    assert "cosmos check: --set press=-30: a bare number" in capsys.readouterr().err
+    assert cli.main(["check", str(f), "--set", "count=3"]) == 0
+    assert "ok (5 instructions" in capsys.readouterr().out

@@ -206,3 +206,10 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(script: Path, tmp_path: Pa
     assert o.interrupted and len(sw.read_csv(tmp_path / "o" / "results.csv")) == 2
     rest = sw.run_sweep(spec, tmp_path / "o", workers=0)
     assert (rest.skipped, rest.ran) == (2, 4)
+
+
+def test_a_fixed_let_is_checked_too(script: Path) -> None:
+    with pytest.raises(sw.SweepError, match="--set press=-3: a bare number"):
+        sw.make_spec(str(script), {"kf": "1,2"}, fixed={"press": "-3"})
+    spec = sw.make_spec(str(script), {"kf": "1,2"}, fixed={"press": "-3oz"})
+    assert dict(spec.fixed) == {"press": "-3oz"}
