@@ -73,6 +73,10 @@ class SessionOptions:
     """Plant mismatch: the joint friction / the arm's."""
     plant_extra: tuple[tuple[str, Any], ...] = ()
     """Any other ``PlantConfig`` fields, by name (e.g. ``("deadband_fraction", 0.1)``)."""
+    deadband_fraction: float = 0.0
+    """The actuators' torque dead band, a fraction of each joint's maximum torque."""
+    torque_loop_gain: float = 0.0
+    """Joint torque sensing: the gain of each joint's torque loop (0 = none)."""
     inject: tuple[Any, ...] = ()
     """Injected sensor and actuator faults (``runtime.faults.Injection``; ``--inject``)."""
 
@@ -231,6 +235,10 @@ class Session:
         plant_kw.update(stiffness_factor=o.stiffness_factor,
                         payload_error_kg=o.payload_error_kg,
                         friction_factor=o.friction_factor)
+        if o.deadband_fraction:
+            plant_kw["deadband_fraction"] = o.deadband_fraction
+        if o.torque_loop_gain:
+            plant_kw["torque_loop_gain"] = o.torque_loop_gain
         plant_kw.update(dict(o.plant_extra))
         sim_kw: dict[str, Any] = {
             "plant": PlantConfig(**plant_kw),

@@ -128,6 +128,9 @@ def _axes() -> dict[str, AxisInfo]:
         a["deadband"] = AxisInfo("plant", "deadband_fraction", "float",
                                  "mismatch: actuator dead band, fraction of the torque limit",
                                  low=0.0)
+    if "torque_loop_gain" in plant_fields:  # its remedy: joint torque sensing
+        a["torque_loop_gain"] = AxisInfo("plant", "torque_loop_gain", "float",
+                                         "joint torque loop gain (0 = none)", low=0.0)
     return a
 
 
