@@ -126,13 +126,13 @@ def plot_metric(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, metric: str,
             jj, ii = np.nonzero(bounced & ~failed)
             ax.scatter(ii, jj, marker="o", facecolors="none", edgecolors="white", s=60,
                        label="bounced")
-            ax.set_yticks(range(len(ys)), [f"{v:.3g}" if isinstance(v, float) else str(v)
+            ax.set_yticks(range(len(ys)), [f"{v:.4g}" if isinstance(v, float) else str(v)
                                            for v in ys])
             ax.set_ylabel(y.name)
             if x.name == "servo_rate" and y.name == "kf" and len(ys) > 1:
                 _boundary(ax, xs, ys, {facet.name: fv} if facet is not None else {},
                           dict(spec.fixed))
-        ax.set_xticks(range(len(xs)), [f"{v:.3g}" if isinstance(v, float) else str(v)
+        ax.set_xticks(range(len(xs)), [f"{v:.4g}" if isinstance(v, float) else str(v)
                                        for v in xs])
         ax.set_xlabel(x.name)
         ax.set_title(title)
