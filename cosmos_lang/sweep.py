@@ -863,6 +863,17 @@ def versions() -> dict[str, str]:
     return out
 
 
+def _record_versions(path: Path) -> None:
+    """Append this session's versions to the folder's list (a resumed sweep may mix)."""
+    history: list[Any] = []
+    with contextlib.suppress(OSError, ValueError):
+        old = json.loads(path.read_text(encoding="utf-8"))
+        history = old if isinstance(old, list) else [old]
+    now = {"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **versions()}
+    history.append(now)
+    path.write_text(json.dumps(history, indent=1) + "\n", encoding="utf-8")
+
+
 def n_steps_of(spec: SweepSpec) -> int:
     """The force steps of the script as written (the per-step columns)."""
     from cosmos_lang.compiler import Compiler
@@ -901,8 +912,7 @@ class Results:
         out.mkdir(parents=True, exist_ok=True)
         spec_path.write_text(json.dumps(want, indent=1, default=str) + "\n", encoding="utf-8")
         (out / "script.cos").write_text(spec.text, encoding="utf-8")
-        (out / "versions.json").write_text(json.dumps(versions(), indent=1) + "\n",
-                                           encoding="utf-8")
+        _record_versions(out / "versions.json")
         self.rows = read_csv(self.csv_path) if self.csv_path.exists() else []
         if self.rows and list(self.rows[0]) != self.columns:
             raise SweepError(f"{self.csv_path}: its columns are not this sweep's; "

@@ -94,6 +94,8 @@ def test_pool_and_serial_give_bit_identical_figures_and_resume(script: Path,
     assert (tmp_path / "a" / "script.cos").read_text() == SCRIPT
     again = sw.run_sweep(spec, tmp_path / "a", workers=2)
     assert again.ran == 0 and again.skipped == 4
+    history = json.loads((tmp_path / "a" / "versions.json").read_text())
+    assert len(history) == 2 and "mujoco" in history[0] and "started_utc" in history[1]
     # an interrupted sweep: drop the last two rows, the same command does only those
     lines = (tmp_path / "a" / "results.csv").read_text().splitlines(keepends=True)
     (tmp_path / "a" / "results.csv").write_text("".join(lines[:3]))
