@@ -9,8 +9,10 @@ axis) is run three ways in one process, side by side:
    summarise) minus its simulation loop alone.
 
 Targets: pool rate >= 1.7x serial with 2 workers; overhead < 50 ms per run; memory
-(peak RSS) per worker < 400 MB. The machine's load average is printed: the figures
-are noisy on a shared machine.
+(peak RSS) per worker < 400 MB; a whole run's real-time factor (Figure 5 at the
+default rates) >= half that of the bare plant-stepping loop (same plant, zero
+torque, same physics steps per tick), side by side. The machine's load average is
+printed: the figures are noisy on a shared machine.
 
     python3 bench/sweep.py [--runs 32] [--workers 2]
 """
@@ -47,6 +49,32 @@ def measured(task: sw.Task) -> dict[str, Any]:
     row["rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     row["pid"] = os.getpid()
     return row
+
+
+def loop_ratio(reps: int = 5) -> tuple[float, float]:
+    """(a whole run's RTF, the bare plant loop's RTF), medians, side by side: Figure 5 at
+    the default rates through the Session, and the same plant stepped with zero torque
+    (sensor read, torque applied, the same physics steps per tick)."""
+    import numpy as np
+
+    from runtime.simulation import Simulation
+
+    text = (ROOT / "examples" / "figure5.cos").read_text().replace(
+        "rates servo 200Hz dynamics 100Hz\n", "")
+    whole, bare = [], []
+    for _ in range(reps):
+        session, program = sw.prepare("figure5.cos", text, {})
+        res = session.execute(program, handle_sigint=False)
+        whole.append(res.sim_s / res.wall_s)
+        sim = Simulation(session.simulation.config)
+        plant, zero, ticks = sim.plant, np.zeros(len(sim.plant.q)), 1000
+        t0 = time.perf_counter()
+        for _ in range(ticks):
+            plant.sensed_force()
+            plant.apply_torque(zero)
+            plant.step(sim.n_sub)
+        bare.append(ticks * sim.servo_period_s / (time.perf_counter() - t0))
+    return statistics.median(whole), statistics.median(bare)
 
 
 def main() -> int:
@@ -130,6 +158,9 @@ def main() -> int:
           f"{cpu / len(pooled) * 1e3:.1f} ms: with {args.workers} free cores the pool would "
           f"run {args.workers * serial_cpu / cpu:.2f}x the serial rate (CPU-bound runs)")
     print(f"pool and serial figures identical: {same}")
+    w, b = loop_ratio()
+    print(f"run loop: a whole run's real-time factor {w:.1f}, the bare plant loop's {b:.1f}: "
+          f"ratio {w / b:.2f} (target >= 0.5)")
     return 0
 
 
