@@ -116,6 +116,9 @@ class DecoderSettings:
     contact spring push the tool back until the force is about zero."""
     impact_hold_ramp_s: float = 0.030
     """The holding force ramps in from 0 over this time (nothing added at the impact)."""
+    contact_model: Any = None
+    """``gains force law compensator``: the ``runtime.compensator.ContactModel`` it is
+    designed from (e.g. ``cosmos identify``'s fit); None = the plant's own values."""
     # contact lost while force-controlled
     contact_lost_rel: float = 0.10
     contact_lost_min_N: float = 0.25
@@ -483,9 +486,35 @@ class Decoder:
         a.settle_buf = np.zeros((n_win, max(1, len(frc))))
         a.lost_ticks = [0] * len(frc)
         self._gains = gains
+        self._compensator(sim, instr, gains, frc)
         sim.servo.set_task(instr.spec, instr.phase, a.F_d.copy(), gains)
         self._active = a
         return a
+
+    def _compensator(self, sim: Any, instr: Instruction, gains: Any,
+                     frc: list[np.ndarray]) -> None:
+        """``gains force law compensator``: give the servo a ForceCompensator along the
+        first force axis on entering a force phase (kept across force instructions of
+        the same spec, so its reference model runs on continuously)."""
+        if getattr(gains, "force_law", None) != "compensator" or instr.phase is not Phase.FORCE:
+            return
+        servo = sim.servo
+        if not hasattr(servo, "compensator") or not frc:
+            return
+        if (servo.compensator is not None and self._prev_phase is Phase.FORCE
+                and self._prev_spec == instr.spec):
+            return
+        from runtime.compensator import ForceCompensator, plant_contact_model
+
+        u = frc[0]
+        model = self.settings.contact_model
+        if model is None:
+            model = plant_contact_model(sim, u)
+        _, m_z = sim.effective_mass(u)
+        comp = ForceCompensator(model, u, self._period_s, m_z, gains.kf, gains.ki_force,
+                                gains.kv_force)
+        comp.start(float(u @ self._sensed_force(sim)), float(u @ self._xdot_now(sim)))
+        servo.compensator = comp
 
     def _start_hold(self, a: _Active, gains: Any) -> None:
         """The impact transition's holding force: ``impact_hold_N`` × the gains'

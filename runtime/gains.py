@@ -44,10 +44,11 @@ INTEGRAL_FRACTION = 0.12
 MOTION_HZ_MAX = 10.0
 MOTION_RATE_RATIO = 40.0
 MOTION_ZETA = 1.0
-FORCE_LAWS: tuple[str, ...] = ("pi", "paper")
+FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
 eq. 22/23 with the integral on the force error; ``paper``, eq. 22/23 as published
-(no integral)."""
+(no integral); ``compensator``, a reference-model feed-forward with eq. 22/23's PI
+feedback on the error from it and a resonance notch (runtime/compensator.py, claims)."""
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from runtime.compensator import plant_contact_model
 from runtime.errors import CosmosError
 from runtime.instructions import (
     Approach,
@@ -141,32 +142,11 @@ def _program(levels_N: list[float]) -> list[Instruction]:
     return prog
 
 
-def _two_mass_modes(m_arm: float, m_past: float, k_s: float, k_env: float
-                    ) -> tuple[float, float]:
-    """The two modes (rad/s) of arm mass — k_s — payload — k_env — ground."""
-    M = np.diag([m_arm, m_past])
-    K = np.array([[k_s, -k_s], [-k_s, k_s + k_env]])
-    w2 = np.sort(np.linalg.eigvals(np.linalg.solve(M, K)).real)
-    return float(math.sqrt(w2[0])), float(math.sqrt(w2[1]))
-
-
-def true_values(sim: Any) -> dict[str, float | None]:
-    """The plant's k_e (eq. 19), m_eff = 1/(uᵀΛ⁻¹u) along z at the current pose, and —
-    wrist only — the payload's mode on the sensor and table springs (Hz)."""
-    u = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
-    m_eff, _ = sim.effective_mass(u)
-    plant = sim.plant
-    k_e = float(plant.k_effective_N_m)
-    res: float | None = None
-    if plant.sensor.kind is Sensor.WRIST:
-        m_p = float(plant.sensor.mass_past_kg)
-        w_lo, w_hi = _two_mass_modes(m_eff - m_p, m_p, float(plant.sensor.k_sensor_N_m),
-                                     float(plant.config.k_env_N_m))
-        # In contact the payload sits on the stiffer table: the mass the contact mode
-        # moves is k_e / ω_lo², less than the rigid model's m_eff.
-        m_eff = k_e / w_lo**2
-        res = w_hi / (2.0 * math.pi)
-    return {"k_e_N_m": k_e, "m_eff_kg": float(m_eff), "resonance_hz": res}
+def true_values(sim: Any, u: np.ndarray | None = None) -> dict[str, float | None]:
+    """The plant's k_e, m_eff and resonance along u (default base z), as a dict
+    (``runtime.compensator.plant_contact_model``)."""
+    m = plant_contact_model(sim, u)
+    return {"k_e_N_m": m.k_e_N_m, "m_eff_kg": m.m_eff_kg, "resonance_hz": m.resonance_hz}
 
 
 def _lstsq(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -220,6 +220,9 @@ class Servo:
         self.rot_err = np.zeros(3)
         self.tau = np.zeros(n)
         self.saturated = False
+        self.compensator: Any = None
+        """claims: a ``runtime.compensator.ForceCompensator`` (``gains force law
+        compensator``), set by the decoder before ``set_task``; None = eq. 22/23."""
         self._tick_no = 0
         self._R_tick = -1
         self._R_est = np.eye(3)
@@ -304,6 +307,14 @@ class Servo:
         self._kv6[:3], self._kv6[3:] = gains.kv_pos, gains.kv_ori
         if new_phase or not self._integrate:
             self.integral_N[:] = 0.0  # anti-windup: no integral carried across phases
+        # --- claims: the force compensator hook (runtime/compensator.py) ---
+        comp = self.compensator
+        if comp is not None:
+            if phase is not Phase.FORCE or gains.force_law != "compensator":
+                self.compensator = None
+            else:
+                comp.set_desired(float(comp.u @ self.F_d))
+        # --- end claims ---
         if not same_W:
             self._rebuild()
 
@@ -354,6 +365,13 @@ class Servo:
                 _minimum(integral, self._int_hi, out=integral)
             _dot(self._task_T, integral, out=self._tmp6)
             z_fa += self._tmp6
+        # --- claims: the force compensator replaces the command along its axis ---
+        comp = self.compensator
+        if comp is not None:
+            cu = comp.u
+            f_u = comp.command(float(cu @ F_s), float(cu @ self.xdot))
+            z_fa += (f_u - float(cu @ z_fa)) * cu
+        # --- end claims ---
         # Velocity products of eq. 10: [q̇q̇] then [q̇²], q̇_i q̇_j for the index pairs.
         qd.take(self._vel_index_i, out=self._vel_i)
         qd.take(self._vel_index_j, out=self._vel_j)

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from runtime.identify import Identification, _two_mass_modes, identify
+from runtime.compensator import _two_mass_modes
+from runtime.identify import Identification, identify
 from runtime.instructions import Sensor
 
 
