@@ -35,7 +35,8 @@ OZ = 0.27801385
 
 
 def _bench_figure5() -> Any:
-    spec = importlib.util.spec_from_file_location("bench_figure5", ROOT / "bench" / "figure5.py")
+    spec = importlib.util.spec_from_file_location("bench_figure5",
+                                                  ROOT / "bench" / "reproduction.py")
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     sys.modules["bench_figure5"] = mod

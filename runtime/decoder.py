@@ -110,10 +110,12 @@ class DecoderSettings:
     """False: F_d steps at the switch (for comparison)."""
     force_ramp_s: float = 0.020
     # the impact transition (eq. 24) and what keeps the contact during it
-    impact_hold_N: float = 1.0
+    impact_hold_N: float = 2.0
     """Holding force along the approach during the impact transition (× the gains'
-    ``impact_hold``; the compiler's 1 N contact preload). Eq. 24's pure damping lets the
-    contact spring push the tool back until the force is about zero."""
+    ``impact_hold``). Eq. 24's pure damping lets the contact spring push the tool back
+    until the force is about zero. 2 N: with 1 N (the compiler's contact preload) the
+    wrist at 200 Hz still lost the contact at 4 and 8 in/s, friction off (its payload
+    mode rides ±1.5 N on the decaying force); with 2 N at no speed (docs/decoder.md)."""
     impact_hold_ramp_s: float = 0.030
     """The holding force ramps in from 0 over this time (nothing added at the impact)."""
     contact_model: Any = None
