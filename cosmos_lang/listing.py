@@ -10,18 +10,46 @@ from typing import Any
 
 import numpy as np
 
+from cosmos_lang.units import UNITS
 from runtime.instructions import (
     AXES,
     Approach,
     AxisMode,
+    Condition,
     Hold,
     Instruction,
     MoveAbsolute,
     MoveJoints,
     MoveRelative,
     Program,
+    Quantity,
     Termination,
 )
+from runtime.rates import DEFAULT_SERVO_RATE_HZ
+from runtime.robots import DEFAULT_ROBOT
+
+_TORQUE_UNIT = {"oz": "oz*in", "lb": "in*lb", "N": "N*m"}
+"""The torque unit that goes with the script's force unit (for ``until torque``)."""
+
+
+def servo_rate_hz(program: Program) -> float:
+    """The servo rate the program's setup asks for (the run-time's default if none)."""
+    return program.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ
+
+
+def ticks(duration_s: float, rate_hz: float) -> int:
+    """Whole servo ticks a duration runs for: rounded to the nearest, at least one
+    (runtime/decoder.py applies the same rule)."""
+    return max(1, round(duration_s * rate_hz))
+
+
+def condition_quantity(cond: Condition) -> str:
+    """"force", "torque" or "position": a force condition about a rotation axis is a
+    torque (the instruction set has one FORCE quantity for the 6-vector F_s)."""
+    q = cond.quantity
+    if q is Quantity.FORCE and np.any(np.asarray(cond.direction)[3:]):
+        return "torque"
+    return str(q.value)
 
 
 def _g(x: float) -> str:
@@ -73,11 +101,21 @@ def _motion_text(m: object, program: Program) -> str:
     return repr(m)  # pragma: no cover
 
 
+def _duration_text(duration_s: float, program: Program) -> str:
+    """What runs (whole servo ticks), and the written value beside it if different."""
+    rate = servo_rate_hz(program)
+    n = ticks(duration_s, rate)
+    text = f"after {_g(n / rate)} s ({n} tick{'' if n == 1 else 's'} at {_g(rate)} Hz"
+    if abs(n / rate - duration_s) > 1e-12:
+        text += f"; written {_g(duration_s)} s"
+    return text + ")"
+
+
 def _termination_text(t: Termination, program: Program) -> list[str]:
     fu, lu = program.force_unit, program.length_unit
     out: list[str] = []
     if t.duration_s is not None:
-        out.append(f"after {_g(t.duration_s)} s")
+        out.append(_duration_text(t.duration_s, program))
     if t.on_reached:
         out.append("when the motion is complete")
     if t.contact is not None:
@@ -90,11 +128,14 @@ def _termination_text(t: Termination, program: Program) -> list[str]:
     if t.on_settled:
         out.append("when settled")
     for cond in t.until:
-        force = cond.quantity.value == "force"
-        unit = fu if force else lu
+        q = condition_quantity(cond)
+        si, unit = {"force": ("N", fu), "position": ("m", lu),
+                    "torque": ("N*m", (_TORQUE_UNIT.get(fu[0], "N*m"), 1.0))}[q]  # fmt: skip
+        if q == "torque":
+            unit = (unit[0], UNITS[unit[0]].to_si)
         out.append(
-            f"when {cond.quantity.value} · {_vec(cond.direction)} {cond.op} {_g(cond.value)} "
-            f"{'N' if force else 'm'} [{_user(cond.value, unit)}]"
+            f"when {q} · {_vec(cond.direction)} {cond.op} {_g(cond.value)} "
+            f"{si} [{_user(cond.value, unit)}]"
         )
     if t.timeout_s is not None:
         what = "fault" if t.timeout_is_fault else "end"
@@ -120,6 +161,7 @@ def render_text(program: Program) -> str:
     n = len(program.instructions)
     lines = [
         f"{program.file}: {n} instruction{'' if n == 1 else 's'}; sensor {s.sensor.value}; "
+        + (f"robot {s.robot}; " if s.robot != DEFAULT_ROBOT else "") +
         f"rates {rates}; units {program.force_unit[0]}, {program.length_unit[0]}"
     ]
     fu = program.force_unit
@@ -143,12 +185,18 @@ def render_text(program: Program) -> str:
         lines.append(f"    ends        {'; or '.join(_termination_text(ins.termination, program))}")
         g = {k2: v for k2, v in vars(ins.gains).items() if v is not None}
         if g:
-            lines.append("    gains       " + " ".join(f"{k2}={_g(v)}" for k2, v in g.items()))
+            lines.append("    gains       " + " ".join(
+                f"{k2}={v if isinstance(v, str) else _g(v)}" for k2, v in g.items()))
+        if ins.posture_rad is not None:
+            deg = np.degrees(np.asarray(ins.posture_rad))
+            lines.append(f"    posture     {_vec(ins.posture_rad)} rad [{_vec(deg)} deg]")
         lim = ins.limits
-        if lim.force_N is not None or lim.speed_m_s is not None:
+        if lim.force_N is not None or lim.speed_m_s is not None or lim.torque_Nm is not None:
             parts = []
             if lim.force_N is not None:
                 parts.append(f"force {_g(lim.force_N)} N [{_user(lim.force_N, fu)}]")
+            if lim.torque_Nm is not None:
+                parts.append(f"torque {_g(lim.torque_Nm)} N*m")
             if lim.speed_m_s is not None:
                 parts.append(f"speed {_g(lim.speed_m_s)} m/s")
             lines.append("    limits      " + ", ".join(parts))
@@ -168,12 +216,21 @@ def _plain(x: object) -> Any:
     return repr(x)  # pragma: no cover
 
 
-def instruction_dict(ins: Instruction) -> dict[str, Any]:
+def instruction_dict(ins: Instruction, rate_hz: float = DEFAULT_SERVO_RATE_HZ
+                     ) -> dict[str, Any]:  # fmt: skip
+    """One instruction as JSON; ``rate_hz``: the servo rate (durations run in its ticks)."""
     t = ins.termination
-    duration = t.duration_s
+    duration = written = t.duration_s
+    n_ticks = None
+    if duration is not None:
+        n_ticks = ticks(duration, rate_hz)
+        duration = n_ticks / rate_hz
     m = ins.motion
     if duration is None and isinstance(m, MoveRelative | MoveAbsolute | MoveJoints):
-        duration = m.duration_s
+        duration = written = m.duration_s
+    termination = _plain(t)
+    for c, d in zip(t.until, termination["until"], strict=True):
+        d["quantity"] = condition_quantity(c)
     return {
         "line": ins.source.line,
         "column": ins.source.column,
@@ -188,13 +245,17 @@ def instruction_dict(ins: Instruction) -> dict[str, Any]:
         "omega_tilde": ins.spec.Omega_tilde.tolist(),
         "force_desired": list(ins.force_desired),
         "duration_s": duration,
+        "duration_written_s": written,
+        "duration_ticks": n_ticks,
         "motion": _plain(m),
-        "termination": _plain(t),
+        "termination": termination,
         "gains": _plain(ins.gains),
         "limits": _plain(ins.limits),
+        "posture_rad": _plain(ins.posture_rad),
     }
 
 
 def to_json(program: Program) -> list[dict[str, Any]]:
     """The JSON listing: one object per instruction (see docs/language.md)."""
-    return [instruction_dict(i) for i in program.instructions]
+    rate = servo_rate_hz(program)
+    return [instruction_dict(i, rate) for i in program.instructions]
