@@ -55,7 +55,7 @@ from runtime.simulation import (  # noqa: E402
 
 OZ = OZ_N
 DOCS = ROOT / "docs"
-PAPER = {
+PAPER: dict[str, dict[str, Any]] = {
     "figure5": {"rise_s": 0.018, "error_oz": 2.4, "sensor": "finger"},
     "figure6": {"rise_s": 0.020, "error_oz": 3.2, "sensor": "wrist"},
 }
@@ -528,31 +528,38 @@ def claims_table(rows: list[Row], imp: list[ImpactRun], db: list[tuple[str, floa
       + f" | {verdict6} | {why6}"
       + (f" (laws compared: {', '.join(landed)})" if landed else "") + " |")
     # 3. the transition avoids bounce and oscillation
-    paper_rates = [r for r in imp if r.rates == "paper"]
-
-    def cnt(tr: str, in_range: bool = False) -> tuple[int, int]:
-        sel = [r for r in paper_rates if r.transition == tr
-               and (not in_range or not r.clipped)]
+    def cnt(rates: str, tr: str) -> tuple[int, int]:
+        sel = [r for r in imp if r.rates == rates and r.transition == tr]
         return sum(1 for r in sel if r.bounces > 0), len(sel)
 
-    hb, hn = cnt("hold")
-    eb, en = cnt("eq24")
-    nb, nn = cnt("none")
-    clipped = sorted({f"{r.sensor} {r.speed_in_s} in/s" for r in paper_rates
+    parts, hold_bounces, eq_fewer = [], 0, True
+    for rates in RATES:
+        if not any(r.rates == rates for r in imp):
+            continue
+        (nb, nn), (eb, en), (hb, hn) = cnt(rates, "none"), cnt(rates, "eq24"), cnt(rates, "hold")
+        hold_bounces += hb
+        eq_fewer &= eb < nb
+        servo, dyn = RATES[rates]
+        parts.append(f"{servo:g}/{dyn:g} Hz — without the transition {nb}/{nn}, eq. 24 as "
+                     f"published {eb}/{en}, eq. 24 + holding force {hb}/{hn}")
+    clipped = sorted({f"{r.sensor} {r.speed_in_s} in/s ({r.rates} rates)" for r in imp
                       if r.clipped and r.transition == "hold"})
-    w(f"| 3 | the impact transition (eq. 24, 0.10 s) avoids bounce and oscillation (§6, §8) "
-      f"| impact ablation at 200/100 Hz: 1–8 in/s × finger, wrist × friction on, off "
-      f"(§ The impact transition) | runs with a bounce: without the transition {nb}/{nn}; "
-      f"eq. 24 as published {eb}/{en}; eq. 24 + holding force {hb}/{hn}"
+    faults = sorted({f"{r.sensor} {r.speed_in_s} in/s: {r.fault}" for r in imp
+                     if r.fault and r.transition == "hold"})
+    w("| 3 | the impact transition (eq. 24, 0.10 s) avoids bounce and oscillation (§6, §8) "
+      "| impact ablation: 1–8 in/s × finger, wrist × friction on, off, at both rates "
+      "(§ The impact transition) | runs with a bounce: " + "; ".join(parts)
       + (f"; the finger's 5.5 lb range clipped the impact peak at {', '.join(clipped)} "
          "(reported as a lower bound)" if clipped else "")
-      + f" | {'reproduced' if hb == 0 else 'partly'} (with the holding force); "
-      f"{'partly' if eb < nb else 'not'} (eq. 24 alone) | eq. 24 dissipates the impact "
+      + (f"; located faults: {', '.join(faults)}" if faults else "")
+      + f" | {'reproduced' if hold_bounces == 0 else 'partly'} (with the holding force); "
+      f"{'partly' if eq_fewer else 'not'} (eq. 24 alone) | eq. 24 dissipates the impact "
       "energy (the wrist's peaks are lower with it, and its bounces under force control "
       "fewer), but it has no force term: with little friction the contact spring pushes "
       "the tool back until the force is about zero — the finger with friction off loses "
-      "the contact at every speed. A holding force along the approach (2 N), ramped in "
-      "over 30 ms, keeps it (an extension; `gains impact hold 0` is the paper's form) |")
+      "the contact at every speed at 200 Hz. A holding force along the approach (2 N), "
+      "ramped in over 30 ms, keeps it (an extension; `gains impact hold 0` is the paper's "
+      "form) |")
     # 4. decoupling
     base = next((r for r in dec if not r.friction and r.law.startswith("Λ(q)")), None)
     const = next((r for r in dec if not r.friction and r.law.startswith("Λ(home)")), None)
