@@ -41,6 +41,9 @@ FORCE_ZETA = 0.45
 DAMPING_KVT = 1.0
 """Bound on k_v · T · m_z / m_eff (the sampled damper diverges at 2)."""
 KF_MAX = 30.0
+FORCE_PREFILTER = 1.1
+"""``pi_fc``: the desired force's pre-filter time constant, in units of 1/ω_f (Figure 6 at
+500 Hz: 1.0 overshot 26 %, 1.2 rose in 6.4 ms; docs/servo.md)."""
 FRICTION_FRACTION = 0.8
 """The force law ``pi_fc``: the fraction of the model's joint Coulomb friction fed forward
 (``runtime.servo.ServoSettings.friction_fraction``; the advisor uses it too)."""
@@ -52,11 +55,14 @@ INTEGRAL_FRACTION = 0.12
 MOTION_HZ_MAX = 10.0
 MOTION_RATE_RATIO = 40.0
 MOTION_ZETA = 1.0
-FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "pi_fc")
+FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
 eq. 22/23 with the integral on the force error; ``paper``, eq. 22/23 as published
-(no integral); ``pi_fc``, ``pi`` plus a feed-forward of a fraction of the model's
-joint Coulomb friction (``ServoSettings.friction_fraction``; docs/servo.md)."""
+(no integral); ``compensator``, a reference-model feed-forward with eq. 22/23's PI
+feedback on the error from it and a resonance notch (runtime/compensator.py, claims);
+``pi_fc``, ``pi`` plus a feed-forward of a fraction of the model's joint Coulomb
+friction and a pre-filtered desired force (``ServoSettings.friction_fraction``;
+docs/servo.md, forceloop)."""
 
 
 @dataclass(frozen=True)
@@ -82,7 +88,7 @@ class ResolvedGains:
     force through it, against the tangential stick spring and the surface's friction."""
     force_prefilter_s: float = 0.0
     """``pi_fc``: the time constant of the desired force's first-order pre-filter (s);
-    the default is 1/ω_f, the force loop's own time scale."""
+    the default is FORCE_PREFILTER/ω_f, about the force loop's own time scale."""
     impact_hold: float = 1.0
     """The impact transition's holding force, a multiple of the decoder's
     ``impact_hold_N`` (0 = eq. 24's pure damping; claims, docs/decoder.md)."""
@@ -250,6 +256,6 @@ def default_gains(
         ki_force=ki_force,
         kv_impact=kv_impact,
         kf_free=kf_free,
-        force_prefilter_s=1.0 / omega_f,
+        force_prefilter_s=FORCE_PREFILTER / omega_f,
     )
     return g if overrides is None else g.merged(overrides)
