@@ -20,7 +20,8 @@ Classes, worst first (``CLASSES``):
 
 Secondary flags (``Result.flags``) say more: ``free_off`` (a free axis carrying a
 force beyond the tolerance), ``free_chatter`` (a free axis whose velocity flips sign
-more than 10 times a second), ``rates_warned`` (the checker warned at the `rates`
+more than 10 times a second), ``sensor_clipped`` (the sensor read its full range on
+some tick), ``rates_warned`` (the checker warned at the `rates`
 line), ``before_first_tick`` (the fault came before anything moved).
 """
 
@@ -230,6 +231,7 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
         t_bad = float(rows[np.argmax(bad), 0])
         res.cls, res.detail = "nan", f"non-finite trace values from t = {t_bad:.3f} s"
         return res
+    _clipped(res, rows, session)
     fault = result.fault
     if fault is not None:
         src = fault.source
@@ -245,6 +247,23 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
         return res
     _force_checks(res, result, session)
     return res
+
+
+def _clipped(res: Result, rows: np.ndarray, session: Any) -> None:
+    """Flag ``sensor_clipped`` when the sensor read its full range on some tick (issue
+    9.4: the summary must then say so, and a clipped peak is a lower bound)."""
+    from runtime.trace import INDEX
+
+    range_N = getattr(getattr(session.simulation.plant, "sensor", None), "range_N", None)
+    if not rows.size or range_N is None:
+        return
+    full = 0.999 * float(range_N)
+    hit = np.abs(rows[:, INDEX["fx"]:INDEX["fx"] + 3]) >= full
+    if np.any(hit):
+        n = int(np.count_nonzero(np.any(hit, axis=1)))
+        res.flags.append("sensor_clipped")
+        res.detail = (res.detail + "; " if res.detail else "") + \
+            f"the sensor read its full range ({float(range_N):.1f} N) on {n} ticks"
 
 
 def _force_checks(res: Result, result: Any, session: Any) -> None:

@@ -572,6 +572,14 @@ def generate_one(index: int, seed: int, arm: Arm | None = None,
         if any(s.startswith("limit speed") for s in settings):
             settings = [s for s in settings if not s.startswith("limit speed")]
 
+    # statements that land during the session (feature-detected, their own random
+    # stream: the scripts above stay the same whether or not the checker knows them)
+    extra = random.Random(f"{seed}:{index}:extras")
+    for statement, tag, p in _extras(sensor):
+        if extra.random() < p:
+            settings.append(statement)
+            g.feature(tag)
+
     lines = [f"# campaign seed {seed} script {index}", *settings, *head_defs, *g.lines]
     if rng.random() < 0.1 and len(lines) > 3:  # two settings on one line
         lines[1:3] = [f"{lines[1]}; {lines[2]}"] if not lines[2].endswith("{") and \
@@ -579,6 +587,36 @@ def generate_one(index: int, seed: int, arm: Arm | None = None,
     return Script(index=index, seed=seed, text="\n".join(lines) + "\n", sensor=sensor,
                   servo_hz=servo, dynamics_hz=dyn, robot=arm.name,
                   features=tuple(sorted(st.features)))
+
+
+_SUPPORTED: dict[str, bool] = {}
+
+
+def supported(statement: str) -> bool:
+    """Whether the checker accepts a setting (statements that land during the session)."""
+    if statement not in _SUPPORTED:
+        from cosmos_lang.compiler import Compiler
+        from cosmos_lang.errors import LanguageError
+
+        try:
+            Compiler("probe.cos").compile(statement + "\n")
+            _SUPPORTED[statement] = True
+        except LanguageError:
+            _SUPPORTED[statement] = False
+    return _SUPPORTED[statement]
+
+
+def _extras(sensor: str) -> list[tuple[str, str, float]]:
+    """(statement, feature tag, probability) of the settings the checker knows today:
+    `limit torque` (issue 9.7) within the sensor's torque range and well above the
+    torques the scripts command, `gains force law paper` (the paper's law, ki = 0)."""
+    out = []
+    limit = "limit torque 100oz*in" if sensor == "finger" else "limit torque 5N*m"
+    for stmt, tag, p in ((limit, "limit_torque", 0.1),
+                         ("gains force law paper", "force_law_paper", 0.05)):
+        if supported(stmt):
+            out.append((stmt, tag, p))
+    return out
 
 
 def generate(seed: int, n: int, arm: Arm | None = None, start: int = 0) -> list[Script]:
