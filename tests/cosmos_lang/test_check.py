@@ -1,0 +1,159 @@
+"""The checker pass (cosmos_lang/check.py): every diagnostic, before any code is generated."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from cosmos_lang import checked as C  # noqa: N812
+from cosmos_lang.check import Checker, CheckState, check
+from cosmos_lang.compiler import Compiler
+from cosmos_lang.errors import CompileError
+from cosmos_lang.parser import parse
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _imports(path: Path) -> set[str]:
+    """The cosmos_lang / runtime modules a file imports, at any depth (lazy ones too)."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            if node.module in ("cosmos_lang", "runtime"):
+                out |= {f"{node.module}.{a.name}" for a in node.names}
+            else:
+                out.add(node.module)
+        elif isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+    return {m for m in out if m.startswith(("cosmos_lang.", "runtime."))}
+
+
+def test_no_import_circles() -> None:
+    """No module reaches itself through imports, lazy imports inside functions included."""
+    graph: dict[str, set[str]] = {}
+    for pkg in ("cosmos_lang", "runtime"):
+        for p in (ROOT / pkg).rglob("*.py"):
+            rel = p.relative_to(ROOT).with_suffix("")
+            name = ".".join(rel.parts[:-1] if rel.name == "__init__" else rel.parts)
+            graph[name] = _imports(p)
+    for name in graph:
+        graph[name] = {m for m in graph[name] if m in graph and m != name}
+
+    def reach(start: str) -> set[str]:
+        seen: set[str] = set()
+        todo = list(graph[start])
+        while todo:
+            m = todo.pop()
+            if m not in seen:
+                seen.add(m)
+                todo += graph[m]
+        return seen
+
+    circles = sorted(m for m in graph if m in reach(m))
+    assert circles == [], f"modules in an import circle: {circles}"
+
+
+def test_checker_is_its_own_pass() -> None:
+    """The checker produces the checked tree without the code generator."""
+    script = parse("let f = -2oz\ncontact z\nforce z f for 1s\nrepeat 2 { move x 1mm }\n", "t.cos")
+    state, nodes, diags = Checker("t.cos").run(script, CheckState())
+    assert diags == []
+    kinds = [type(n) for n in nodes]
+    assert kinds == [C.MakeContact, C.SetForce, C.MoveAxis, C.MoveAxis]
+    force = nodes[1]
+    assert isinstance(force, C.SetForce) and force.value == pytest.approx(-2 * 0.27801385)
+    assert state.moved_at == 2 and "f" in state.bindings
+
+
+def test_check_returns_warnings_and_errors_without_raising() -> None:
+    diags = check(parse("force z -1oz\nmove x 1kg\n", "t.cos"))
+    assert [d.severity.value for d in diags] == ["error", "warning"]
+
+
+def test_compile_failure_changes_nothing() -> None:
+    c = Compiler("t.cos")
+    c.compile("contact z\nlet a = 1in\n")
+    before = c.state.copy()
+    with pytest.raises(CompileError):
+        c.compile("let b = 2in\nforce z 1kg\n")
+    assert c.state == before and "b" not in c.state.bindings
+
+
+@pytest.mark.parametrize("text", [
+    "sensor fingr\ncontact z\nforce z -10lb for 1s\n",
+    "move x 1in\nsensor wrist\nlimit force 30lb\ncontact z\nforce z -10lb for 1s\n",
+    "sensor wrist x\ncontact z\nforce z -10lb for 1s\n",  # a sensor line that does not parse
+])  # fmt: skip
+def test_a_failed_sensor_statement_is_the_only_error(text: str) -> None:
+    """Issue 9.9: after a `sensor` statement that fails (unknown name, after motion, or
+    a syntax error), no range check or warning against the default sensor."""
+    from cosmos_lang.errors import LanguageError
+
+    with pytest.raises(LanguageError) as info:
+        Compiler("t.cos").compile(text)
+    diags = info.value.diagnostics
+    assert len(diags) == 1 and diags[0].span is not None and diags[0].span.line in (1, 2), diags
+    assert diags[0].span.line == 2 or not text.startswith("move")
+
+
+def _errors(text: str) -> list:
+    from cosmos_lang.errors import LanguageError
+
+    try:
+        Compiler("t.cos").compile(text)
+    except LanguageError as e:
+        return [d for d in e.diagnostics if d.is_error]
+    return []
+
+
+def test_a_timed_move_is_checked_against_the_speed_limit() -> None:
+    """Issue 9.10: 1 in in 0.1 s under a 1 in/s limit peaks far over it (the run then
+    quietly took 1.06 s); the profile's peak speed is checked, at the pace."""
+    (d,) = _errors("limit speed 1in/s\nmove x 1in in 0.1s\n")
+    assert "over the speed limit" in d.message and (d.span.line, d.span.column) == (2, 12)
+    assert "in 1.06s" in (d.hint or "")
+    assert _errors("limit speed 1in/s\nmove x 1in in 1.06s\n") == []
+    assert _errors("limit speed 1in/s\nmove rz 90deg in 0.1s\n") == []  # no angular limit
+
+
+def test_a_bad_argument_names_the_call() -> None:
+    """Issue 9.11: an out-of-range force passed into a procedure names the call too
+    (line and column), beside the sensor hint."""
+    text = "proc press(f) {\n  force z f for 1s\n}\ncontact z\nwait 1s; press(-7lb)\n"
+    (d,) = _errors(text)
+    assert d.span.line == 2 and "finger sensor's range" in d.message
+    assert "the call to 'press' at line 5, column 10" in (d.hint or "")
+    assert "wrist" in (d.hint or "")
+
+
+def test_nested_calls_are_named_innermost_first() -> None:
+    text = ("proc inner(f) {\n  force z f for 1s\n}\nproc outer(f) {\n  inner(f)\n}\n"
+            "contact z\nouter(-7lb)\n")  # fmt: skip
+    (d,) = _errors(text)
+    assert ("in the call to 'inner' at line 5, column 3, from the call to 'outer' at "
+            "line 8, column 1") in (d.hint or "")
+
+
+def test_a_force_limit_below_the_preload_is_an_error() -> None:
+    """Issue 9.12: a `limit force` below the contact's 1 N preload faults at run time;
+    the check catches it at the contact."""
+    (d,) = _errors("limit force 0.5N\ncontact z\n")
+    assert "preload" in d.message and d.span.line == 2
+    (d,) = _errors("limit force 0.3N\nmove z -1in until contact\n")
+    assert "contact threshold" in d.message
+    assert _errors("limit force 1N\ncontact z\n") == []
+
+
+@pytest.mark.parametrize("text, column", [
+    ("frame force rotate rz 45deg\n", 20),
+    ("wait until force rx < 1N\n", 18),
+    ("wait until torque x < 1N*m\n", 19),
+    ("wait until position rz < 1in\n", 21),
+])  # fmt: skip
+def test_a_rotation_axis_where_a_translation_is_due_points_at_the_axis(
+        text: str, column: int) -> None:  # fmt: skip
+    """Issue 9.13: the caret is under the axis, not the whole phrase."""
+    (d,) = _errors(text)
+    assert (d.span.column, d.span.end_column - d.span.column) == (column, len(text.split()[3]))
