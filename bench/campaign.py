@@ -12,7 +12,8 @@ OUT/results.jsonl (chunks and re-runs append: the last result per (seed, index)
 counts) and writes OUT/report.json and OUT/report.md: counts by class, by servo
 rate and sensor, the checker's warnings, the CLI sample, and one shortest
 reproducer per class (``--shrink``: reduced line by line while it stays valid and
-in its class). Every arm of ``runtime.robots.names()`` takes its turn, 32 scripts
+in its class). Every arm a script can select (``classify.language_arms``: all of
+``runtime.robots.names()`` once the checker and the Session take one) takes its turn, 32 scripts
 at a time (one full cycle of the documented rates × both sensors).
 """
 
@@ -40,9 +41,9 @@ CYCLE = 32
 
 
 def arms(names: str) -> list[str]:
-    from runtime import robots
+    from tests.campaign.classify import language_arms
 
-    return list(robots.names()) if names == "all" else names.split(",")
+    return list(language_arms()) if names == "all" else names.split(",")
 
 
 def script_for(seed: int, index: int, arm_names: list[str]) -> Script:
@@ -86,18 +87,24 @@ def load(out: Path) -> list[dict[str, Any]]:
 
 
 def shrink(script: Script, cls: str, cap: float, budget_s: float = 90.0) -> Script:
-    """Drop lines one at a time while the script stays valid and in its class."""
+    """Drop lines one at a time while the script stays valid, sensible (no warning it
+    did not have: a `torque` without its contact is not what the user wrote) and in its
+    class."""
     t0 = time.perf_counter()
     lines = script.text.splitlines()
+    n_warn = len(check(script)[1])
     changed = True
     while changed and time.perf_counter() - t0 < budget_s:
         changed = False
         for i in range(len(lines) - 1, 0, -1):  # keep the header comment
             if time.perf_counter() - t0 > budget_s:
                 break
+            if "contact" in lines[i]:  # what a force, free or torque presses against
+                continue
             trial = lines[:i] + lines[i + 1:]
             cand = replace(script, text="\n".join(trial) + "\n")
-            if not check(cand)[0]:
+            ok, diags = check(cand)
+            if not ok or len(diags) > n_warn:
                 continue
             if run_script(cand, wall_cap_s=cap).cls == cls:
                 lines, changed = trial, True

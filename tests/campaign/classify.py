@@ -104,12 +104,40 @@ def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
     from cosmos_lang.compiler import Compiler
     from cosmos_lang.errors import LanguageError
 
-    c = Compiler(file)
+    kw: dict[str, Any] = {}
+    if script.robot and script.robot != _default_robot() and _compiler_knows_robots():
+        kw["robot"] = script.robot
+    c = Compiler(file, **kw)
     try:
         c.compile(script.text)
     except LanguageError as e:
         return False, list(e.diagnostics)
     return True, list(c.diagnostics)
+
+
+def _default_robot() -> str:
+    from runtime import robots
+
+    return robots.DEFAULT_ROBOT
+
+
+def _compiler_knows_robots() -> bool:
+    import inspect
+
+    from cosmos_lang.compiler import Compiler
+
+    return "robot" in inspect.signature(Compiler).parameters
+
+
+def language_arms() -> tuple[str, ...]:
+    """The arms a script can be checked and run on today: the default, and every arm of
+    ``runtime.robots.names()`` once the checker and the Session take a robot."""
+    from cosmos_lang.session import SessionOptions
+    from runtime import robots
+
+    if _compiler_knows_robots() and "robot" in {f.name for f in fields(SessionOptions)}:
+        return tuple(robots.names())
+    return (robots.DEFAULT_ROBOT,)
 
 
 def _rates_lines(text: str) -> set[int]:
@@ -372,7 +400,7 @@ def run_cli(script: Script, timeout_s: float = 120.0, workdir: str | None = None
         argv = [sys.executable, "-m", "cosmos_lang.cli", cmd, str(path)]
         if cmd == "run":
             argv.append("-q")
-        if cmd == "run" and _robot_option() and script.robot:
+        if script.robot and script.robot != _default_robot() and _cli_option(cmd, "--robot"):
             argv += ["--robot", script.robot]
         try:
             p = subprocess.run(argv, cwd=str(ROOT), env=env, capture_output=True, text=True,
@@ -402,12 +430,17 @@ def run_cli(script: Script, timeout_s: float = 120.0, workdir: str | None = None
     return out
 
 
-def _robot_option() -> bool:
-    try:
-        from cosmos_lang import run as run_mod
-    except ImportError:
-        return False
-    return "--robot" in Path(run_mod.__file__).read_text(encoding="utf-8")
+_HELP: dict[str, str] = {}
+
+
+def _cli_option(cmd: str, option: str) -> bool:
+    """Whether `cosmos CMD` takes ``option`` (from its --help, asked once)."""
+    if cmd not in _HELP:
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        p = subprocess.run([sys.executable, "-m", "cosmos_lang.cli", cmd, "--help"],
+                           cwd=str(ROOT), env=env, capture_output=True, text=True, timeout=60)
+        _HELP[cmd] = p.stdout
+    return option in _HELP[cmd]
 
 
 def shortest(results: list[Result], scripts: dict[int, Script]) -> dict[str, Result]:
