@@ -101,18 +101,24 @@ class Result:
 
 def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
     """``cosmos check`` in-process: (passes, diagnostics)."""
-    from cosmos_lang.compiler import Compiler
     from cosmos_lang.errors import LanguageError
 
-    kw: dict[str, Any] = {}
-    if script.robot and script.robot != _default_robot() and _compiler_knows_robots():
-        kw["robot"] = script.robot
-    c = Compiler(file, **kw)
+    c = _compiler(script, file)
     try:
         c.compile(script.text)
     except LanguageError as e:
         return False, list(e.diagnostics)
     return True, list(c.diagnostics)
+
+
+def _compiler(script: Script, file: str = "campaign.cos") -> Any:
+    """A fresh Compiler for the script (its arm, when the compiler takes one)."""
+    from cosmos_lang.compiler import Compiler
+
+    kw: dict[str, Any] = {}
+    if script.robot and script.robot != _default_robot() and _compiler_knows_robots():
+        kw["robot"] = script.robot
+    return Compiler(file, **kw)
 
 
 def _default_robot() -> str:
@@ -215,7 +221,13 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
     wall0 = time.perf_counter()
     session: Any = None
     try:
+        # as `cosmos run` does: compile, hand the compiler to the session, build the
+        # simulation from the script's setup (bad rates refuse here), then execute
+        compiler = _compiler(script)
+        compiler.compile(script.text)
+        program = compiler.program()
         session = Session(session_options(script), file="campaign.cos")
+        session.compiler = compiler
         cap_hit = [False]
 
         def on_tick(sim: Any) -> None:
@@ -231,7 +243,7 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
                     raise
                 res.cls, res.detail = "check_run_disagreement", f"building the simulation: {e}"
                 return res
-            result = session.execute(script.text, on_tick=on_tick, handle_sigint=False)
+            result = session.execute(program, on_tick=on_tick, handle_sigint=False)
     except _WallCapError:
         res.cls, res.detail = "hang", f"stuck inside a tick past {wall_cap_s * 2 + 10:g} s"
         return res
@@ -312,9 +324,11 @@ def _force_checks(res: Result, result: Any, session: Any) -> None:
         spec = instr.spec
         Sf, St = np.asarray(spec.S_f), np.asarray(spec.S_tau)
         Fd = np.asarray(instr.force_desired, dtype=float)
-        window = max(SETTLE_WINDOW_S, period) - 1e-9
-        sel = (t > rec.end_s - window - 1e-9) & (t <= rec.end_s + 1e-9)
-        if not np.any(sel):
+        # the last 50 ms in whole ticks, ending at the statement's last tick
+        end = int(np.searchsorted(t, rec.end_s + 0.5 * period))
+        n = max(1, round(SETTLE_WINDOW_S / period))
+        sel = slice(max(0, end - n), end)
+        if end <= 0:
             continue
         f_mean, m_mean = F[sel].mean(axis=0), M[sel].mean(axis=0)
         for i, mode in enumerate(spec.modes):
