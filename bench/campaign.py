@@ -36,6 +36,8 @@ if str(ROOT) not in sys.path:
 from tests.campaign.classify import Result, check, run_cli, run_script, shortest  # noqa: E402
 from tests.campaign.generator import Arm, Script, generate_one  # noqa: E402
 
+FAST_HZ = 200
+"""Reproducers are also picked among scripts at this servo rate and above."""
 CYCLE = 32
 """Scripts per arm turn: 16 servo choices (15 documented + the default) × 2 sensors."""
 
@@ -135,7 +137,12 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
     for seed in sorted(seeds):
         sub = [r for r, d in zip(results, rows, strict=True) if d["seed"] == seed and
                r.cls != "ok"]
-        best = shortest(sub, {i: s for (sd, i), s in scripts.items() if sd == seed})
+        by_seed = {i: s for (sd, i), s in scripts.items() if sd == seed}
+        best = shortest(sub, by_seed)
+        # and the shortest at the rates the paper used and above (the low rates share
+        # one cause and would hide the others)
+        fast = shortest([r for r in sub if (r.servo_hz or 500) >= FAST_HZ], by_seed)
+        best.update({f"{cls} (servo ≥ {FAST_HZ} Hz)": r for cls, r in fast.items()})
         for cls, r in best.items():
             s = scripts[(seed, r.index)]
             old = repro.get(cls)
@@ -147,7 +154,7 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
     if do_shrink:
         for cls, rp in repro.items():
             s = script_for(rp["seed"], rp["index"], arm_names)
-            small = shrink(s, cls, cap)
+            small = shrink(s, cls.split(" (")[0], cap)
             again = run_script(small, wall_cap_s=cap)
             rp.update({"shrunk": small.text, "shrunk_detail": again.detail,
                        "shrunk_line": again.line})

@@ -112,38 +112,20 @@ def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
 
 
 def _compiler(script: Script, file: str = "campaign.cos") -> Any:
-    """A fresh Compiler for the script (its arm, when the compiler takes one)."""
+    """A fresh Compiler (the script picks its arm with a `robot` line)."""
     from cosmos_lang.compiler import Compiler
 
-    kw: dict[str, Any] = {}
-    if script.robot and script.robot != _default_robot() and _compiler_knows_robots():
-        kw["robot"] = script.robot
-    return Compiler(file, **kw)
-
-
-def _default_robot() -> str:
-    from runtime import robots
-
-    return robots.DEFAULT_ROBOT
-
-
-def _compiler_knows_robots() -> bool:
-    import inspect
-
-    from cosmos_lang.compiler import Compiler
-
-    return "robot" in inspect.signature(Compiler).parameters
+    return Compiler(file)
 
 
 def language_arms() -> tuple[str, ...]:
-    """The arms a script can be checked and run on today: the default, and every arm of
-    ``runtime.robots.names()`` once the checker and the Session take a robot."""
-    from cosmos_lang.session import SessionOptions
+    """The arms a script can pick today: the default, and every arm of
+    ``runtime.robots.names()`` whose `robot NAME` line the checker accepts."""
     from runtime import robots
+    from tests.campaign.generator import supported
 
-    if _compiler_knows_robots() and "robot" in {f.name for f in fields(SessionOptions)}:
-        return tuple(robots.names())
-    return (robots.DEFAULT_ROBOT,)
+    return tuple(n for n in robots.names()
+                 if n == robots.DEFAULT_ROBOT or supported(f"robot {n}"))
 
 
 def _rates_lines(text: str) -> set[int]:
@@ -183,14 +165,11 @@ def _main_thread() -> bool:
 
 
 def session_options(script: Script) -> Any:
-    """The Session's options for a script: its arm, when the session knows arms."""
+    """The Session's options for a script: none (the script says it all, as a user's
+    `cosmos run FILE` without options)."""
     from cosmos_lang.session import SessionOptions
 
-    kw: dict[str, Any] = {}
-    names = {f.name for f in fields(SessionOptions)}
-    if "robot" in names and script.robot:
-        kw["robot"] = script.robot
-    return SessionOptions(**kw)
+    return SessionOptions()
 
 
 def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
@@ -262,6 +241,11 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
     finally:
         res.wall_s = time.perf_counter() - wall0
     res.sim_s = float(result.sim_s)
+    used = getattr(getattr(session.simulation, "robot", None), "name", script.robot)
+    if script.robot and used != script.robot:
+        res.cls = "check_run_disagreement"
+        res.detail = f"the script says robot {script.robot}, the run used {used}"
+        return res
     if cap_hit[0]:
         res.cls, res.detail = "hang", f"still running after {wall_cap_s:g} s wall clock"
         return res
@@ -414,8 +398,6 @@ def run_cli(script: Script, timeout_s: float = 120.0, workdir: str | None = None
         argv = [sys.executable, "-m", "cosmos_lang.cli", cmd, str(path)]
         if cmd == "run":
             argv.append("-q")
-        if script.robot and script.robot != _default_robot() and _cli_option(cmd, "--robot"):
-            argv += ["--robot", script.robot]
         try:
             p = subprocess.run(argv, cwd=str(ROOT), env=env, capture_output=True, text=True,
                                timeout=timeout_s)
@@ -442,19 +424,6 @@ def run_cli(script: Script, timeout_s: float = 120.0, workdir: str | None = None
             else:
                 out["cls"] = "unlocated"
     return out
-
-
-_HELP: dict[str, str] = {}
-
-
-def _cli_option(cmd: str, option: str) -> bool:
-    """Whether `cosmos CMD` takes ``option`` (from its --help, asked once)."""
-    if cmd not in _HELP:
-        env = {**os.environ, "PYTHONPATH": str(ROOT)}
-        p = subprocess.run([sys.executable, "-m", "cosmos_lang.cli", cmd, "--help"],
-                           cwd=str(ROOT), env=env, capture_output=True, text=True, timeout=60)
-        _HELP[cmd] = p.stdout
-    return option in _HELP[cmd]
 
 
 def shortest(results: list[Result], scripts: dict[int, Script]) -> dict[str, Result]:

@@ -37,9 +37,15 @@ DOCUMENTED_SERVO_RATES_HZ: tuple[int, ...] = (
 HOME_TIP_M: dict[tuple[str, str], tuple[float, float, float]] = {
     ("puma560", "finger"): (0.5963, -0.1501, 0.4725),
     ("puma560", "wrist"): (0.5963, -0.1501, 0.4265),
+    ("panda", "finger"): (0.3069, 0.0, 0.4603),
+    ("panda", "wrist"): (0.3069, 0.0, 0.4143),
+    ("ur5", "finger"): (0.4869, 0.1092, 0.3019),
+    ("ur5", "wrist"): (0.4869, 0.1092, 0.2559),
 }
 """The tool tip at home (base frame, m), measured on the model; ``classify.home_tip``
-measures it for an arm not listed here."""
+checks them against the model; `move to` is left out for an arm not listed here."""
+HOME_RPY_DEG: dict[str, tuple[int, int, int]] = {"puma560": (180, 0, 180)}
+"""The home orientation as `orient (r, p, y) deg`, where it is known."""
 
 TABLE_GAP_M = 0.010
 """docs/language.md: the tool tip starts 10 mm above the table."""
@@ -228,7 +234,9 @@ class _Gen:
             unit = self.rng.choice(("m", "mm"))
             k = 1.0 if unit == "m" else 1000.0
             xyz = ", ".join(_num(round(c * k, 4 if unit == "m" else 1)) for c in p)
-            orient = " orient (180, 0, 180) deg" if self.rng.random() < 0.6 else ""
+            rpy = HOME_RPY_DEG.get(self.arm.name)
+            orient = (f" orient ({rpy[0]}, {rpy[1]}, {rpy[2]}) deg"
+                      if self.rng.random() < 0.6 and rpy else "")
             pace = ""
             if self.rng.random() < 0.4:
                 v = self.speed(0.5, 2.0)
@@ -533,6 +541,8 @@ def generate_one(index: int, seed: int, arm: Arm | None = None,
                     g.free_move()
 
     settings: list[str] = []
+    if arm.name != robots.DEFAULT_ROBOT:  # how a script picks its arm (docs/robots.md)
+        settings.append(f"robot {arm.name}")
     if sensor != "finger" or rng.random() < 0.7:
         settings.append(f"sensor {sensor}")
     if servo is not None:
