@@ -21,7 +21,8 @@ Classes, worst first (``CLASSES``):
 Secondary flags (``Result.flags``) say more: ``free_off`` (a free axis carrying a
 force beyond the tolerance), ``free_chatter`` (a free axis whose velocity flips sign
 more than 10 times a second), ``sensor_clipped`` (the sensor read its full range on
-some tick), ``rates_warned`` (the checker warned at the `rates`
+some tick), ``summary_hides_clip`` (… and the run's summary does not say so),
+``rates_warned`` (the checker warned at the `rates`
 line), ``before_first_tick`` (the fault came before anything moved).
 """
 
@@ -256,6 +257,15 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
         res.cls, res.detail = "nan", f"non-finite trace values from t = {t_bad:.3f} s"
         return res
     _clipped(res, rows, session)
+    try:  # the summary `cosmos run` prints: part of the run, and honest (issue 9.4)
+        from cosmos_lang.summary import summarize
+
+        summary = summarize(session, result)
+    except Exception as e:
+        res.cls, res.detail = "traceback", f"summary: {_exc(e)}"
+        return res
+    if "sensor_clipped" in res.flags and not getattr(summary, "sensor_saturation", ()):
+        res.flags.append("summary_hides_clip")
     fault = result.fault
     if fault is not None:
         src = fault.source
