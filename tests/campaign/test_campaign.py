@@ -99,3 +99,29 @@ def test_campaign_through_the_cli() -> None:
         cli = run_cli(s, timeout_s=60.0)
         assert cli.get("check") == 0, cli
         assert cli.get("cls") in ("ok", "fault"), cli
+
+
+def _session_honours_robot(name: str) -> bool:
+    """Whether a script's `robot NAME` line reaches the simulated arm (FINDINGS D9)."""
+    from cosmos_lang.compiler import Compiler
+    from cosmos_lang.session import Session
+
+    c = Compiler("probe.cos")
+    c.compile(f"robot {name}\n")
+    session = Session()
+    session.compiler = c
+    return getattr(getattr(session.simulation, "robot", None), "name", None) == name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [n for n in robots.names() if n != robots.DEFAULT_ROBOT])
+def test_campaign_other_arms(name: str) -> None:
+    if name not in language_arms():
+        pytest.skip(f"a script cannot pick {name} yet (no `robot {name}` in the checker)")
+    if not _session_honours_robot(name):
+        pytest.xfail(f"`robot {name}` passes check but the run uses another arm (FINDINGS D9)")
+    scripts = generate(SEED, 6, Arm.of(name))
+    results = [run_script(s, wall_cap_s=30.0) for s in scripts]
+    bad = [(r.cls, r.line, r.detail, scripts[k].text) for k, r in enumerate(results)
+           if r.family in FORBIDDEN]
+    assert not bad, bad[:3]
