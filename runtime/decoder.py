@@ -110,12 +110,17 @@ class DecoderSettings:
     """False: F_d steps at the switch (for comparison)."""
     force_ramp_s: float = 0.020
     # the impact transition (eq. 24) and what keeps the contact during it
-    impact_hold_N: float = 1.0
+    impact_hold_N: float = 2.0
     """Holding force along the approach during the impact transition (× the gains'
-    ``impact_hold``; the compiler's 1 N contact preload). Eq. 24's pure damping lets the
-    contact spring push the tool back until the force is about zero."""
+    ``impact_hold``). Eq. 24's pure damping lets the contact spring push the tool back
+    until the force is about zero. 2 N: with 1 N (the compiler's contact preload) the
+    wrist at 200 Hz still lost the contact at 4 and 8 in/s, friction off (its payload
+    mode rides ±1.5 N on the decaying force); with 2 N at no speed (docs/decoder.md)."""
     impact_hold_ramp_s: float = 0.030
     """The holding force ramps in from 0 over this time (nothing added at the impact)."""
+    contact_model: Any = None
+    """``gains force law compensator``: the ``runtime.compensator.ContactModel`` it is
+    designed from (e.g. ``cosmos identify``'s fit); None = the plant's own values."""
     # contact lost while force-controlled
     contact_lost_rel: float = 0.10
     contact_lost_min_N: float = 0.25
@@ -326,8 +331,12 @@ class Decoder:
         """The instruction's null-space posture (None: the arm's home) to the servo (a
         redundant arm's; the servo ignores it otherwise)."""
         set_posture = getattr(sim.servo, "set_posture", None)
-        if set_posture is not None:
+        if set_posture is None:
+            return
+        try:
             set_posture(instr.posture_rad)
+        except ValueError as e:  # a posture of the wrong length for this arm
+            raise Fault("trajectory", str(e), instr.source, sim.t_s) from e
 
     @staticmethod
     def _resolve_gains(sim: Any, instr: Instruction) -> Any:
@@ -492,9 +501,35 @@ class Decoder:
         a.lost_ticks = [0] * len(frc)
         self._gains = gains
         self._set_posture(sim, instr)
+        self._compensator(sim, instr, gains, frc)
         sim.servo.set_task(instr.spec, instr.phase, a.F_d.copy(), gains)
         self._active = a
         return a
+
+    def _compensator(self, sim: Any, instr: Instruction, gains: Any,
+                     frc: list[np.ndarray]) -> None:
+        """``gains force law compensator``: give the servo a ForceCompensator along the
+        first force axis on entering a force phase (kept across force instructions of
+        the same spec, so its reference model runs on continuously)."""
+        if getattr(gains, "force_law", None) != "compensator" or instr.phase is not Phase.FORCE:
+            return
+        servo = sim.servo
+        if not hasattr(servo, "compensator") or not frc:
+            return
+        if (servo.compensator is not None and self._prev_phase is Phase.FORCE
+                and self._prev_spec == instr.spec):
+            return
+        from runtime.compensator import ForceCompensator, plant_contact_model
+
+        u = frc[0]
+        model = self.settings.contact_model
+        if model is None:
+            model = plant_contact_model(sim, u)
+        _, m_z = sim.effective_mass(u)
+        comp = ForceCompensator(model, u, self._period_s, m_z, gains.kf, gains.ki_force,
+                                gains.kv_force)
+        comp.start(float(u @ self._sensed_force(sim)), float(u @ self._xdot_now(sim)))
+        servo.compensator = comp
 
     def _start_hold(self, a: _Active, gains: Any) -> None:
         """The impact transition's holding force: ``impact_hold_N`` × the gains'

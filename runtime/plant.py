@@ -56,6 +56,24 @@ arm's effective mass along z at home; wrist: the mass past the sensor)."""
 SENSOR_DAMPING_RATIO = 0.05
 """Light damping of the wrist sensor's spring (mass past the sensor on k_s)."""
 TABLE_HALF_SIZE_M = (0.30, 0.30, 0.02)
+TABLE_BASE_CLEARANCE_M = 0.15
+"""The table (centred under the tool at home) keeps this far from the arm's base axis:
+an arm whose home is close in (the Panda's 0.31 m) gets a narrower table, not one
+through its shoulder. Nothing but the tip collides, so this is for the picture."""
+
+
+def table_half_size(tip_xy: tuple[float, float]) -> tuple[float, float, float]:
+    """The table's half sizes (m) for a tool tip at ``tip_xy`` (base frame) at home: the
+    default, narrowed along the tip's larger coordinate if the box would reach within
+    ``TABLE_BASE_CLEARANCE_M`` of the base axis."""
+    hx, hy, hz = TABLE_HALF_SIZE_M
+    ax, ay = abs(tip_xy[0]), abs(tip_xy[1])
+    if ax - hx < TABLE_BASE_CLEARANCE_M and ay - hy < TABLE_BASE_CLEARANCE_M:
+        if ax >= ay:
+            hx = max(0.05, ax - TABLE_BASE_CLEARANCE_M)
+        else:
+            hy = max(0.05, ay - TABLE_BASE_CLEARANCE_M)
+    return hx, hy, hz
 TABLE_FRICTION = 0.5
 """Sliding friction coefficient, tool tip on the table (chosen)."""
 FRICTIONLOSS_SOLREF = (0.001, 1.0)
@@ -89,6 +107,15 @@ class PlantConfig:
     table_gap_m: float | None = None
     """Distance from the tool tip at the home pose down to the table top; None = the
     arm's description's."""
+    # Mismatches between the plant and what the controller believes (sweeps study them):
+    stiffness_factor: float = 1.0
+    """The true sensor stiffness is this × the rated k_s (the gains are designed for
+    the rated one: ``Plant.k_effective_N_m`` stays nominal)."""
+    payload_error_kg: float = 0.0
+    """Mass added past the sensor that the model does not know (the reading is tared
+    with it: the sensor is zeroed with the payload on)."""
+    friction_factor: float = 1.0
+    """Joint damping and Coulomb friction are this × the arm's (with ``friction`` on)."""
     deadband_fraction: float = 0.0
     """The actuators' torque dead band (the paper's section 9: up to 20 % on the PUMA),
     as a fraction of each joint's maximum torque: a joint delivers
@@ -108,6 +135,13 @@ class PlantConfig:
             raise PlantError(f"noise must be >= 0 N, got {self.noise_N}")
         if self.table_gap_m is not None and not math.isfinite(self.table_gap_m):
             raise PlantError("table gap must be finite")
+        for name in ("stiffness_factor", "friction_factor"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0 and (v > 0 or name == "friction_factor")):
+                raise PlantError(f"{name.replace('_', ' ')} must be a finite number > 0"
+                                 f"{' (or 0)' if name == 'friction_factor' else ''}, got {v}")
+        if not math.isfinite(self.payload_error_kg):
+            raise PlantError(f"payload error must be finite, got {self.payload_error_kg}")
         if not 0.0 <= self.deadband_fraction < 1.0:
             raise PlantError(
                 f"dead band must be a fraction in [0, 1) of the maximum torque, "
@@ -165,7 +199,8 @@ def _flange(spec: mujoco.MjSpec, frame: str) -> tuple[mujoco.MjsBody, list[float
     return body, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
 
 
-def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool, flange_frame: str) -> None:
+def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool, flange_frame: str,
+              payload_kg: float = 0.0) -> None:
     """Sensor body on the flange, the part past the sensor, the tip site and sphere."""
     parent, pos, quat = _flange(spec, flange_frame)
     sb = tool.sensor_body
@@ -193,7 +228,7 @@ def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool, flange_frame: st
     past = sensor_body.add_body(
         name="tool",
         pos=[0.0, 0.0, z_s],
-        mass=ps.mass_kg,
+        mass=ps.mass_kg + payload_kg,
         ipos=[0.0, 0.0, ps.com_z_m - z_s],
         inertia=[ps.Ixx_kg_m2, ps.Ixx_kg_m2, ps.Izz_kg_m2],
         explicitinertial=True,
@@ -238,11 +273,12 @@ def _add_tool(spec: mujoco.MjSpec, tool: ToolSpec, wrist: bool, flange_frame: st
         )
 
 
-def _add_table(spec: mujoco.MjSpec, centre: list[float]) -> None:
+def _add_table(spec: mujoco.MjSpec, centre: list[float],
+               half: tuple[float, float, float] = TABLE_HALF_SIZE_M) -> None:
     spec.worldbody.add_geom(
         name="table",
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=list(TABLE_HALF_SIZE_M),
+        size=list(half),
         pos=centre,
         contype=1,
         conaffinity=1,
@@ -256,7 +292,7 @@ def _add_table(spec: mujoco.MjSpec, centre: list[float]) -> None:
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.1],
         contype=0, conaffinity=0, rgba=[0.25, 0.27, 0.3, 1.0],
     )
-    top = centre[2] - TABLE_HALF_SIZE_M[2]
+    top = centre[2] - half[2]
     spec.worldbody.add_geom(
         name="table_leg", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
         fromto=[centre[0], centre[1], 0.0, centre[0], centre[1], top], size=[0.04, 0.0, 0.0],
@@ -281,6 +317,12 @@ class Plant:
         wrist = config.sensor is Sensor.WRIST
         k_s, k_env = self.sensor.k_sensor_N_m, config.k_env_N_m
         self.k_effective_N_m: float = 1.0 / (1.0 / k_s + 1.0 / k_env)  # eq. 19
+        """Rated: what the gains are designed for (``stiffness_factor`` changes the true one)."""
+        k_s *= config.stiffness_factor
+        self.k_true_N_m: float = 1.0 / (1.0 / k_s + 1.0 / k_env)
+        if self.sensor.tool.past_sensor.mass_kg + config.payload_error_kg <= 0:
+            raise PlantError(f"payload error {config.payload_error_kg:g} kg leaves no mass "
+                             "past the sensor")
 
         spec = _arm_spec(desc)
         spec.option.timestep = config.timestep_s
@@ -288,7 +330,7 @@ class Plant:
         # direct-form solref maps exactly onto a normal stiffness (a pyramid spreads it
         # over 2(dim-1) edges with R scaled by 2 mu^2).
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-        _add_tool(spec, self.sensor.tool, wrist, desc.flange_frame)
+        _add_tool(spec, self.sensor.tool, wrist, desc.flange_frame, config.payload_error_kg)
         # The tip at home (sensor spring at rest) fixes the table: compile once without it.
         # (Moving a world geom after compiling is not seen by the collision detector.)
         m0 = spec.compile()
@@ -297,7 +339,8 @@ class Plant:
         mujoco.mj_kinematics(m0, d0)
         tip_home = d0.site_xpos[m0.site("tool_tip").id].copy()
         self.table_height_m: float = float(tip_home[2] - gap)
-        _add_table(spec, [tip_home[0], tip_home[1], self.table_height_m - TABLE_HALF_SIZE_M[2]])
+        half = table_half_size((float(tip_home[0]), float(tip_home[1])))
+        _add_table(spec, [tip_home[0], tip_home[1], self.table_height_m - half[2]], half)
         self.model: mujoco.MjModel = spec.compile()
         self.data: mujoco.MjData = mujoco.MjData(self.model)
         m, d = self.model, self.data
@@ -309,6 +352,9 @@ class Plant:
         if not config.friction:
             m.dof_damping[:NV] = 0.0
             m.dof_frictionloss[:NV] = 0.0
+        elif config.friction_factor != 1.0:
+            m.dof_damping[:NV] *= config.friction_factor
+            m.dof_frictionloss[:NV] *= config.friction_factor
 
         self._tool_body = m.body("tool").id
         self._tip_site = m.site("tool_tip").id
@@ -336,7 +382,7 @@ class Plant:
                 2.0 * SENSOR_DAMPING_RATIO * math.sqrt(k_s * self.sensor.mass_past_kg)
             )
         else:
-            k_contact, m_contact = self.k_effective_N_m, self._effective_mass_home_kg()
+            k_contact, m_contact = self.k_true_N_m, self._effective_mass_home_kg()
         c_contact = 2.0 * CONTACT_DAMPING_RATIO * math.sqrt(k_contact * m_contact)
         solref = [-k_contact * (1.0 - SOLIMP_D) * A, -c_contact * (1.0 - SOLIMP_D) * A]
         m.geom_solref[self._tip_geom] = solref
@@ -360,7 +406,7 @@ class Plant:
         # Tare: the weight of the mass past the sensor, m g (gravity is along base z), and
         # its moment about the tip, (c_z R e_z) × m g with c_z the COM's offset from the tip.
         past = self.sensor.tool.past_sensor
-        self._m_past = past.mass_kg
+        self._m_past = past.mass_kg + config.payload_error_kg
         if np.any(m.opt.gravity[:2]):
             raise PlantError("the plant assumes gravity along the base z axis")
         self._w_z = self._m_past * float(m.opt.gravity[2])
