@@ -12,7 +12,8 @@ OUT/results.jsonl (chunks and re-runs append: the last result per (seed, index)
 counts) and writes OUT/report.json and OUT/report.md: counts by class, by servo
 rate and sensor, the checker's warnings, the CLI sample, and one shortest
 reproducer per class (``--shrink``: reduced line by line while it stays valid and
-in its class). Every arm of ``runtime.robots.names()`` takes its turn, 32 scripts
+in its class). Every arm a script can select (``classify.language_arms``: all of
+``runtime.robots.names()`` once the checker and the Session take one) takes its turn, 32 scripts
 at a time (one full cycle of the documented rates × both sensors).
 """
 
@@ -35,14 +36,16 @@ if str(ROOT) not in sys.path:
 from tests.campaign.classify import Result, check, run_cli, run_script, shortest  # noqa: E402
 from tests.campaign.generator import Arm, Script, generate_one  # noqa: E402
 
+FAST_HZ = 200
+"""Reproducers are also picked among scripts at this servo rate and above."""
 CYCLE = 32
 """Scripts per arm turn: 16 servo choices (15 documented + the default) × 2 sensors."""
 
 
 def arms(names: str) -> list[str]:
-    from runtime import robots
+    from tests.campaign.classify import language_arms
 
-    return list(robots.names()) if names == "all" else names.split(",")
+    return list(language_arms()) if names == "all" else names.split(",")
 
 
 def script_for(seed: int, index: int, arm_names: list[str]) -> Script:
@@ -86,18 +89,24 @@ def load(out: Path) -> list[dict[str, Any]]:
 
 
 def shrink(script: Script, cls: str, cap: float, budget_s: float = 90.0) -> Script:
-    """Drop lines one at a time while the script stays valid and in its class."""
+    """Drop lines one at a time while the script stays valid, sensible (no warning it
+    did not have: a `torque` without its contact is not what the user wrote) and in its
+    class."""
     t0 = time.perf_counter()
     lines = script.text.splitlines()
+    n_warn = len(check(script)[1])
     changed = True
     while changed and time.perf_counter() - t0 < budget_s:
         changed = False
         for i in range(len(lines) - 1, 0, -1):  # keep the header comment
             if time.perf_counter() - t0 > budget_s:
                 break
+            if "contact" in lines[i]:  # what a force, free or torque presses against
+                continue
             trial = lines[:i] + lines[i + 1:]
             cand = replace(script, text="\n".join(trial) + "\n")
-            if not check(cand)[0]:
+            ok, diags = check(cand)
+            if not ok or len(diags) > n_warn:
                 continue
             if run_script(cand, wall_cap_s=cap).cls == cls:
                 lines, changed = trial, True
@@ -128,7 +137,12 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
     for seed in sorted(seeds):
         sub = [r for r, d in zip(results, rows, strict=True) if d["seed"] == seed and
                r.cls != "ok"]
-        best = shortest(sub, {i: s for (sd, i), s in scripts.items() if sd == seed})
+        by_seed = {i: s for (sd, i), s in scripts.items() if sd == seed}
+        best = shortest(sub, by_seed)
+        # and the shortest at the rates the paper used and above (the low rates share
+        # one cause and would hide the others)
+        fast = shortest([r for r in sub if (r.servo_hz or 500) >= FAST_HZ], by_seed)
+        best.update({f"{cls} (servo ≥ {FAST_HZ} Hz)": r for cls, r in fast.items()})
         for cls, r in best.items():
             s = scripts[(seed, r.index)]
             old = repro.get(cls)
@@ -140,7 +154,7 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
     if do_shrink:
         for cls, rp in repro.items():
             s = script_for(rp["seed"], rp["index"], arm_names)
-            small = shrink(s, cls, cap)
+            small = shrink(s, cls.split(" (")[0], cap)
             again = run_script(small, wall_cap_s=cap)
             rp.update({"shrunk": small.text, "shrunk_detail": again.detail,
                        "shrunk_line": again.line})
