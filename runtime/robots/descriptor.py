@@ -36,6 +36,9 @@ MIN_JOINTS = 6
 """The operational point has 6 coordinates: fewer joints cannot hold a 6-D task."""
 CONTINUOUS_LIMIT_RAD = 2.0 * math.pi
 """A continuous joint's limits in the description (the URDF gives none)."""
+DEFAULT_VELOCITY_RAD_S = 10.0
+"""A joint's velocity limit when neither the URDF nor the descriptor gives one (the
+PUMA's)."""
 
 _REQUIRED = ("model", "flange", "home_deg")
 _PER_JOINT = ("lower_deg", "upper_deg", "torque_Nm", "velocity_rad_s", "viscous", "coulomb",
@@ -157,7 +160,7 @@ def load(path_text: str) -> RobotDescription:
             raise bad("home_deg", f"joint {k + 1} ({j.name}) at {home[k]:g}° is outside its "
                                   f"limits {lower[k]:g}°..{upper[k]:g}°")
         if not math.isfinite(velocity[k]):
-            velocity[k] = 10.0
+            velocity[k] = DEFAULT_VELOCITY_RAD_S
     viscous = per_joint("viscous", None, "N·m·s/rad")
     coulomb = per_joint("coulomb", None, "N·m")
     armature = per_joint("armature", None, "kg m²")
