@@ -12,6 +12,7 @@ from cosmos_lang.check import Checker, CheckState, check
 from cosmos_lang.compiler import Compiler
 from cosmos_lang.errors import CompileError
 from cosmos_lang.parser import parse
+from runtime.gains import FORCE_LAWS
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -245,7 +246,7 @@ def test_gains_force_law_names_a_law() -> None:
     c.compile("gains force law paper kf 2\nwait 1ms\n")
     assert c.instructions[0].gains.force_law == "paper" and c.instructions[0].gains.kf == 2
     (d,) = _errors("gains force law integral\n")
-    assert "unknown force law 'integral' (choose pi, paper)" in d.message
+    assert f"unknown force law 'integral' (choose {', '.join(FORCE_LAWS)})" in d.message
 
 
 def test_limit_torque_is_checked_against_torques_and_the_sensor() -> None:
@@ -261,3 +262,15 @@ def test_limit_torque_is_checked_against_torques_and_the_sensor() -> None:
     assert "above the finger sensor's torque range" in w.message
     (d,) = _errors("limit torque 5N\n")
     assert "expected a torque" in d.message
+
+
+@pytest.mark.parametrize("head", ["robot pandas", "robot panda 7", "move\nrobot panda"])
+def test_a_failed_robot_statement_drops_the_joint_checks(head: str) -> None:
+    """As for the sensor: no joint count or limit error against the default arm after
+    a `robot` line that failed (unknown, not parsed, after motion)."""
+    from cosmos_lang.errors import LanguageError
+
+    with pytest.raises(LanguageError) as info:
+        Compiler("t.cos").compile(head + "\nmove joints (0, -45, 0, -135, 0, 90, 45) deg\n")
+    assert len(info.value.diagnostics) == 1, info.value.diagnostics
+    assert "robot" in info.value.diagnostics[0].span.text
