@@ -25,6 +25,7 @@ from cosmos_lang.compiler import Compiler, read_script  # noqa: E402
 from cosmos_lang.session import Session, SessionOptions  # noqa: E402
 from runtime.faults import parse_injection  # noqa: E402
 from runtime.instructions import Sensor  # noqa: E402
+from runtime.rates import default_dynamics_rate  # noqa: E402
 
 RATES = (200.0, 500.0, 1000.0)
 
@@ -34,6 +35,7 @@ def run(path: Path, sensor: Sensor, rate: float, inject: tuple[str, ...] = ()) -
     c.compile(read_script(path))
     prog = c.program()
     s = Session(SessionOptions(sensor=sensor, servo_rate_hz=rate,
+                               dynamics_rate_hz=default_dynamics_rate(rate),
                                inject=tuple(parse_injection(i) for i in inject)),
                 file=str(path))
     s.compiler = c
@@ -41,12 +43,12 @@ def run(path: Path, sensor: Sensor, rate: float, inject: tuple[str, ...] = ()) -
     return s, res
 
 
-def margins() -> int:
+def margins(rates: tuple[float, ...] = RATES) -> int:
     bad = 0
     print(f"{'example':<16} {'sensor':<7} {'rate':>5}  {'reading':>7} {'torque':>7}  outcome")
     for ex in sorted((ROOT / "examples").glob("*.cos")):
         for sensor in (Sensor.FINGER, Sensor.WRIST):
-            for rate in RATES:
+            for rate in rates:
                 s, res = run(ex, sensor, rate)
                 pk = s.simulation.watch_peak
                 f = res.fault
@@ -63,7 +65,8 @@ def margins() -> int:
 
 
 DETECT = (
-    "sensor-freeze@0.6", "sensor-freeze@0.81", "sensor-spike@0.6=20", "sensor-bias@0.6=3", "sensor-bias@0.6=0.5",
+    "sensor-freeze@0.6", "sensor-freeze@0.81", "sensor-spike@0.6=20", "sensor-bias@0.6=3",
+    "sensor-bias@0.6=0.5",
     "torque-loss@0.6=2", "torque-loss@0.6=3", "torque-loss@0.6=1", "latency@0.6=3",
 )
 
@@ -92,10 +95,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--margins", action="store_true")
     ap.add_argument("--detect", action="store_true")
+    ap.add_argument("--rates", default=",".join(f"{r:g}" for r in RATES),
+                    help="servo rates of --margins, Hz (comma list)")
     a = ap.parse_args()
     both = not (a.margins or a.detect)
     if a.margins or both:
-        margins()
+        margins(tuple(float(r) for r in a.rates.split(",")))
     if a.detect or both:
         detect()
 

@@ -99,6 +99,9 @@ class Watchdogs:
     """A payload on the sensor's spring (the wrist's 1.36 kg; the finger's tip is rigid)
     rings at ω = √(k_s/m_past): its reading may change by ``ring_factor`` · ωT · (the
     recent peak reading) per tick."""
+    drive_factor: float = 2.0
+    """... plus this many times the distance from the last good reading to the desired
+    force F_d (the force loop drives it there; overshoot included)."""
     max_rejected: int = 2
     freeze_counts: float = 20.0
     torque_window_s: float = 0.015
@@ -722,9 +725,14 @@ class Simulation:
             dv = math.sqrt((wx - vx) ** 2 + (wy - vy) ** 2 + (wz - vz) ** 2)
             v_max = max(math.sqrt(vx * vx + vy * vy + vz * vz),
                         math.sqrt(wx * wx + wy * wy + wz * wz))
+            # The force loop drives the reading towards F_d: at a slow servo rate the tool
+            # moves and stops within one period, so a step may arrive in one tick.
+            dx, dy, dz, _, _, _ = self.servo.F_d.tolist()
+            drive = self.config.watch.drive_factor * max(abs(dx - gx), abs(dy - gy),
+                                                         abs(dz - gz))
             n = self._n_rejected + 1  # ticks since the last good reading
             bound = n * (self._jump_kT * v_max + self._jump_ma * dv
-                         + self._ring_wT * self._env) + self._jump_floor
+                         + self._ring_wT * self._env) + drive + self._jump_floor
             if jump > self.watch_peak["reading"] * bound:
                 self.watch_peak["reading"] = jump / bound
             if jump > bound:
