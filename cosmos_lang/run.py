@@ -176,8 +176,10 @@ def _fmt_force(v_N: float, unit: tuple[str, float]) -> str:
 
 
 def statement_figures(st: StatementResult, instr: Instruction | None,
-                      force_unit: tuple[str, float], length_unit: tuple[str, float]) -> str:
-    """The key figures of one finished statement, in the script's units."""
+                      force_unit: tuple[str, float], length_unit: tuple[str, float],
+                      clipped: bool = False) -> str:
+    """The key figures of one finished statement, in the script's units (``clipped``:
+    the sensor saturated during it, so its peak is a lower bound)."""
     import numpy as np
 
     from cosmos_lang.summary import force_axis
@@ -196,7 +198,7 @@ def statement_figures(st: StatementResult, instr: Instruction | None,
         parts.append(f"F = {_fmt_force(float(F @ u), force_unit)} "
                      f"(desired {_fmt_force(f_d, force_unit)})")
     elif instr is not None and instr.kind is Kind.IMPACT:
-        parts.append(f"peak {_fmt_force(st.peak_force_N, force_unit)}")
+        parts.append(f"peak {'≥ ' if clipped else ''}{_fmt_force(st.peak_force_N, force_unit)}")
     if instr is not None and instr.kind in (Kind.MOVE, Kind.HOME, Kind.MOVE_JOINTS):
         parts.append(f"error {st.pose_error_m * 1e3:.2f} mm")
     return ", ".join(parts)
@@ -261,8 +263,29 @@ class _Display:
         row.append(f"{st.source.text.strip()[:40]:<40}  ")
         row.append(f"{st.kind.value:<11} ", style="dim")
         row.append(f"{st.ended:<9}", style=style)
-        row.append(statement_figures(st, instr, session.force_unit, session.length_unit))
+        clipped = instr is not None and instr.kind is Kind.IMPACT and _saturated_during(
+            session, st.start_s, st.end_s)
+        row.append(statement_figures(st, instr, session.force_unit, session.length_unit,
+                                     clipped))
         self.console.print(row, overflow="ellipsis", no_wrap=True, crop=True)
+
+
+def _saturated_during(session: Session, t0_s: float, t1_s: float) -> bool:
+    """Whether the force reading sat at the sensor's range between t0 and t1."""
+    import numpy as np
+
+    from runtime import metrics
+
+    sim = session.simulation
+    tr = sim.trace
+    t = tr.column("t")
+    sel = (t >= t0_s - 1e-9) & (t <= t1_s + 1e-9)
+    if not sel.any():
+        return False
+    F = np.stack([tr.column(c)[sel] for c in ("fx", "fy", "fz")], axis=1)
+    sensor = sim.plant.sensor
+    return bool(metrics.saturation_intervals(
+        t[sel], F, metrics.saturation_level_N(sensor.range_N, sensor.resolution_N)))
 
 
 def estimate_duration_s(instructions: tuple[Instruction, ...] | list[Instruction]) -> float:

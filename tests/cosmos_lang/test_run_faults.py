@@ -123,3 +123,13 @@ def test_an_option_clashing_with_the_scripts_rates_is_refused_before_anything_ru
     assert "--servo-rate 125 with the script's `rates servo 200Hz dynamics 100Hz`" in err
     assert f"({p}:1)" in err and "must divide the 125 Hz servo rate" in err
     assert not trace.exists()
+
+
+def test_the_impact_statement_line_marks_a_clipped_peak(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    p = script(tmp_path, "sensor finger\nrates servo 125Hz\n"
+                         "contact z at -4in/s with damping for 0.1s\nforce z -20oz for 0.2s\n")
+    assert cosmos(["run", str(p)]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if " impact " in ln)
+    assert "peak ≥ " in line
