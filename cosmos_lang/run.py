@@ -64,6 +64,26 @@ def _nonnegative_int(text: str) -> int:
     return v
 
 
+def _nonnegative_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v >= 0.0):
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"must be a fraction in [0, 1), got {v}")
+    return v
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The options of `cosmos run` (docs/run.md)."""
     p.add_argument("file", help="the task script (.cos)")
@@ -98,12 +118,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="sensor stiffness (default: the sensor's)")
     sim.add_argument("--k-env", type=_positive_float, default=None, metavar="N/m",
                      help="table stiffness (default 1e6)")
+    sim.add_argument("--deadband", type=_fraction, default=0.0, metavar="FRACTION",
+                     help="actuator torque dead band, a fraction of each joint's maximum "
+                          "torque (default 0; the paper's PUMA: up to 0.2)")
+    sim.add_argument("--torque-sensing", type=_nonnegative_float, default=0.0, metavar="GAIN",
+                     help="joint torque sensing: each joint's torque loop gain K (leaves "
+                          "1/(1+K) of the dead band; default 0, none)")
     sim.add_argument("--latency", type=_nonnegative_int, default=0, metavar="N",
                      help="computation latency in whole servo periods (default 0)")
     sim.add_argument("--realtime", action="store_true",
                      help="pace the simulation to the wall clock")
     sim.add_argument("--max-time", type=_positive_float, default=None, metavar="S",
                      help="stop after this much simulated time (a safety net)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a top-level 'let' of the script (e.g. --set press=-30oz; "
+                        "checked like the script's own value); repeatable")
     sim.add_argument("--inject", action="append", default=[], metavar="KIND@TIME[=VALUE]",
                      help="inject a sensor or actuator fault at TIME s of simulated time "
                           "(repeatable): sensor-freeze, sensor-spike=F, sensor-bias=F "
@@ -127,6 +156,8 @@ def _options(args: argparse.Namespace) -> Any:
         k_env_N_m=args.k_env,
         noise_N=args.noise,
         max_time_s=args.max_time,
+        deadband_fraction=args.deadband,
+        torque_loop_gain=args.torque_sensing,
         inject=_injections(args.inject),
     )
 
@@ -402,18 +433,23 @@ def main(args: argparse.Namespace) -> int:
             err.print(f"cosmos run: {e}", style="red", markup=False)
             return EXIT_ERROR
 
-    from cosmos_lang.compiler import Compiler, read_script
+    from cosmos_lang.compiler import read_script
     from cosmos_lang.errors import LanguageError, render_all
+    from cosmos_lang.params import ParamError, compile_with, parse_assignment
 
     color = err.is_terminal and "NO_COLOR" not in os.environ
     try:
+        overrides = dict(parse_assignment(a) for a in getattr(args, "set", None) or ())
         text = read_script(args.file)
-        compiler = Compiler(args.file, sensor=Sensor(args.sensor) if args.sensor else None)
-        compiler.compile(text)
+        compiler = compile_with(text, args.file, overrides,
+                                sensor=Sensor(args.sensor) if args.sensor else None)
         program = compiler.program()
     except LanguageError as e:
         print(render_all(e.diagnostics, color), file=sys.stderr)
         return EXIT_ERROR
+    except ParamError as e:
+        err.print(f"cosmos run: {e}", style="red", markup=False)
+        return EXIT_USAGE
     if compiler.diagnostics:
         print(render_all(compiler.diagnostics, color), file=sys.stderr)
 
