@@ -37,7 +37,7 @@ import re
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
@@ -1047,10 +1047,6 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         if k not in keys:
             raise SweepError(f"{path}: unknown key [sweep] '{k}'{suggest(k, sorted(keys))}")
     return data
-
-
-def iter_rows(path: Path | str) -> Iterator[dict[str, str]]:
-    yield from read_csv(path)
 
 
 __all__ = [
