@@ -4,9 +4,13 @@ over two axes (one panel per value of a third), or a line over one axis.
 Cells: the median over the runs that finished ok (the axes not plotted vary inside a
 cell); ``x`` marks a cell where a run failed (diverged, saturated, timed out...),
 ``o`` one where a run bounced. When the axes are the servo rate and the force gain
-``kf``, the gain rule's predicted stability boundary (``runtime.gains``: the loop
-diverges near ω_f T_eff ≈ ``FORCE_OMEGA_T`` / 0.8 and ω_f ≈ ``FORCE_OMEGA_MAX`` / 0.8)
-and its default gain are drawn over it.
+``kf``, the predicted stability boundary and the rule's default gain are drawn over
+it: the k_f above the rule's own where the sampled force loop of
+``runtime.gains.closed_force_loop`` (with the rule's k_v and k_i, which a sweep of
+``kf`` leaves as they are) reaches a spectral radius of 1, or, where the run-time
+has no such model, the gain rule's
+margins (the loop diverges near ω_f T_eff ≈ ``FORCE_OMEGA_T`` / 0.8 and ω_f ≈
+``FORCE_OMEGA_MAX`` / 0.8).
 """
 
 from __future__ import annotations
@@ -61,16 +65,53 @@ def predicted_kf_limit(servo_rate_hz: float, k_e_N_m: float, m_eff_kg: float,
     return omega**2 * m_eff_kg / k_e_N_m - 1.0
 
 
+def sampled_kf_limit(servo_rate_hz: float, k_e_N_m: float, m_eff_kg: float, m_z_kg: float,
+                     kv: float, ki: float, latency_periods: int = 0,
+                     kf_from: float = 0.0) -> float | None:
+    """The smallest k_f above ``kf_from`` (the rule's own, stable; up to 1000) where the
+    sampled force loop of ``runtime.gains.closed_force_loop`` (k_v, k_i held at the
+    given values, as a sweep of ``kf`` holds them) reaches a spectral radius of 1;
+    None without that model or if the loop is unstable at ``kf_from`` already."""
+    import numpy as np
+
+    from runtime import gains
+
+    loop = getattr(gains, "closed_force_loop", None)  # the forceloop issue's model
+    if loop is None:
+        return None
+    T = 1.0 / servo_rate_hz
+
+    def radius(kf: float) -> float:
+        A, _, _ = loop(T, k_e_N_m, m_eff_kg, kf, kv, ki, latency_periods, m_z_kg)
+        return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+    lo, hi = kf_from, 1000.0
+    if radius(lo) >= 1.0:
+        return None
+    if radius(hi) < 1.0:
+        return hi
+    for _ in range(40):  # the boundary to 1e-9 of the range
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
+    return hi
+
+
 def _contact(params: Mapping[str, Any], servo_rate_hz: float) -> tuple[float, float, float]:
     """(k_e, m_eff, the rule's default k_f) for a run's parameters at this servo rate."""
+    k_e, m_eff, _, g = _loop_parameters(params, servo_rate_hz)
+    return k_e, m_eff, float(g.kf)
+
+
+def _loop_parameters(params: Mapping[str, Any], servo_rate_hz: float
+                     ) -> tuple[float, float, float, Any]:
+    """(k_e, m_eff, m_z, the rule's gains) for a run's parameters at this servo rate."""
     from cosmos_lang.session import Session
     from cosmos_lang.sweep import options_for
-    from runtime.simulation import Simulation
 
     _, options, _ = options_for({**params, "servo_rate": servo_rate_hz})
-    sim: Simulation = Session(options).simulation
-    m_eff, _ = sim.effective_mass()
-    return float(sim.plant.k_effective_N_m), m_eff, float(sim.resolve_gains().kf)
+    sim = Session(options).simulation
+    m_eff, m_z = sim.effective_mass()
+    return float(sim.plant.k_effective_N_m), m_eff, m_z, sim.resolve_gains()
 
 
 def plot_metric(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, metric: str,
@@ -152,13 +193,20 @@ def _boundary(ax: Any, xs: Sequence[Any], ys: Sequence[Any], facet: Mapping[str,
 
     yv = np.asarray(ys, dtype=float)
     lim, rule = [], []
+    sampled = True
     for rate in xs:
-        k_e, m_eff, kf_default = _contact({**fixed, **facet}, float(rate))
+        k_e, m_eff, m_z, g = _loop_parameters({**fixed, **facet}, float(rate))
         lat = int(fixed.get("latency", 0))
-        lim.append(predicted_kf_limit(float(rate), k_e, m_eff, lat))
-        rule.append(kf_default)
+        limit = sampled_kf_limit(float(rate), k_e, m_eff, m_z, g.kv_force, g.ki_force, lat,
+                                 kf_from=float(g.kf))
+        if limit is None:
+            sampled = False
+            limit = predicted_kf_limit(float(rate), k_e, m_eff, lat)
+        lim.append(limit)
+        rule.append(float(g.kf))
     idx = np.arange(len(yv), dtype=float)
     to_y = lambda v: np.interp(v, yv, idx, left=-0.5, right=len(yv) - 0.5)  # noqa: E731
     ax.plot(range(len(xs)), [to_y(v) for v in lim], "w--", lw=2,
-            label="predicted divergence (gain rule)")
+            label="predicted divergence (" + (
+                "sampled loop, spectral radius 1" if sampled else "gain rule: ω_f T") + ")")
     ax.plot(range(len(xs)), [to_y(v) for v in rule], "w:", lw=1.5, label="the rule's k_f")

@@ -215,3 +215,24 @@ def test_a_fixed_let_is_checked_too(script: Path) -> None:
         sw.make_spec(str(script), {"kf": "1,2"}, fixed={"press": "-3"})
     spec = sw.make_spec(str(script), {"kf": "1,2"}, fixed={"press": "-3oz"})
     assert dict(spec.fixed) == {"press": "-3oz"}
+
+
+def test_predicted_boundaries(monkeypatch: pytest.MonkeyPatch) -> None:
+    import numpy as np
+
+    from cosmos_lang import sweep_plot
+    from runtime import gains
+
+    # the ω_f T rule: ω_f = sqrt((1 + k_f) k_e / m) reaching FORCE_OMEGA_T / (T · 0.8)
+    kf = sweep_plot.predicted_kf_limit(200.0, 5e4, 7.0)
+    omega = np.sqrt((1 + kf) * 5e4 / 7.0)
+    assert omega / 200.0 == pytest.approx(gains.FORCE_OMEGA_T / sweep_plot.MARGIN)
+    # the sampled loop's spectral radius reaching 1 (a stand-in model: radius k_f / 10)
+    monkeypatch.setattr(gains, "closed_force_loop",
+                        lambda T, k_e, m, kf, kv, ki, lat, mz: (np.array([[kf / 10]]), 0, 0),
+                        raising=False)
+    assert sweep_plot.sampled_kf_limit(500.0, 5e4, 7.0, 7.0, 1.0, 1.0, kf_from=2.0) == (
+        pytest.approx(10.0))
+    assert sweep_plot.sampled_kf_limit(500.0, 5e4, 7.0, 7.0, 1.0, 1.0, kf_from=12.0) is None
+    monkeypatch.delattr(gains, "closed_force_loop")
+    assert sweep_plot.sampled_kf_limit(500.0, 5e4, 7.0, 7.0, 1.0, 1.0) is None
