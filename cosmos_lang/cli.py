@@ -16,7 +16,9 @@ import traceback
 from collections.abc import Sequence
 from types import ModuleType
 
+from runtime import robots
 from runtime.errors import CosmosError
+from runtime.robots import RobotDescription
 
 _LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl"}
 
@@ -40,7 +42,11 @@ def _compile(args: argparse.Namespace) -> int:
     from cosmos_lang.listing import render_text, to_json
 
     text = read_script(args.file)
-    c = Compiler(args.file)
+    try:
+        c = Compiler(args.file, robot=args.robot)
+    except robots.RobotError as e:  # --robot: what `cosmos run --robot` would refuse
+        print(f"cosmos {args.command}: {e}", file=sys.stderr)
+        return 1
     c.compile(text)
     if c.diagnostics:
         print(render_all(c.diagnostics, _color(sys.stderr)), file=sys.stderr)
@@ -57,6 +63,59 @@ def _compile(args: argparse.Namespace) -> int:
     return 0
 
 
+def robot_record(r: RobotDescription) -> dict[str, object]:
+    """One arm as plain data (``cosmos robots --json``): angles in degrees, SI else."""
+    return {
+        "name": r.name, "title": r.title, "joints": r.n_joints,
+        "joint_names": list(r.joint_names),
+        "home_deg": [round(v, 4) for v in r.home_deg],
+        "lower_deg": [round(v, 4) for v in r.lower_deg],
+        "upper_deg": [round(v, 4) for v in r.upper_deg],
+        "velocity_limit_rad_s": list(r.velocity_limit_rad_s),
+        "torque_limit_Nm": list(r.torque_limit_Nm),
+        "effective_mass_home_kg": dict(r.effective_mass_home_kg),
+        "friction_at_tool_N": r.friction_at_tool_N,
+        "table_gap_m": r.table_gap_m,
+        "flange_frame": r.flange_frame,
+        "model_file": str(r.model_path),
+        "source": r.source,
+        "notes": list(r.notes),
+        "default": r.name == robots.DEFAULT_ROBOT,
+    }  # fmt: skip
+
+
+def _robots(args: argparse.Namespace) -> int:
+    """`cosmos robots [--json]`: the built-in arms, their joints, limits, home, source."""
+    arms = [robots.get(n) for n in robots.names()]
+    if args.json:
+        print(json.dumps([robot_record(r) for r in arms], indent=1))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title="arms (cosmos run --robot NAME)", title_justify="left", show_lines=True)
+    t.add_column("name", no_wrap=True)
+    t.add_column("joints", justify="right")
+    t.add_column("limits deg: lower .. upper (home)", no_wrap=True)
+    t.add_column("mass at tool kg", no_wrap=True)
+    t.add_column("source", ratio=1, min_width=20)
+    for r in arms:
+        limits = "\n".join(f"q{i + 1} {lo:7.1f} .. {hi:6.1f}  ({h:6.1f})" for i, (lo, hi, h)
+                           in enumerate(zip(r.lower_deg, r.upper_deg, r.home_deg,
+                                            strict=True)))  # fmt: skip
+        mass = "\n".join(f"{k} {v:.3g}" for k, v in r.effective_mass_home_kg.items())
+        name = r.name + (" (default)" if r.name == robots.DEFAULT_ROBOT else "")
+        t.add_row(f"{name}\n{r.title}", str(r.n_joints), limits, mass or "—", r.source)
+    con = Console(highlight=False, no_color="NO_COLOR" in os.environ)
+    if not con.is_terminal:
+        con.width = max(con.width, 120)
+    con.print(t)
+    for r in arms:
+        for note in r.notes:
+            con.print(f"{r.name}: {note}", style="dim", markup=False)
+    return 0
+
+
 _HELPS = {"run": "run a script on the simulated arm", "repl": "interactive session"}
 
 
@@ -70,6 +129,12 @@ def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.Argument
     pc.add_argument("--json", action="store_true", help="print the instructions as JSON")
     pk = sub.add_parser("check", help="check a script without running it")
     pk.add_argument("file")
+    from cosmos_lang.run import add_robot_argument
+
+    for sp in (pc, pk):
+        add_robot_argument(sp)
+    pr = sub.add_parser("robots", help="list the arms (--robot NAME)")
+    pr.add_argument("--json", action="store_true", help="print the arms as a JSON list")
     for name in _LAZY:
         sp = sub.add_parser(name, help=_HELPS[name])
         mod = (lazy or {}).get(name)
@@ -108,6 +173,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         if args.command in lazy:
             return int(lazy[args.command].main(args))
+        if args.command == "robots":
+            return _robots(args)
         return _compile(args)
     except SystemExit as e:  # argparse: usage errors are 2, --help is 0
         return int(e.code) if isinstance(e.code, int) else 2

@@ -21,7 +21,6 @@ import numpy as np
 from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symbols
 from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.check import (
-    JOINT_LIMITS,
     PHYSICS_RATE_HZ,
     SENSOR_RANGE_N,
     SENSOR_TORQUE_RANGE_NM,
@@ -218,11 +217,17 @@ class Compiler:
     nothing. ``diagnostics`` holds the warnings of the last successful call.
     """
 
-    def __init__(self, file: str = "<script>", *, sensor: Sensor | None = None) -> None:
+    def __init__(self, file: str = "<script>", *, sensor: Sensor | None = None,
+                 robot: str | None = None) -> None:  # fmt: skip
         self.file = file
         self.sensor_override = sensor
         """The sensor the run-time will use whatever the script says (``--sensor``):
         the range checks use it."""
+        self.robot_override = robot
+        """The arm the run-time will use whatever the script says (``--robot``, a name
+        or a descriptor's path): the joint checks and ``home`` use it."""
+        if robot is not None:
+            robots.get(robot)  # a bad one raises RobotError now, before anything compiles
         self.state = State()
         self.instructions: list[Instruction] = []
         self.diagnostics: tuple[Diagnostic, ...] = ()
@@ -245,6 +250,14 @@ class Compiler:
         if self.sensor_override is not None:
             return "--sensor wrist (the run's --sensor overrides the script)"
         return "'sensor wrist' before any motion"
+
+    @property
+    def robot(self) -> robots.RobotDescription:
+        """The arm the joint checks and ``home`` are against: ``--robot``, else the
+        script's ``robot`` statement, else the default."""
+        if self.robot_override is not None:
+            return robots.get(self.robot_override)
+        return robots.get(self._s.setup.robot)
 
     @property
     def _sensor(self) -> Sensor:
@@ -551,10 +564,12 @@ class Compiler:
             )  # fmt: skip
 
     def _check_joints(self, st: S.MoveJointsStmt, q_rad: tuple[float, ...]) -> None:
-        """Each angle of ``move joints`` inside the PUMA's joint range (MATLAB model)."""
+        """Each angle of ``move joints`` inside the arm's joint range (its description)."""
         unit = U.UNITS[st.unit]
+        arm = self.robot
+        limits = tuple(zip(arm.lower_deg, arm.upper_deg, strict=True))
         for k, (q, item, (lo, hi)) in enumerate(
-            zip(q_rad, st.angles.items, JOINT_LIMITS, strict=True), start=1
+            zip(q_rad, st.angles.items, limits, strict=False), start=1
         ):
             lo_rad, hi_rad = math.radians(lo), math.radians(hi)
             if not lo_rad - 1e-9 <= q <= hi_rad + 1e-9:
@@ -831,7 +846,8 @@ class Compiler:
                    Termination(on_reached=True), st.span)  # fmt: skip
 
     def _MoveJointsStmt(self, st: S.MoveJointsStmt, env: _Env, frame: _Frame) -> None:
-        q = self._vector(st.angles, 6, st.unit, st.unit_span, U.ANGLE, env, "the joint angles")
+        n = self.robot.n_joints
+        q = self._vector(st.angles, n, st.unit, st.unit_span, U.ANGLE, env, "the joint angles")
         self._check_joints(st, q)
         _, duration = self._pace(st.pace, env, joints=True)
         self._all_position()
@@ -843,7 +859,7 @@ class Compiler:
         _, duration = self._pace(st.pace, env, joints=True)
         self._all_position()
         self._s.contact.clear()
-        home = robots.get(self._s.setup.robot).home_rad
+        home = self.robot.home_rad
         self._emit(Kind.HOME, MoveJoints(home, duration), Termination(on_reached=True),
                    st.span)  # fmt: skip
 

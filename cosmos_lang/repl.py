@@ -108,6 +108,8 @@ class ArmState:
     force_unit: str = "N"
     length_unit: str = "m"
     sensor: str = "finger"
+    robot: str = "puma560"
+    """The arm's name (or descriptor path), as ``runtime.robots.get`` takes it."""
     status: str = "holding"
     """In words: holding, or held after a fault/interrupt (and why)."""
 
@@ -227,6 +229,7 @@ class Repl:
             ":load": self._load,
             ":reset": self._reset,
             ":units": self._units,
+            ":robot": self._robot,
             ":quit": self._quit,
         }
 
@@ -312,6 +315,10 @@ class Repl:
             "a block stays open until its }.",
             "dim",
         )
+        return True
+
+    def _robot(self, _arg: str) -> bool:
+        self.out.table("arm", robot_rows(self.backend.arm_state()))
         return True
 
     def _state(self, _arg: str) -> bool:
@@ -573,7 +580,24 @@ def state_rows(state: ArmState) -> list[tuple[str, str]]:
         ("torque", torque),
         ("mode (Ω)", omega_words(state)),
         ("sensor", state.sensor),
+        ("robot", state.robot),
     ]
+
+
+def robot_rows(state: ArmState) -> list[tuple[str, str]]:
+    """``:robot``: the arm the session drives, its joints, limits and home (degrees)."""
+    from runtime import robots
+
+    r = robots.get(state.robot)
+    rows = [("robot", f"{r.name} ({r.title}), {r.n_joints} joints"),
+            ("source", r.source)]  # fmt: skip
+    for i, (lo, hi, home, q) in enumerate(
+        zip(r.lower_deg, r.upper_deg, r.home_deg, state.q_rad, strict=False), start=1
+    ):
+        rows.append((f"q{i}", f"{math.degrees(q):+8.2f} deg   range {lo:g}..{hi:g}, "
+                              f"home {home:g}"))  # fmt: skip
+    rows.extend(("note", n) for n in r.notes)
+    return rows
 
 
 # --- Ctrl-C while a statement runs ---------------------------------------------
@@ -621,6 +645,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--sensor", choices=("finger", "wrist"), help="force sensor (default: the script's)"
     )
+    from cosmos_lang.run import add_robot_argument
+
+    add_robot_argument(parser)
     parser.add_argument("--servo-rate", type=float, metavar="HZ", help="servo rate in Hz")
     parser.add_argument("--dynamics-rate", type=float, metavar="HZ", help="dynamics rate in Hz")
     parser.add_argument("--friction", choices=("on", "off"), default="on", help="joint friction")

@@ -51,6 +51,7 @@ META_COMMANDS: dict[str, str] = {
     ":load": "FILE  run a script into the session",
     ":reset": "a fresh arm at home and a fresh compiler state",
     ":units": "the units and their SI sizes",
+    ":robot": "the arm: its name, joints (now, range, home) and model source",
     ":quit": "leave (Ctrl-D does too)",
 }
 """Meta-commands (typed at the start of a line) with their one-line help."""

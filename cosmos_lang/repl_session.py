@@ -61,6 +61,7 @@ class SessionBackend:
                 servo_rate_hz=getattr(args, "servo_rate", None),
                 dynamics_rate_hz=getattr(args, "dynamics_rate", None),
                 sensor=Sensor(sensor) if sensor else None,
+                robot=getattr(args, "robot", None),
                 friction=getattr(args, "friction", "on") != "off",
                 seed=int(getattr(args, "seed", 0) or 0),
                 latency_periods=int(getattr(args, "latency", 0) or 0),
@@ -204,7 +205,7 @@ class SessionBackend:
             modes=modes, force_desired_N=fd, S_f=S_f, S_tau=S_tau,
             force_unit=unit_f if unit_f in UNITS else "N",
             length_unit=unit_l if unit_l in UNITS else "m",
-            sensor=sensor, status=self._status,
+            sensor=sensor, status=self._status, robot=self.session.robot.name,
         )
 
     def _instruction_in_force(self) -> Instruction | None:
@@ -270,7 +271,8 @@ class SessionBackend:
         save_force_plot(
             path, trace["t"], trace["fz"], trace["fz_d"], trace["phase"],
             unit=self.session.force_unit, boundaries=boundaries,
-            title="COSMOS session: contact force", position_mm=trace["z"] * 1e3,
+            title=f"COSMOS session: contact force, {self.session.robot.title}",
+            position_mm=trace["z"] * 1e3,
         )  # fmt: skip
 
     def write_trace(self, path: Path) -> None:
@@ -291,6 +293,8 @@ class SessionBackend:
         if rates:
             setup.append("rates " + " ".join(rates))
         flags = []
+        if o.robot is not None:
+            flags.append(f"--robot {o.robot}")
         if not o.friction:
             flags.append("--friction off")
         if o.seed:
@@ -305,7 +309,8 @@ class SessionBackend:
         from cosmos_lang.compiler import Compiler
 
         self.session.reset()
-        self.session.compiler = Compiler(file=self.file, sensor=self.options.sensor)
+        self.session.compiler = Compiler(file=self.file, sensor=self.options.sensor,
+                                         robot=self.options.robot)
         self.session.force_unit = ("N", 1.0)
         self.session.length_unit = ("m", 1.0)
         self._last = None

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from runtime.errors import CosmosError
 from runtime.instructions import Instruction, Kind, Sensor
+from runtime.robots import RobotError
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -64,6 +65,13 @@ def _nonnegative_int(text: str) -> int:
     return v
 
 
+def add_robot_argument(p: Any) -> None:
+    """``--robot NAME|PATH`` (check, compile, run, repl: one spelling, one help)."""
+    p.add_argument("--robot", metavar="NAME|PATH", default=None,
+                   help="the arm: a built-in name (`cosmos robots` lists them) or a TOML "
+                        "descriptor; overrides the script's `robot` (default puma560)")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The options of `cosmos run` (docs/run.md)."""
     p.add_argument("file", help="the task script (.cos)")
@@ -87,6 +95,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="dynamics (slow level) rate, Hz (default: the script's, else 100)")
     sim.add_argument("--sensor", choices=[s.value for s in Sensor],
                      help="force sensor (default: the script's, else finger)")
+    add_robot_argument(sim)
     sim.add_argument("--friction", choices=["on", "off"], default="on",
                      help="joint friction in the plant (default on)")
     sim.add_argument("--seed", type=_nonnegative_int, default=0,
@@ -114,6 +123,7 @@ def _options(args: argparse.Namespace) -> Any:
         servo_rate_hz=args.servo_rate,
         dynamics_rate_hz=args.dynamics_rate,
         sensor=Sensor(args.sensor) if args.sensor else None,
+        robot=args.robot,
         friction=args.friction == "on",
         seed=args.seed,
         latency_periods=args.latency,
@@ -325,7 +335,8 @@ def _write_outputs(args: argparse.Namespace, session: Session, result: ExecResul
             ok = False
     if args.plot:
         try:
-            write_plot(args.plot, session, result, title=f"{Path(args.file).name}: contact force")
+            write_plot(args.plot, session, result,
+                       title=f"{Path(args.file).name}: contact force, {session.robot.title}")
         except CosmosError as e:
             err.print(str(e), style="red", markup=False)
             ok = False
@@ -359,11 +370,15 @@ def main(args: argparse.Namespace) -> int:
     color = err.is_terminal and "NO_COLOR" not in os.environ
     try:
         text = read_script(args.file)
-        compiler = Compiler(args.file, sensor=Sensor(args.sensor) if args.sensor else None)
+        compiler = Compiler(args.file, sensor=Sensor(args.sensor) if args.sensor else None,
+                            robot=args.robot)
         compiler.compile(text)
         program = compiler.program()
     except LanguageError as e:
         print(render_all(e.diagnostics, color), file=sys.stderr)
+        return EXIT_ERROR
+    except RobotError as e:  # --robot: an unknown name or a bad descriptor
+        err.print(f"cosmos run: {e}", style="red", markup=False)
         return EXIT_ERROR
     if compiler.diagnostics:
         print(render_all(compiler.diagnostics, color), file=sys.stderr)
@@ -375,8 +390,9 @@ def main(args: argparse.Namespace) -> int:
     try:
         session.simulation  # noqa: B018 - build it now: bad rates fail before anything runs
     except CosmosError as e:
-        usage = any(getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate",
-                                                          "k_sensor", "k_env"))
+        usage = not isinstance(e, RobotError) and any(
+            getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate", "k_sensor",
+                                                   "k_env"))
         err.print(f"cosmos run: {e}", style="red", markup=False)
         return EXIT_USAGE if usage else EXIT_ERROR
     return _run(args, session, program, out, err)
@@ -452,8 +468,9 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
 def _setup_words(session: Session) -> str:
     cfg = session.simulation.config
     pc = cfg.plant
-    return (f"sensor {pc.sensor.value}, servo {cfg.servo_rate_hz:g} Hz, dynamics "
-            f"{cfg.dynamics_rate_hz:g} Hz, friction {'on' if pc.friction else 'off'}"
+    return (f"robot {session.robot.name}, sensor {pc.sensor.value}, servo "
+            f"{cfg.servo_rate_hz:g} Hz, dynamics {cfg.dynamics_rate_hz:g} Hz, "
+            f"friction {'on' if pc.friction else 'off'}"
             + (f", latency {cfg.latency_periods}" if cfg.latency_periods else ""))
 
 

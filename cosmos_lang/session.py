@@ -33,10 +33,11 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from runtime import robots
 from runtime.errors import CosmosError, Fault
 from runtime.instructions import Instruction, Kind, Phase, Program, Sensor, Setup, Source
 
@@ -54,6 +55,9 @@ class SessionOptions:
     servo_rate_hz: float | None = None
     dynamics_rate_hz: float | None = None
     sensor: Sensor | None = None
+    robot: str | None = None
+    """A built-in arm's name or a TOML descriptor's path (``--robot``;
+    ``runtime.robots.get``); None = the script's ``robot``, else the default arm."""
     friction: bool = True
     seed: int = 0
     latency_periods: int = 0
@@ -140,6 +144,8 @@ class EffectiveSetup:
     sensor: Sensor
     servo_rate_hz: float | None
     dynamics_rate_hz: float | None
+    robot: str = robots.DEFAULT_ROBOT
+    """The arm's name or descriptor path, as ``runtime.robots.get`` takes it."""
 
 
 class _SessionDriver:
@@ -182,7 +188,9 @@ class Session:
 
         self.options = options or SessionOptions()
         self.file = file
-        self.compiler = Compiler(file=file, sensor=self.options.sensor)
+        if self.options.robot is not None:
+            robots.get(self.options.robot)  # a bad --robot is a RobotError now, not mid-run
+        self.compiler = Compiler(file=file, sensor=self.options.sensor, robot=self.options.robot)
         self.force_unit: tuple[str, float] = ("N", 1.0)
         self.length_unit: tuple[str, float] = ("m", 1.0)
         self.history: list[ExecResult] = []
@@ -202,7 +210,14 @@ class Session:
             dynamics_rate_hz=(
                 o.dynamics_rate_hz if o.dynamics_rate_hz is not None else s.dynamics_rate_hz
             ),
+            robot=o.robot if o.robot is not None else s.robot,
         )
+
+    @property
+    def robot(self) -> robots.RobotDescription:
+        """The arm the session drives (the option, else the script's, else the default)."""
+        es = self._setup or self.effective_setup()
+        return robots.get(es.robot)
 
     def sim_config(self, setup: EffectiveSetup | None = None) -> Any:
         """The ``runtime.simulation.SimConfig`` for a setup (default: the current one)."""
@@ -212,6 +227,11 @@ class Session:
         es = setup or self._setup or self.effective_setup()
         o = self.options
         plant_kw: dict[str, Any] = {"sensor": es.sensor, "friction": o.friction, "seed": o.seed}
+        if "robot" in {f.name for f in fields(PlantConfig)}:
+            plant_kw["robot"] = es.robot  # the plant builds any arm (issue 10, robots)
+        elif robots.get(es.robot).name != robots.DEFAULT_ROBOT:
+            raise robots.RobotError(f"robot {es.robot}: this plant simulates only "
+                                    f"{robots.DEFAULT_ROBOT} so far")
         if o.k_sensor_N_m is not None:
             plant_kw["k_sensor_N_m"] = o.k_sensor_N_m
         if o.k_env_N_m is not None:
@@ -423,7 +443,7 @@ def _compiler_setup(compiler: Any) -> Setup:
 
 
 def _setup_words(es: EffectiveSetup) -> str:
-    parts = [f"sensor {es.sensor.value}"]
+    parts = [f"robot {es.robot}", f"sensor {es.sensor.value}"]
     if es.servo_rate_hz is not None:
         parts.append(f"servo {es.servo_rate_hz:g} Hz")
     if es.dynamics_rate_hz is not None:

@@ -17,6 +17,7 @@ import numpy as np
 
 from runtime import metrics
 from runtime.instructions import AXES, Approach, Hold, Kind, Phase
+from runtime.robots import DEFAULT_ROBOT
 
 if TYPE_CHECKING:
     from rich.console import RenderableType
@@ -73,7 +74,9 @@ class RunSummary:
     real_time_factor: float
     ticks: int
     plant: dict[str, Any] = field(default_factory=dict)
-    """Sensor, stiffnesses, rates, friction, seed, latency: how the run was set up."""
+    """Robot, sensor, stiffnesses, rates, friction, seed, latency: how the run was set up."""
+    robot: str = DEFAULT_ROBOT
+    """The arm's name (``runtime.robots``; a descriptor's path for a user's arm)."""
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -120,7 +123,11 @@ def plant_parameters(session: Session) -> dict[str, Any]:
     pc = getattr(cfg, "plant", None)
     plant = sim.plant
     spec = getattr(plant, "sensor", None)
+    arm = session.robot
     out: dict[str, Any] = {
+        "robot": arm.name,
+        "robot_title": arm.title,
+        "joints": arm.n_joints,
         "sensor": getattr(getattr(pc, "sensor", None), "value", None),
         "k_sensor_N_m": getattr(spec, "k_sensor_N_m", None),
         "k_env_N_m": getattr(pc, "k_env_N_m", None),
@@ -142,7 +149,7 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
     """The figures of one ``execute`` (its rows of the session trace)."""
     trace = session.trace
     rows = trace.array(result.trace_start)[: result.trace_end - result.trace_start]
-    col = {name: rows[:, j] for j, name in enumerate(_columns())}
+    col = {name: rows[:, j] for j, name in enumerate(trace.names)}
     t = col["t"]
     F = np.stack([col["fx"], col["fy"], col["fz"]], axis=1) if len(t) else np.zeros((0, 3))
     Fd = np.stack([col["fx_d"], col["fy_d"], col["fz_d"]], axis=1) if len(t) else np.zeros((0, 3))
@@ -251,13 +258,8 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         real_time_factor=result.real_time_factor,
         ticks=result.trace_end - result.trace_start,
         plant=plant_parameters(session),
+        robot=session.robot.name,
     )
-
-
-def _columns() -> tuple[str, ...]:
-    from runtime.trace import COLUMNS
-
-    return COLUMNS
 
 
 # --- rendering -------------------------------------------------------------------------
@@ -316,10 +318,17 @@ def render_table(s: RunSummary) -> RenderableType:
         f"{s.sim_s:.3f} s simulated in {s.wall_s:.2f} s wall "
         f"(real-time factor {s.real_time_factor:.1f}), {s.ticks} servo ticks\n"
     )
-    facts.append(_setup_line(s.plant), style="dim")
+    facts.append(_robot_words(s.plant) + _setup_line(s.plant), style="dim")
     parts: list[Any] = [table] if s.steps else [Text("no force steps", style="dim")]
     parts.append(facts)
     return Group(*parts)
+
+
+def _robot_words(p: dict[str, Any]) -> str:
+    """``robot puma560 (PUMA 560, 6 joints), `` for the table (not the golden text)."""
+    if p.get("robot") is None:
+        return ""
+    return f"robot {p['robot']} ({p.get('robot_title')}, {p.get('joints')} joints), "
 
 
 def _setup_line(p: dict[str, Any]) -> str:

@@ -12,7 +12,10 @@ Columns (SI, base frame; forces are those the tool exerts on the environment):
     phase                  0 free, 1 impact, 2 force
     line                   the script line that was running (0: none)
     saturated              1 if a torque hit its actuator limit on this tick
-    q1 … q6                joint angles, rad
+    q1 … qn                joint angles, rad (as many as the arm has joints)
+
+The CSV (``to_csv``) is one header of bare column names, then a row a tick; the arm
+it ran on is in ``Trace.robot`` and the run's ``--summary-json``.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import numpy as np
 
 from runtime.instructions import Phase
 
-COLUMNS: tuple[str, ...] = (
+BASE_COLUMNS: tuple[str, ...] = (
     "t",
     "x", "y", "z",
     "rx", "ry", "rz",
@@ -32,29 +35,44 @@ COLUMNS: tuple[str, ...] = (
     "fx", "fy", "fz", "tx", "ty", "tz",
     "fx_d", "fy_d", "fz_d", "tx_d", "ty_d", "tz_d",
     "phase", "line", "saturated",
-    "q1", "q2", "q3", "q4", "q5", "q6",
 )  # fmt: skip
+"""Every column but the joint angles."""
+
+
+def columns_for(n_joints: int) -> tuple[str, ...]:
+    """The columns of an arm with ``n_joints`` joints: ``BASE_COLUMNS`` then q1 … qn."""
+    return BASE_COLUMNS + tuple(f"q{i}" for i in range(1, n_joints + 1))
+
+
+COLUMNS: tuple[str, ...] = columns_for(6)
+"""The columns of a 6-joint arm (the default PUMA 560)."""
 INDEX: dict[str, int] = {name: i for i, name in enumerate(COLUMNS)}
 PHASE_CODE: dict[Phase, int] = {Phase.FREE: 0, Phase.IMPACT: 1, Phase.FORCE: 2}
 UNITS: dict[str, str] = {
     **{c: "s" for c in ("t",)},
     **{c: "m" for c in ("x", "y", "z")},
-    **{c: "rad" for c in ("rx", "ry", "rz", "q1", "q2", "q3", "q4", "q5", "q6")},
+    **{c: "rad" for c in ("rx", "ry", "rz")},
     **{c: "m/s" for c in ("vx", "vy", "vz")},
     **{c: "N" for c in ("fx", "fy", "fz", "fx_d", "fy_d", "fz_d")},
     **{c: "N*m" for c in ("tx", "ty", "tz", "tx_d", "ty_d", "tz_d")},
     **{c: "" for c in ("phase", "line", "saturated")},
 }
-
-_NCOL = len(COLUMNS)
+"""Units of ``BASE_COLUMNS``; every joint column ``q<i>`` is in rad."""
+_Q0 = len(BASE_COLUMNS)
 
 
 class Trace:
     """Rows appended by ``record`` (cheap: a handful of slice copies into a
     preallocated block that doubles when full). Columns by name: ``trace["fz"]``."""
 
-    def __init__(self, capacity: int = 16384) -> None:
-        self._data = np.zeros((max(capacity, 16), _NCOL))
+    def __init__(self, capacity: int = 16384, *, n_joints: int = 6,
+                 robot: str = "puma560") -> None:  # fmt: skip
+        self.robot = robot
+        """The arm's name (``runtime.robots``) the rows were recorded on."""
+        self.names: tuple[str, ...] = columns_for(n_joints)
+        """This trace's columns (``COLUMNS`` for a 6-joint arm)."""
+        self._index = {name: i for i, name in enumerate(self.names)}
+        self._data = np.zeros((max(capacity, 16), len(self.names)))
         self._n = 0
 
     def __len__(self) -> int:
@@ -64,7 +82,7 @@ class Trace:
         self._n = 0
 
     def _grow(self) -> None:
-        new = np.zeros((2 * self._data.shape[0], _NCOL))
+        new = np.zeros((2 * self._data.shape[0], len(self.names)))
         new[: self._n] = self._data[: self._n]
         self._data = new
 
@@ -94,19 +112,20 @@ class Trace:
         row[22] = phase_code
         row[23] = line
         row[24] = saturated
-        row[25:31] = q_rad
+        row[_Q0:] = q_rad
         self._n += 1
 
     def array(self, start: int = 0) -> np.ndarray:
-        """The rows recorded so far from ``start`` (a view, n × len(COLUMNS))."""
+        """The rows recorded so far from ``start`` (a view, rows × len(names))."""
         return self._data[start : self._n]
 
     def column(self, name: str, start: int = 0) -> np.ndarray:
         """One column by name (a view)."""
         try:
-            j = INDEX[name]
+            j = self._index[name]
         except KeyError:
-            raise KeyError(f"no trace column {name!r}; columns: {', '.join(COLUMNS)}") from None
+            raise KeyError(f"no trace column {name!r}; columns: {', '.join(self.names)}"
+                           ) from None
         return self._data[start : self._n, j]
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -116,9 +135,10 @@ class Trace:
         return {n: self.column(n, start) for n in names}
 
     def to_csv(self, path: str | Path, start: int = 0) -> None:
-        """Write the trace as CSV: a header of bare column names (``t, x, y, z, …``; the
-        units are SI, base frame, listed in ``UNITS`` and docs/run.md), one row a tick."""
-        header = list(COLUMNS)
+        """Write the trace as CSV: a header of bare column names (``t, x, y, z, …,
+        q1 … qn``; the units are SI, base frame, listed in ``UNITS`` and docs/run.md),
+        one row a tick."""
+        header = list(self.names)
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)

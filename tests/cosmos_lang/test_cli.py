@@ -132,3 +132,56 @@ def test_unreadable_scripts_are_user_errors_in_words(
     assert cli.main(["check", str(binary)]) == 1
     assert "not a text file" in capsys.readouterr().err
     assert cli.main(["check", str(bom)]) == 0  # a UTF-8 byte-order mark is fine
+
+
+def test_robots_lists_every_arm_as_a_table_and_as_json(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from runtime import robots
+
+    assert cli.main(["robots"]) == 0
+    out = capsys.readouterr().out
+    for name in robots.names():
+        assert name in out and robots.get(name).title in out
+    assert cli.main(["robots", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["name"] for d in data] == list(robots.names())
+    for d in data:
+        r = robots.get(d["name"])
+        assert d["joints"] == r.n_joints == len(d["home_deg"]) == len(d["lower_deg"])
+        assert d["upper_deg"] == pytest.approx(r.upper_deg, abs=1e-4)
+        assert d["home_deg"] == pytest.approx(r.home_deg, abs=1e-4)
+        assert d["source"] == r.source and isinstance(d["notes"], list)
+    assert [d["default"] for d in data].count(True) == 1
+
+
+@pytest.mark.parametrize("command", ["check", "compile"])
+def test_robot_option_is_checked_like_run_does(
+    command: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from runtime import robots
+
+    for name in robots.names():
+        assert cli.main([command, "--robot", name, FIG5]) == 0
+    capsys.readouterr()
+    assert cli.main([command, "--robot", "puma56", FIG5]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"cosmos {command}: unknown robot 'puma56'")
+    assert "did you mean 'puma560'" in err and "Traceback" not in err
+    assert cli.main([command, "--robot", "/no/such/arm.toml", FIG5]) == 1
+    assert "arm.toml" in capsys.readouterr().err
+
+
+def test_robot_option_checks_move_joints_against_that_arm(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from runtime import robots
+
+    for name in robots.names():
+        arm = robots.get(name)
+        f = tmp_path / f"{name}.cos"
+        too_far = [*arm.home_deg]
+        too_far[0] = arm.upper_deg[0] + 5.0
+        f.write_text("move joints (" + ", ".join(f"{v:g}" for v in too_far) + ") deg\n")
+        assert cli.main(["check", "--robot", name, str(f)]) == 1
+        assert "joint 1 at" in capsys.readouterr().err

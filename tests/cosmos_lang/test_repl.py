@@ -244,8 +244,10 @@ def test_meta_commands(tmp_path: Path) -> None:
     rc, out = _piped(
         fake,
         f":help\n:listing\nwait 1s\n:listing\n:state\n:plot {plot}\n:trace {trace}\n"
-        f":units\n:load {load}\n:reset\n:nonsense\n:quit\nwait 9s\n",
+        f":units\n:robot\n:load {load}\n:reset\n:nonsense\n:quit\nwait 9s\n",
     )
+    assert re.search(r"robot\s+puma560 \(PUMA 560\), 6 joints", out)
+    assert re.search(r"q3\s+\+0\.00 deg\s+range -225\.\.45, home -180", out)
     for name in META_COMMANDS:
         assert name in out, name
     assert "no statement has been compiled yet" in out and "LISTING" in out

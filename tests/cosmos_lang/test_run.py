@@ -246,3 +246,33 @@ def test_impact_peak_of_an_unguarded_touch_ignores_the_payload_inertia() -> None
     assert result.fault is not None
     s = summarize(session, result)
     assert s.impact_peak_N > 100.0
+
+
+def test_robot_option_names_the_arm_everywhere(tmp_path: Path, short: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    from runtime import robots
+
+    js, trace = tmp_path / "s.json", tmp_path / "t.csv"
+    for name in robots.names():
+        arm = robots.get(name)
+        code = cosmos(["run", str(short), "--robot", name, "-q", "--summary-json", str(js),
+                       "--trace", str(trace)])
+        out = capsys.readouterr().out
+        assert code == 0
+        assert f"robot {name}" in out and arm.title in out  # the header and the summary
+        data = json.loads(js.read_text())
+        assert data["robot"] == name and data["plant"]["robot"] == name
+        assert data["plant"]["joints"] == arm.n_joints
+        header = trace.read_text().splitlines()[0].split(",")
+        assert [h for h in header if h.startswith("q")] == [
+            f"q{i}" for i in range(1, arm.n_joints + 1)]
+
+
+def test_bad_robot_is_a_user_error_before_anything_runs(
+    short: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for bad in ("pumma", "/no/such/arm.toml"):
+        assert cosmos(["run", str(short), "--robot", bad]) == 1
+        cap = capsys.readouterr()
+        assert "cosmos run:" in cap.err and bad in cap.err and "Traceback" not in cap.err
+        assert "instructions" not in cap.out  # refused before the run's header

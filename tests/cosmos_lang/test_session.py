@@ -159,3 +159,15 @@ def test_sensor_option_sets_the_range_the_checks_use() -> None:
     finger = Session(SessionOptions(sensor=Sensor.FINGER))
     with pytest.raises(LanguageError, match="--sensor wrist"):
         finger.compiler.compile("sensor wrist\n" + press)
+
+
+def test_robot_option_overrides_the_script_and_is_checked_at_once() -> None:
+    from runtime import robots
+
+    with pytest.raises(robots.RobotError, match="unknown robot 'nope'"):
+        Session(SessionOptions(robot="nope"))
+    s = Session(SessionOptions(robot=robots.DEFAULT_ROBOT))
+    assert s.effective_setup().robot == robots.DEFAULT_ROBOT
+    assert s.robot is robots.get(robots.DEFAULT_ROBOT)
+    assert s.compiler.robot_override == robots.DEFAULT_ROBOT
+    assert s.simulation.trace.robot == robots.DEFAULT_ROBOT

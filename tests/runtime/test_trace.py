@@ -74,3 +74,16 @@ def test_clear_starts_over() -> None:
     assert len(tr) == 0
     fill(tr, 3)
     np.testing.assert_array_equal(tr["x"], [0.0, 1.0, 2.0])
+
+
+def test_joint_columns_follow_the_arm(tmp_path: Path) -> None:
+    tr = Trace(n_joints=7, robot="panda")
+    assert tr.names[-7:] == tuple(f"q{i}" for i in range(1, 8)) and "q8" not in tr.names
+    assert tr.names[: len(COLUMNS) - 6] == COLUMNS[:-6]
+    z6 = np.zeros(6)
+    tr.record(0.1, np.ones(3), (0.0, 0.0, 0.0), np.zeros(3), z6, z6, 0, 1, False,
+              np.arange(7.0))
+    assert list(tr["q7"]) == [6.0] and tr.robot == "panda"
+    path = tmp_path / "t.csv"
+    tr.to_csv(path)
+    assert list(Trace.read_csv(path)["q7"]) == [6.0]
