@@ -1,8 +1,11 @@
-"""End-to-end: every script in examples/ runs on the simulated arm with the outcome it should have.
+"""End-to-end: every script in examples/ runs on every built-in arm with the outcome it should
+have.
 
-Each example runs once (module-scoped fixture) at its own rates through the same
-Session ``cosmos run`` uses. A script that must fail says so in a comment,
-``# expect: fault KIND``; the test reads it.
+Each (example, arm) pair runs once (module-scoped fixture) at the script's own rates through
+the same Session ``cosmos run --robot NAME`` uses. A script that must fail says so in a
+comment, ``# expect: fault KIND``; one that cannot run on an arm says why, ``# not on
+NAME: the reason`` (the pair is then skipped with that reason). The checks specific to
+one example (the paper's Figure 5 figures, the slide, the square) run on the default arm.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import pytest
 from cosmos_lang.compiler import Compiler
 from cosmos_lang.session import ExecResult, Session, SessionOptions
 from cosmos_lang.summary import RunSummary, summarize
+from runtime import robots
 from runtime.instructions import Kind, Phase, Program
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,11 +28,20 @@ EXAMPLES = sorted((ROOT / "examples").glob("*.cos"))
 OZ_N = 0.27801385
 INCH_M = 0.0254
 EXPECT = re.compile(r"^\s*#\s*expect:\s*fault\s+(\w+)", re.MULTILINE)
+NOT_ON = re.compile(r"^\s*#\s*not on\s+([\w.-]+)\s*:\s*(.+)$", re.MULTILINE)
+ARMS = robots.names()
+PAIRS = [(p, arm) for arm in ARMS for p in EXAMPLES]
+
+
+def not_on(text: str) -> dict[str, str]:
+    """The arms a script says it cannot run on (``# not on NAME: why``), with the reason."""
+    return {m.group(1): m.group(2).strip() for m in NOT_ON.finditer(text)}
 
 
 @dataclass
 class Run:
     path: Path
+    robot: str
     program: Program
     session: Session
     result: ExecResult
@@ -42,39 +55,59 @@ class Run:
         return {c: tr[c][sel] for c in ("t", "x", "y", "z", "fx", "fy", "fz", "phase")}
 
 
-_RUNS: dict[str, Run] = {}
+_RUNS: dict[tuple[str, str], Run] = {}
 
 
-def run_example(path: Path) -> Run:
-    if path.name not in _RUNS:
+def run_example(path: Path, robot: str = robots.DEFAULT_ROBOT) -> Run:
+    """Compile and run one example on one arm (once per session: cached)."""
+    key = (path.name, robot)
+    if key not in _RUNS:
         text = path.read_text(encoding="utf-8")
-        compiler = Compiler(str(path))
+        why = not_on(text).get(robot)
+        if why is not None:
+            pytest.skip(f"{path.name} on {robot}: {why}")
+        compiler = Compiler(str(path), robot=robot)
         compiler.compile(text)
         program = compiler.program()
-        session = Session(SessionOptions(max_time_s=30.0), file=str(path))
+        session = Session(SessionOptions(max_time_s=30.0, robot=robot), file=str(path))
         result = session.execute(program, handle_sigint=False)
         m = EXPECT.search(text)
-        _RUNS[path.name] = Run(path, program, session, result, summarize(session, result),
-                               m.group(1) if m else None)
-    return _RUNS[path.name]
+        _RUNS[key] = Run(path, robot, program, session, result, summarize(session, result),
+                         m.group(1) if m else None)
+    return _RUNS[key]
 
 
-@pytest.fixture(scope="module", params=EXAMPLES, ids=[p.name for p in EXAMPLES])
+@pytest.fixture(scope="module", params=PAIRS, ids=[f"{p.name}-{a}" for p, a in PAIRS])
 def run(request: pytest.FixtureRequest) -> Run:
-    return run_example(request.param)
+    path, robot = request.param
+    return run_example(path, robot)
 
 
-def by_name(name: str) -> Run:
+def by_name(name: str, robot: str = robots.DEFAULT_ROBOT) -> Run:
     path = ROOT / "examples" / name
     if not path.exists():
         pytest.skip(f"{name} is not in examples/")
-    return run_example(path)
+    return run_example(path, robot)
 
 
 def test_there_are_examples() -> None:
     names = {p.name for p in EXAMPLES}
     assert {"figure5.cos", "figure6.cos"} <= names
     assert len(names) >= 8
+
+
+def test_not_on_names_a_real_arm_and_says_why() -> None:
+    for p in EXAMPLES:
+        for arm, why in not_on(p.read_text(encoding="utf-8")).items():
+            assert arm in ARMS, f"{p.name}: '# not on {arm}' names no built-in arm"
+            assert len(why.split()) >= 3, f"{p.name}: say why it cannot run on {arm}"
+    assert not_on("# not on ur5: the table is out of reach\n") == {
+        "ur5": "the table is out of reach"}
+
+
+def test_runs_on_the_arm_it_was_given(run: Run) -> None:
+    assert run.session.robot.name == run.robot
+    assert run.session.simulation.trace.robot == run.robot
 
 
 def test_ends_as_expected(run: Run) -> None:
@@ -120,8 +153,9 @@ def test_position_axes_stay_put_while_pressing(run: Run) -> None:
             assert st.drift_m < 0.5e-3, (st.line, st.drift_m)
 
 
-def test_figure5_meets_the_paper() -> None:
-    r = by_name("figure5.cos")
+@pytest.mark.parametrize("robot", ARMS)
+def test_figure5_meets_the_paper(robot: str) -> None:
+    r = by_name("figure5.cos", robot)
     steps = [s for s in r.summary.steps if s.kind == "force"]
     assert [round(s.setpoint_N / OZ_N) for s in steps] == [-20, -40, -20]
     for s in steps[1:]:  # the two real steps (-20 → -40 → -20): the paper's 18 ms, 2.4 oz
