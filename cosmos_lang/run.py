@@ -410,7 +410,8 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
         from runtime.video import VideoError, VideoRecorder
 
         try:
-            recorder = VideoRecorder(args.video, sim.plant)
+            recorder = VideoRecorder(args.video, sim.plant, robot=session.robot.title,
+                                     force_unit=program.force_unit)
         except VideoError as e:
             err.print(f"cosmos run: {e}", style="red", markup=False)
             return EXIT_ERROR
@@ -418,7 +419,7 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
         from runtime.video import VideoError, Viewer
 
         try:
-            viewer = Viewer(sim.plant.model, sim.plant.data)
+            viewer = Viewer(sim.plant, robot=session.robot.title, force_unit=program.force_unit)
         except VideoError as e:
             err.print(f"cosmos run: cannot show the viewer: {e}", style="yellow", markup=False)
 
@@ -427,10 +428,10 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
     def on_tick(s: Any) -> None:
         display.tick(s)
         if recorder is not None:
-            recorder.capture(float(s.t_s))
+            recorder.capture(float(s.t_s), s.F_s)
         if viewer is not None and float(s.t_s) >= next_view[0]:
             next_view[0] = float(s.t_s) + VIEWER_EVERY_S
-            viewer.sync()
+            viewer.sync(float(s.t_s), s.F_s)
 
     if not args.quiet:
         out.print(f"[bold]{args.file}[/bold]: {len(program.instructions)} instructions, "

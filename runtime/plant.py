@@ -413,14 +413,16 @@ class Plant:
     # -- video -------------------------------------------------------------------------
 
     def camera(self) -> mujoco.MjvCamera:
-        """A free camera looking at the tool tip and the table from the front-left."""
+        """A free camera framed on the tool and the surface, from the front-left and a
+        little above, near enough that the tool fills the picture's middle and the arm's
+        last links show (the video's and the viewer's opening view)."""
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         tip = self.data.site_xpos[self._tip_site]
-        cam.lookat[:] = [tip[0], tip[1], self.table_height_m + 0.1]
-        cam.distance = 1.4
-        cam.azimuth = 120.0
-        cam.elevation = -15.0
+        cam.lookat[:] = [tip[0], tip[1], self.table_height_m + 0.12]
+        cam.distance = 1.0
+        cam.azimuth = 135.0
+        cam.elevation = -22.0
         return cam
 
     def renderer(self, width: int = 640, height: int = 480) -> mujoco.Renderer:

@@ -1,8 +1,13 @@
 """Seeing the simulated arm: offscreen rendering to an mp4, and the MuJoCo viewer.
 
 Both work on the plant's own ``mujoco.MjModel`` / ``MjData`` (the video through
-``Plant.renderer`` / ``Plant.render``, the viewer on ``Plant.model`` / ``Plant.data``),
-so what is drawn is exactly what is simulated.
+``Plant.renderer``, the viewer on ``Plant.model`` / ``Plant.data``), so what is drawn
+is exactly what is simulated: the arm's own link shapes (its model file's geoms), the
+sensor and tool, the table. On top of the scene both draw the contact force the tool
+exerts on the table as an arrow ending at the tool tip (``force_arrow``), and write
+the time, the sensed force and the arm's name on the picture (``caption``). Both open
+on the plant's camera (``Plant.camera``: framed on the tool and the surface); the
+viewer hides MuJoCo's side panels.
 
 MuJoCo picks its OpenGL backend when it is first imported (``MUJOCO_GL``), so
 ``choose_gl_backend()`` must run before anything imports ``mujoco`` — i.e.
@@ -25,6 +30,102 @@ from runtime.errors import CosmosError
 DEFAULT_FPS = 30
 DEFAULT_SIZE = (640, 480)
 """Width, height in pixels (within the model's offscreen buffer, 1280 × 720)."""
+ARROW_M_PER_N = 0.015
+"""Length of the force arrow per newton (20 oz = 5.6 N draws 8.3 cm)."""
+ARROW_MAX_M = 0.30
+"""The arrow's longest (an impact peak is clipped to it)."""
+ARROW_MIN_N = 0.2
+"""Below this no arrow is drawn (out of contact)."""
+ARROW_RGBA = (1.0, 0.15, 0.1, 0.9)
+ARROW_WIDTH_M = 0.006
+ARROW_DRAWN_FRACTION = 0.5
+"""How much of an arrow geom's length (size[2]) MuJoCo's renderer draws (measured on
+MuJoCo 4.0 frames: an arrow from a to b ends half-way)."""
+
+
+ARROW_ASIDE_M = 0.035
+"""The arrow is drawn this far beside the tool (towards the camera's right): along the
+tool axis it would hide inside the tool."""
+
+
+def camera_right(azimuth_deg: float) -> np.ndarray:
+    """The horizontal unit vector to the right of a MuJoCo free camera at ``azimuth_deg``."""
+    a = np.radians(azimuth_deg)
+    return np.array([np.sin(a), -np.cos(a), 0.0])
+
+
+def force_arrow(scene: Any, tip_m: np.ndarray, force_N: np.ndarray,
+                aside_m: np.ndarray | None = None) -> bool:
+    """Add an arrow for ``force_N`` (the force the tool exerts, (3,) or (6,), base frame, N)
+    to a ``mujoco.MjvScene``: it ends at ``tip_m + aside_m`` (beside the contact point) and
+    points along the force, ``ARROW_M_PER_N`` long per newton. False when the force is too
+    small to draw or the scene is full."""
+    import mujoco
+
+    f = np.asarray(force_N, dtype=float)[:3]
+    mag = float(np.linalg.norm(f))
+    if mag < ARROW_MIN_N or scene.ngeom >= scene.maxgeom:
+        return False
+    length = min(mag * ARROW_M_PER_N, ARROW_MAX_M)
+    to = np.asarray(tip_m, dtype=float) + (0.0 if aside_m is None else aside_m)
+    u = f / mag
+    start = to - u * length
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3),
+                        np.eye(3).flatten(), np.array(ARROW_RGBA, dtype=np.float32))
+    # The renderer draws an arrow geom over ARROW_DRAWN_FRACTION of its length from its
+    # start: aim it past the tip so the head lands on it.
+    end = start + u * (length / ARROW_DRAWN_FRACTION)
+    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_WIDTH_M, start, end)
+    scene.ngeom += 1
+    return True
+
+
+def caption(t_s: float, force_N: np.ndarray | None, robot: str,
+            force_unit: tuple[str, float] = ("N", 1.0)) -> tuple[str, str]:
+    """The two lines written on a frame: the time and arm; the sensed force (base frame,
+    in the script's unit and in N)."""
+    top = f"t = {t_s:6.3f} s   {robot}".rstrip()
+    if force_N is None:
+        return top, ""
+    f = np.asarray(force_N, dtype=float)[:3]
+    name, size = force_unit
+    parts = "  ".join(f"F{a} {v / size:+7.2f}" for a, v in zip("xyz", f, strict=True))
+    unit = f" {name}" + (f"  (|F| {float(np.linalg.norm(f)):.2f} N)" if name != "N" else "")
+    return top, f"sensed {parts}{unit}"
+
+
+def write_text(frame: np.ndarray, lines: tuple[str, ...]) -> np.ndarray:
+    """``frame`` (height, width, 3, uint8) with ``lines`` written top-left on a dark band."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    size = max(12, frame.shape[0] // 30)
+    try:
+        font: Any = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1: a fixed bitmap font
+        font = ImageFont.load_default()
+    lines = tuple(ln for ln in lines if ln)
+    band = int(size * 1.35 * len(lines) + size * 0.6)
+    draw.rectangle((0, 0, frame.shape[1], band), fill=(20, 20, 24))
+    for i, ln in enumerate(lines):
+        draw.text((int(size * 0.5), int(size * 0.3 + i * size * 1.35)), ln,
+                  fill=(235, 235, 235), font=font)
+    return np.asarray(img)
+
+
+def render_frame(plant: Any, renderer: Any, camera: Any, t_s: float,
+                 sensed_N: np.ndarray | None = None, robot: str = "",
+                 force_unit: tuple[str, float] = ("N", 1.0)) -> np.ndarray:
+    """One annotated RGB frame (height, width, 3) of the plant's current state: the scene,
+    the contact-force arrow at the tool tip, the caption."""
+    renderer.update_scene(plant.data, camera=camera)
+    tip, _ = plant.tool_pose()
+    force_arrow(renderer.scene, tip, plant.contact_force(),
+                ARROW_ASIDE_M * camera_right(camera.azimuth))
+    pixels = renderer.render()
+    return write_text(pixels, caption(t_s, sensed_N, robot, force_unit))
 
 
 class VideoError(CosmosError):
@@ -58,9 +159,10 @@ def choose_gl_backend() -> str:
 class VideoRecorder:
     """Records frames of a plant to an mp4 at ``fps`` frames per *simulated* second.
 
-    ``plant`` is a ``runtime.plant.Plant`` (its ``renderer``, ``camera`` and
-    ``render``). Call ``capture(t_s)`` every servo tick (cheap when no frame is
-    due), then ``close()``. Usable as a context manager.
+    ``plant`` is a ``runtime.plant.Plant`` (its ``renderer``, ``camera``,
+    ``tool_pose`` and ``contact_force``). Call ``capture(t_s, sensed_N)`` every servo
+    tick (cheap when no frame is due), then ``close()``. Usable as a context manager.
+    ``robot`` (the arm's name) and ``force_unit`` (the script's) go into the caption.
     """
 
     def __init__(
@@ -70,6 +172,8 @@ class VideoRecorder:
         *,
         fps: int = DEFAULT_FPS,
         size: tuple[int, int] = DEFAULT_SIZE,
+        robot: str = "",
+        force_unit: tuple[str, float] = ("N", 1.0),
     ) -> None:
         choose_gl_backend()
         import imageio.v2 as imageio
@@ -78,6 +182,8 @@ class VideoRecorder:
         self.fps = int(fps)
         self.frames = 0
         self._plant = plant
+        self._robot = robot
+        self._force_unit = force_unit
         width, height = size
         try:
             self._renderer = plant.renderer(width, height)
@@ -96,12 +202,14 @@ class VideoRecorder:
             self._renderer.close()
             raise VideoError(f"cannot write {self.path}: {exc}") from exc
 
-    def capture(self, t_s: float) -> None:
-        """Render a frame if one is due at simulated time ``t_s``."""
+    def capture(self, t_s: float, sensed_N: np.ndarray | None = None) -> None:
+        """Render a frame if one is due at simulated time ``t_s``; ``sensed_N`` (the sensed
+        force, base frame, (3,) or (6,)) is written on it."""
         if t_s < self._next_t_s:
             return
         self._next_t_s = (np.floor(t_s * self.fps + 1e-9) + 1.0) / self.fps
-        self._writer.append_data(self._plant.render(self._renderer, self._camera))
+        self._writer.append_data(render_frame(self._plant, self._renderer, self._camera, t_s,
+                                              sensed_N, self._robot, self._force_unit))
         self.frames += 1
 
     def close(self) -> None:
@@ -136,26 +244,50 @@ def display_available() -> str | None:
 
 
 class Viewer:
-    """The MuJoCo passive viewer on a plant; ``sync()`` redraws (call it every few ms)."""
+    """The MuJoCo passive viewer on a plant; ``sync(t_s, sensed_N)`` redraws (call it every
+    few ms). It opens without MuJoCo's side panels (Tab / Shift-Tab bring them back), on
+    the plant's camera (framed on the tool and the surface), and draws the contact-force
+    arrow and the caption like the video."""
 
-    def __init__(self, model: Any, data: Any) -> None:
+    def __init__(self, plant: Any, *, robot: str = "",
+                 force_unit: tuple[str, float] = ("N", 1.0)) -> None:  # fmt: skip
         reason = display_available()
         if reason is not None:
             raise VideoError(reason)
         import mujoco.viewer
 
+        self._plant = plant
+        self._robot = robot
+        self._force_unit = force_unit
         try:
-            self._handle = mujoco.viewer.launch_passive(model, data)
+            self._handle = mujoco.viewer.launch_passive(
+                plant.model, plant.data, show_left_ui=False, show_right_ui=False)
         except Exception as exc:
             raise VideoError(f"cannot open the MuJoCo viewer: {exc}") from exc
+        cam = plant.camera()
+        with self._handle.lock():
+            v = self._handle.cam
+            v.type = cam.type
+            v.lookat[:] = cam.lookat
+            v.distance, v.azimuth, v.elevation = cam.distance, cam.azimuth, cam.elevation
 
     @property
     def running(self) -> bool:
         return bool(self._handle.is_running())
 
-    def sync(self) -> None:
-        if self._handle.is_running():
-            self._handle.sync()
+    def sync(self, t_s: float | None = None, sensed_N: np.ndarray | None = None) -> None:
+        h = self._handle
+        if not h.is_running():
+            return
+        with h.lock():
+            h.user_scn.ngeom = 0
+            tip, _ = self._plant.tool_pose()
+            force_arrow(h.user_scn, tip, self._plant.contact_force(),
+                        ARROW_ASIDE_M * camera_right(h.cam.azimuth))
+            if t_s is not None:
+                top, bottom = caption(t_s, sensed_N, self._robot, self._force_unit)
+                h.set_texts((None, None, f"{top}\n{bottom}".strip(), None))
+        h.sync()
 
     def close(self) -> None:
         self._handle.close()
