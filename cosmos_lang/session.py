@@ -33,7 +33,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
@@ -227,11 +227,7 @@ class Session:
         es = setup or self._setup or self.effective_setup()
         o = self.options
         plant_kw: dict[str, Any] = {"sensor": es.sensor, "friction": o.friction, "seed": o.seed}
-        if "robot" in {f.name for f in fields(PlantConfig)}:
-            plant_kw["robot"] = es.robot  # the plant builds any arm (issue 10, robots)
-        elif robots.get(es.robot).name != robots.DEFAULT_ROBOT:
-            raise robots.RobotError(f"robot {es.robot}: this plant simulates only "
-                                    f"{robots.DEFAULT_ROBOT} so far")
+        plant_kw["robot"] = es.robot
         if o.k_sensor_N_m is not None:
             plant_kw["k_sensor_N_m"] = o.k_sensor_N_m
         if o.k_env_N_m is not None:

@@ -40,7 +40,6 @@ from runtime.rates import (
     PAPER_SERVO_RATE_HZ,
     default_dynamics_rate,
 )
-from runtime.robots import DEFAULT_ROBOT
 from runtime.servo import Servo, ServoSettings, Setpoint
 from runtime.trace import PHASE_CODE, Trace
 
@@ -285,9 +284,7 @@ class Simulation:
             cfg.servo,
             servo_period_s=self.servo_period_s,
         )
-        # the arm's name heads the trace (PlantConfig.robot: the n-joint plant, issue 10)
-        self.trace = Trace(n_joints=self.model.nv,
-                           robot=str(getattr(cfg.plant, "robot", DEFAULT_ROBOT)))
+        self.trace = Trace(n_joints=self.model.nv, robot=cfg.plant.robot)
         self.setpoint = Setpoint()
         self.F_s = np.zeros(6)
         """The sensed force of the latest tick (base frame, N and N·m)."""

@@ -4,8 +4,12 @@ have.
 Each (example, arm) pair runs once (module-scoped fixture) at the script's own rates through
 the same Session ``cosmos run --robot NAME`` uses. A script that must fail says so in a
 comment, ``# expect: fault KIND``; one that cannot run on an arm says why, ``# not on
-NAME: the reason`` (the pair is then skipped with that reason). The checks specific to
-one example (the paper's Figure 5 figures, the slide, the square) run on the default arm.
+NAME: the reason`` (the pair is then skipped with that reason). A known shortfall of one
+check on one arm is written ``# xfail on NAME (CHECK): the reason`` with CHECK one of
+``end``, ``bounce``, ``settle``, ``drift``: that check is then a strict xfail for the pair
+(it fails the suite once fixed, so the line gets removed). The checks specific to one
+example (the paper's Figure 5 figures, the slide, the square) run on the default arm;
+Figure 5's run on every arm.
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ OZ_N = 0.27801385
 INCH_M = 0.0254
 EXPECT = re.compile(r"^\s*#\s*expect:\s*fault\s+(\w+)", re.MULTILINE)
 NOT_ON = re.compile(r"^\s*#\s*not on\s+([\w.-]+)\s*:\s*(.+)$", re.MULTILINE)
+XFAIL_ON = re.compile(r"^\s*#\s*xfail on\s+([\w.-]+)\s*\((\w+)\)\s*:\s*(.+)$", re.MULTILINE)
+CHECKS = ("end", "bounce", "settle", "drift")
 ARMS = robots.names()
 PAIRS = [(p, arm) for arm in ARMS for p in EXAMPLES]
 
@@ -36,6 +42,18 @@ PAIRS = [(p, arm) for arm in ARMS for p in EXAMPLES]
 def not_on(text: str) -> dict[str, str]:
     """The arms a script says it cannot run on (``# not on NAME: why``), with the reason."""
     return {m.group(1): m.group(2).strip() for m in NOT_ON.finditer(text)}
+
+
+def xfail_on(text: str) -> dict[tuple[str, str], str]:
+    """(arm, check) → why, from ``# xfail on NAME (CHECK): why`` lines."""
+    return {(m.group(1), m.group(2)): m.group(3).strip() for m in XFAIL_ON.finditer(text)}
+
+
+def known_shortfall(request: pytest.FixtureRequest, run: Run, check: str) -> None:
+    """A strict xfail when the example documents this check failing on this arm."""
+    why = xfail_on(run.path.read_text(encoding="utf-8")).get((run.robot, check))
+    if why is not None:
+        request.applymarker(pytest.mark.xfail(reason=f"{run.robot}: {why}", strict=True))
 
 
 @dataclass
@@ -101,8 +119,13 @@ def test_not_on_names_a_real_arm_and_says_why() -> None:
         for arm, why in not_on(p.read_text(encoding="utf-8")).items():
             assert arm in ARMS, f"{p.name}: '# not on {arm}' names no built-in arm"
             assert len(why.split()) >= 3, f"{p.name}: say why it cannot run on {arm}"
+        for (arm, check), why in xfail_on(p.read_text(encoding="utf-8")).items():
+            assert arm in ARMS and check in CHECKS, f"{p.name}: xfail on {arm} ({check})"
+            assert len(why.split()) >= 3, f"{p.name}: say why {check} fails on {arm}"
     assert not_on("# not on ur5: the table is out of reach\n") == {
         "ur5": "the table is out of reach"}
+    assert xfail_on("# xfail on panda (bounce): one bounce at impact\n") == {
+        ("panda", "bounce"): "one bounce at impact"}
 
 
 def test_runs_on_the_arm_it_was_given(run: Run) -> None:
@@ -110,7 +133,8 @@ def test_runs_on_the_arm_it_was_given(run: Run) -> None:
     assert run.session.simulation.trace.robot == run.robot
 
 
-def test_ends_as_expected(run: Run) -> None:
+def test_ends_as_expected(request: pytest.FixtureRequest, run: Run) -> None:
+    known_shortfall(request, run, "end")
     if run.expect_fault is None:
         assert run.result.fault is None, str(run.result.fault)
         # every instruction ran to its end
@@ -126,7 +150,8 @@ def test_ends_as_expected(run: Run) -> None:
         assert float(np.abs(qd).max()) < 0.05
 
 
-def test_contact_made_and_no_bounce(run: Run) -> None:
+def test_contact_made_and_no_bounce(request: pytest.FixtureRequest, run: Run) -> None:
+    known_shortfall(request, run, "bounce")
     has_contact = any(i.kind is Kind.APPROACH for i in run.program.instructions)
     if run.expect_fault == "no_contact":
         assert not run.summary.contact
@@ -138,7 +163,8 @@ def test_contact_made_and_no_bounce(run: Run) -> None:
         assert approach.ended == "contact"
 
 
-def test_force_settles_near_each_setpoint(run: Run) -> None:
+def test_force_settles_near_each_setpoint(request: pytest.FixtureRequest, run: Run) -> None:
+    known_shortfall(request, run, "settle")
     for st in run.summary.steps:
         # 'settled' (a force without a duration) ends within the decoder's 10 % band
         frac = 0.1 if st.ended == "settled" else 0.05
@@ -147,7 +173,9 @@ def test_force_settles_near_each_setpoint(run: Run) -> None:
         assert st.steady_state_error_N < tol
 
 
-def test_position_axes_stay_put_while_pressing(run: Run) -> None:
+def test_position_axes_stay_put_while_pressing(request: pytest.FixtureRequest,
+                                               run: Run) -> None:
+    known_shortfall(request, run, "drift")
     for st in run.summary.steps:
         if st.drift_m is not None:  # a hold: the position-controlled axes must not move
             assert st.drift_m < 0.5e-3, (st.line, st.drift_m)
