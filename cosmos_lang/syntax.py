@@ -10,6 +10,12 @@ from dataclasses import dataclass
 
 from cosmos_lang.errors import Span
 
+STATEMENT_WORDS: tuple[str, ...] = (
+    "sensor", "rates", "gains", "frame", "limit", "speed", "move", "home", "contact",
+    "force", "torque", "free", "wait", "let", "repeat", "proc",
+)  # fmt: skip
+"""The words a statement can start with (for 'did you mean'; no procedure takes one)."""
+
 # --- expressions --------------------------------------------------------------
 
 
@@ -97,6 +103,7 @@ class CondCompare:
     op: str
     value: Expr
     span: Span
+    axis_span: Span | None = None
 
 
 Cond = CondContact | CondSettled | CondCompare
@@ -123,6 +130,7 @@ class Rotation:
     axis: str
     angle: Expr
     span: Span
+    axis_span: Span | None = None
 
 
 # --- statements -----------------------------------------------------------------
