@@ -100,10 +100,10 @@ class Result:
 
 def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
     """``cosmos check`` in-process: (passes, diagnostics)."""
+    import inspect
+
     from cosmos_lang.compiler import Compiler
     from cosmos_lang.errors import LanguageError
-
-    import inspect
 
     # the arm the script was generated for, when the compiler knows arms (--robot)
     knows_arms = "robot" in inspect.signature(Compiler).parameters

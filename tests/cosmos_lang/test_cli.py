@@ -170,6 +170,8 @@ def test_robot_option_is_checked_like_run_does(
     assert "did you mean 'puma560'" in err and "Traceback" not in err
     assert cli.main([command, "--robot", "/no/such/arm.toml", FIG5]) == 1
     assert "arm.toml" in capsys.readouterr().err
+    xarm = str(ROOT / "examples" / "robots" / "xarm7.toml")  # a user's own arm
+    assert cli.main([command, "--robot", xarm, FIG5]) == 0
 
 
 def test_robot_option_checks_move_joints_against_that_arm(
