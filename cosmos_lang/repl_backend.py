@@ -55,7 +55,8 @@ class ArmState:
     """Tool point, base frame."""
     rpy_rad: Vec3
     """Tool orientation: roll, pitch, yaw about base x, y, z (R = Rz Ry Rx)."""
-    q_rad: Vec6
+    q_rad: tuple[float, ...]
+    """Joint angles, one per joint of the arm (rad)."""
     force_N: Vec6
     """Sensed force and torque, base frame, exerted by the tool on the environment."""
     modes: tuple[AxisMode, ...] = (AxisMode.POSITION,) * 6

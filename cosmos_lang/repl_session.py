@@ -176,13 +176,14 @@ class SessionBackend:
         if len(trace) > 0:
             # The last tick's record: pose estimate and the sensor's reading
             # (reading the sensor again would draw sensor noise and change the run).
+            joints = tuple(c for c in trace.names if c[0] == "q")  # q1 … qn: the arm's
             row = {c: float(trace[c][-1]) for c in (
                 "t", "x", "y", "z", "rx", "ry", "rz", "fx", "fy", "fz", "tx", "ty", "tz",
-                "q1", "q2", "q3", "q4", "q5", "q6")}  # fmt: skip
+                *joints)}  # fmt: skip
             t_s = float(sim.t_s)  # the clock (the row's t is its tick's start)
             pos = (row["x"], row["y"], row["z"])
             rpy = (row["rx"], row["ry"], row["rz"])
-            q = tuple(row[f"q{i}"] for i in range(1, 7))
+            q = tuple(row[c] for c in joints)
             force = tuple(row[c] for c in ("fx", "fy", "fz", "tx", "ty", "tz"))
         else:
             x, R = sim.plant.tool_pose()

@@ -553,3 +553,22 @@ def test_pty_session_press_state_and_ctrl_c(tmp_path: Path) -> None:
 
 def _plain(text: str) -> str:
     return re.sub(r"\x1b\[[0-9;?]*[A-Za-z]|\r", "", text)
+
+
+def test_state_and_robot_show_every_joint_of_a_seven_joint_arm() -> None:
+    from cosmos_lang.repl_session import SessionBackend
+    from cosmos_lang.session import SessionOptions
+
+    backend = SessionBackend(SessionOptions(robot="panda"))
+    r = backend.execute("move joints (0, 0, 0, -90, 0, 90, 30) deg in 1s", file="<t>",
+                        first_line=1, report=lambda _line: None)
+    assert r.ok, r.message
+    state = backend.arm_state()
+    assert state.robot == "panda" and len(state.q_rad) == 7
+    rows = dict(state_rows(state))
+    assert "q7 +" in rows["joints (deg)"] and rows["robot"] == "panda"
+    from cosmos_lang.repl import robot_rows
+
+    arm = dict(robot_rows(state))
+    assert arm["robot"] == "panda (Franka Emika Panda), 7 joints"
+    assert arm["q7"].startswith("  +30.0") and "home 45" in arm["q7"]
