@@ -264,12 +264,20 @@ class Viewer:
                 plant.model, plant.data, show_left_ui=False, show_right_ui=False)
         except Exception as exc:
             raise VideoError(f"cannot open the MuJoCo viewer: {exc}") from exc
-        cam = plant.camera()
+        self._framed = 0
         with self._handle.lock():
-            v = self._handle.cam
-            v.type = cam.type
-            v.lookat[:] = cam.lookat
-            v.distance, v.azimuth, v.elevation = cam.distance, cam.azimuth, cam.elevation
+            self._frame()
+
+    FRAME_SYNCS = 3
+    """The viewer's thread puts its own default camera in place once it has loaded the
+    model, after ``launch_passive`` returns: the plant's camera is set again on the first
+    few syncs, after which the user's mouse owns it."""
+
+    def _frame(self) -> None:
+        cam, v = self._plant.camera(), self._handle.cam
+        v.type = cam.type
+        v.lookat[:] = cam.lookat
+        v.distance, v.azimuth, v.elevation = cam.distance, cam.azimuth, cam.elevation
 
     @property
     def running(self) -> bool:
@@ -280,13 +288,16 @@ class Viewer:
         if not h.is_running():
             return
         with h.lock():
+            if self._framed < self.FRAME_SYNCS:
+                self._framed += 1
+                self._frame()
             h.user_scn.ngeom = 0
             tip, _ = self._plant.tool_pose()
             force_arrow(h.user_scn, tip, self._plant.contact_force(),
                         ARROW_ASIDE_M * camera_right(h.cam.azimuth))
-            if t_s is not None:
-                top, bottom = caption(t_s, sensed_N, self._robot, self._force_unit)
-                h.set_texts((None, None, f"{top}\n{bottom}".strip(), None))
+        if t_s is not None:  # set_texts locks the viewer itself: outside our lock
+            top, bottom = caption(t_s, sensed_N, self._robot, self._force_unit)
+            h.set_texts((None, None, f"{top}\n{bottom}".strip(), None))
         h.sync()
 
     def close(self) -> None:

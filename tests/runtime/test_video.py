@@ -79,15 +79,27 @@ class _FakeHandle:
     def lock(self) -> Any:
         import contextlib
 
-        return contextlib.nullcontext()
+        @contextlib.contextmanager
+        def held() -> Any:
+            self.locked = True
+            try:
+                yield
+            finally:
+                self.locked = False
+
+        return held()
+
+    locked = False
 
     def is_running(self) -> bool:
         return True
 
     def sync(self) -> None:
+        assert not self.locked, "sync locks the viewer itself (a deadlock under lock())"
         self.synced += 1
 
     def set_texts(self, texts: Any) -> None:
+        assert not self.locked, "set_texts locks the viewer itself (a deadlock under lock())"
         self.texts.append(texts)
 
     def close(self) -> None:
@@ -113,6 +125,8 @@ def test_viewer_opens_without_side_panels_framed_on_the_tool(
     cam = plant.camera()
     assert np.asarray(handle.cam.lookat) == pytest.approx(np.asarray(cam.lookat))
     assert (handle.cam.distance, handle.cam.azimuth) == (cam.distance, cam.azimuth)
+    handle.cam.distance = 5.0  # the viewer thread's own default camera, once loaded
     v.sync(0.25, np.array([0.0, 0.0, -2.0]))
+    assert handle.cam.distance == cam.distance  # framed again on the first syncs
     assert handle.synced == 1
     assert "PUMA 560" in handle.texts[-1][2] and "-2.00" in handle.texts[-1][2]
