@@ -85,8 +85,13 @@ def robot_record(r: RobotDescription) -> dict[str, object]:
 
 
 def _robots(args: argparse.Namespace) -> int:
-    """`cosmos robots [--json]`: the built-in arms, their joints, limits, home, source."""
-    arms = [robots.get(n) for n in robots.names()]
+    """`cosmos robots [NAME|PATH ...] [--json]`: the arms (default: the built-in ones),
+    their joints, limits, home, source. A bad name or descriptor: exit 1."""
+    try:
+        arms = [robots.get(n) for n in (args.arms or robots.names())]
+    except robots.RobotError as e:
+        print(f"cosmos robots: {e}", file=sys.stderr)
+        return 1
     if args.json:
         print(json.dumps([robot_record(r) for r in arms], indent=1))
         return 0
@@ -98,7 +103,7 @@ def _robots(args: argparse.Namespace) -> int:
     t.add_column("joints", justify="right")
     t.add_column("limits deg: lower .. upper (home)", no_wrap=True)
     t.add_column("mass at tool kg", no_wrap=True)
-    t.add_column("source", ratio=1, min_width=20)
+    t.add_column("source", ratio=1, min_width=20, overflow="fold")
     for r in arms:
         limits = "\n".join(f"q{i + 1} {lo:7.1f} .. {hi:6.1f}  ({h:6.1f})" for i, (lo, hi, h)
                            in enumerate(zip(r.lower_deg, r.upper_deg, r.home_deg,
@@ -134,6 +139,9 @@ def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.Argument
     for sp in (pc, pk):
         add_robot_argument(sp)
     pr = sub.add_parser("robots", help="list the arms (--robot NAME)")
+    pr.add_argument("arms", nargs="*", metavar="NAME|PATH",
+                    help="only these arms (a built-in name or a TOML descriptor; default all "
+                         "the built-in ones)")
     pr.add_argument("--json", action="store_true", help="print the arms as a JSON list")
     for name in _LAZY:
         sp = sub.add_parser(name, help=_HELPS[name])

@@ -153,6 +153,12 @@ def test_robots_lists_every_arm_as_a_table_and_as_json(
         assert d["home_deg"] == pytest.approx(r.home_deg, abs=1e-4)
         assert d["source"] == r.source and isinstance(d["notes"], list)
     assert [d["default"] for d in data].count(True) == 1
+    xarm = str(ROOT / "examples" / "robots" / "xarm7.toml")  # a user's own arm
+    assert cli.main(["robots", "--json", "ur5", xarm]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["joints"] for d in data] == [6, 7] and data[1]["name"] == robots.get(xarm).name
+    assert cli.main(["robots", "nope"]) == 1
+    assert capsys.readouterr().err.startswith("cosmos robots: unknown robot 'nope'")
 
 
 @pytest.mark.parametrize("command", ["check", "compile"])
