@@ -43,6 +43,8 @@ def _compile(args: argparse.Namespace) -> int:
 
     text = read_script(args.file)
     try:
+        if args.robot is not None:
+            robots.get(args.robot)
         c = Compiler(args.file, robot=args.robot)
     except robots.RobotError as e:  # --robot: what `cosmos run --robot` would refuse
         print(f"cosmos {args.command}: {e}", file=sys.stderr)

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from runtime.errors import CosmosError
 from runtime.instructions import Instruction, Kind, Sensor
+from runtime import robots
 from runtime.robots import RobotError
 
 if TYPE_CHECKING:
@@ -395,6 +396,8 @@ def main(args: argparse.Namespace) -> int:
 
     color = err.is_terminal and "NO_COLOR" not in os.environ
     try:
+        if args.robot is not None:
+            robots.get(args.robot)  # a bad --robot: refused before anything compiles
         text = read_script(args.file)
         compiler = Compiler(args.file, sensor=Sensor(args.sensor) if args.sensor else None,
                             robot=args.robot)
