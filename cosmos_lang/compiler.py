@@ -38,7 +38,6 @@ from cosmos_lang.errors import (
     error,
 )
 from cosmos_lang.parser import parse_partial
-from runtime import robots
 from runtime.instructions import Instruction, Program, Sensor, Setup
 
 
@@ -70,6 +69,7 @@ class State:
     gains = _part("check", "gains")
     limits = _part("check", "limits")
     speed_m_s = _part("check", "speed_m_s")
+    posture_rad = _part("check", "posture_rad")
     moved_at = _part("check", "moved_at")
     contact = _part("check", "contact")
     bindings = _part("check", "bindings")
@@ -97,10 +97,8 @@ class Compiler:
         """The sensor the run-time will use whatever the script says (``--sensor``):
         the range checks use it."""
         self.robot_override = robot
-        """The arm the run-time will use whatever the script says (``--robot``, a name or
-        a descriptor's path): ``move joints`` and ``home`` are checked against it."""
-        if robot is not None:
-            robots.get(robot)  # a bad one raises RobotError now, before anything compiles
+        """The arm the run-time will use whatever the script says (``--robot``): the
+        joint checks and ``home`` use it."""
         self.state = State()
         self.instructions: list[Instruction] = []
         self.diagnostics: tuple[Diagnostic, ...] = ()
@@ -108,11 +106,6 @@ class Compiler:
     @property
     def setup(self) -> Setup:
         return self.state.setup
-
-    @property
-    def robot(self) -> robots.RobotDescription:
-        """The arm the checks use: ``--robot``, else the script's, else the default."""
-        return robots.get(self.robot_override or self.setup.robot)
 
     def _checker(self) -> Checker:
         return Checker(self.file, sensor=self.sensor_override, robot=self.robot_override)

@@ -19,9 +19,9 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from runtime import robots
 from runtime.errors import CosmosError
 from runtime.instructions import Instruction, Kind, Sensor
-from runtime import robots
 from runtime.robots import RobotError
 
 if TYPE_CHECKING:
