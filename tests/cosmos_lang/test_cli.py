@@ -193,3 +193,17 @@ def test_robot_option_checks_move_joints_against_that_arm(
         f.write_text("move joints (" + ", ".join(f"{v:g}" for v in too_far) + ") deg\n")
         assert cli.main(["check", "--robot", name, str(f)]) == 1
         assert "joint 1 at" in capsys.readouterr().err
+
+
+def test_check_refuses_what_run_refuses_for_the_arm_of_robot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / "seven.cos"
+    f.write_text("robot panda\nmove joints (0, 0, 0, -90, 0, 90, 45) deg in 0.5s\n")
+    assert cli.main(["check", str(f)]) == 0  # the script's own arm: seven joints
+    capsys.readouterr()
+    for command in ("check", "run"):
+        assert cli.main([command, "--robot", "ur5", str(f), "-q"] if command == "run"
+                        else [command, "--robot", "ur5", str(f)]) == 1
+        err = capsys.readouterr().err
+        assert f"{f}:2:" in err and "6" in err and "Traceback" not in err, err

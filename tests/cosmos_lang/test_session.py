@@ -171,3 +171,15 @@ def test_robot_option_overrides_the_script_and_is_checked_at_once() -> None:
     assert s.robot is robots.get(robots.DEFAULT_ROBOT)
     assert s.compiler.robot_override == robots.DEFAULT_ROBOT
     assert s.simulation.trace.robot == robots.DEFAULT_ROBOT
+
+
+def test_the_script_names_the_arm_and_robot_option_overrides_it() -> None:
+    text = "robot panda\nmove joints (0, 0, 0, -90, 0, 90, 45) deg in 0.5s\n"
+    s = Session(SessionOptions())
+    r = s.execute(text, handle_sigint=False)
+    assert r.ok and s.robot.name == "panda" and len(s.simulation.plant.q) == 7
+    o = Session(SessionOptions(robot="ur5"))
+    assert o.execute("robot panda\nwait 0.01s\n", handle_sigint=False).ok
+    assert o.robot.name == "ur5" and o.simulation.trace.robot == "ur5"
+    with pytest.raises(LanguageError, match="6"):  # seven angles for the UR5's six joints
+        o.execute("move joints (0, 0, 0, -90, 0, 90, 45) deg", handle_sigint=False)
