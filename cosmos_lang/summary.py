@@ -156,6 +156,8 @@ def plant_parameters(session: Session) -> dict[str, Any]:
         "latency_periods": getattr(cfg, "latency_periods", None),
         "friction": getattr(pc, "friction", None),
         "noise_N": getattr(pc, "noise_N", None),
+        "deadband_fraction": getattr(pc, "deadband_fraction", None),
+        "torque_loop_gain": getattr(pc, "torque_loop_gain", None),
         "seed": getattr(pc, "seed", None),
     }
     return {k: (float(v) if isinstance(v, np.floating) else v) for k, v in out.items()}
@@ -362,17 +364,18 @@ def render_table(s: RunSummary) -> RenderableType:
         f"{s.sim_s:.3f} s simulated in {s.wall_s:.2f} s wall "
         f"(real-time factor {s.real_time_factor:.1f}), {s.ticks} servo ticks\n"
     )
-    facts.append(_robot_words(s.plant) + _setup_line(s.plant), style="dim")
+    if s.plant.get("robot") is not None:
+        facts.append(_robot_words(s.plant) + "\n", style="dim")
+    facts.append(_setup_line(s.plant), style="dim")
     parts: list[Any] = [table] if s.steps else [Text("no force steps", style="dim")]
     parts.append(facts)
     return Group(*parts)
 
 
 def _robot_words(p: dict[str, Any]) -> str:
-    """``robot puma560 (PUMA 560, 6 joints), `` for the table (not the golden text)."""
-    if p.get("robot") is None:
-        return ""
-    return f"robot {p['robot']} ({p.get('robot_title')}, {p.get('joints')} joints), "
+    """``robot puma560 (PUMA 560, 6 joints)``: the table's line above the set-up (not in
+    the golden text)."""
+    return f"robot {p['robot']} ({p.get('robot_title')}, {p.get('joints')} joints)"
 
 
 def saturation_words(s: RunSummary, most: int = 3) -> str:
