@@ -572,3 +572,12 @@ def test_state_and_robot_show_every_joint_of_a_seven_joint_arm() -> None:
     arm = dict(robot_rows(state))
     assert arm["robot"] == "panda (Franka Emika Panda), 7 joints"
     assert arm["q7"].startswith("  +30.0") and "home 45" in arm["q7"]
+
+
+def test_saved_session_replays_on_the_same_arm() -> None:
+    from cosmos_lang.repl_session import SessionBackend
+    from cosmos_lang.session import SessionOptions
+
+    header = SessionBackend(SessionOptions(robot="ur5")).script_header()
+    assert "# Replay: cosmos run FILE --robot ur5" in header
+    assert "--robot" not in SessionBackend(SessionOptions()).script_header()
