@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from runtime import video
+from runtime import robots, video
 from runtime.plant import Plant, PlantConfig
 
 
@@ -130,3 +130,20 @@ def test_viewer_opens_without_side_panels_framed_on_the_tool(
     assert handle.cam.distance == cam.distance  # framed again on the first syncs
     assert handle.synced == 1
     assert "PUMA 560" in handle.texts[-1][2] and "-2.00" in handle.texts[-1][2]
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_render_frame_draws_every_arm_with_its_caption(name: str) -> None:
+    p = Plant(PlantConfig(robot=name))
+    try:
+        r = p.renderer(160, 120)
+    except Exception as e:  # no OpenGL backend on this machine (MUJOCO_GL=egl/osmesa)
+        pytest.skip(f"no offscreen OpenGL: {e}")
+    try:
+        img = video.render_frame(p, r, p.camera(), 0.25, np.array([0.0, 0.0, -5.56]),
+                                 robots.get(name).title, ("oz", 0.27801385))
+    finally:
+        r.close()
+    assert img.shape == (120, 160, 3) and img.dtype == np.uint8
+    assert img[30:].std() > 5  # the scene under the caption is not blank
+    assert img[:8].max() > 200  # the caption's letters on its dark band
