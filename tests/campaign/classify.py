@@ -100,14 +100,10 @@ class Result:
 
 def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
     """``cosmos check`` in-process: (passes, diagnostics)."""
-    import inspect
-
     from cosmos_lang.compiler import Compiler
     from cosmos_lang.errors import LanguageError
 
-    # the arm the script was generated for, when the compiler knows arms (--robot)
-    knows_arms = "robot" in inspect.signature(Compiler).parameters
-    c = Compiler(file, robot=script.robot) if knows_arms and script.robot else Compiler(file)
+    c = Compiler(file, robot=script.robot or None)  # the arm the run uses (like --robot)
     try:
         c.compile(script.text)
     except LanguageError as e:
