@@ -21,7 +21,7 @@ from runtime.errors import CosmosError
 from runtime.robots import RobotDescription
 
 _LAZY = {"run": "cosmos_lang.run", "repl": "cosmos_lang.repl",
-         "identify": "cosmos_lang.identify"}
+         "identify": "cosmos_lang.identify", "sweep": "cosmos_lang.sweep_cli"}
 
 
 def _optional(name: str) -> ModuleType | None:
@@ -46,11 +46,22 @@ def _compile(args: argparse.Namespace) -> int:
     try:
         if args.robot is not None:
             robots.get(args.robot)
-        c = Compiler(args.file, robot=args.robot)
     except robots.RobotError as e:  # --robot: what `cosmos run --robot` would refuse
         print(f"cosmos {args.command}: {e}", file=sys.stderr)
         return 1
-    c.compile(text)
+    sets = getattr(args, "set", None) or ()
+    if sets:  # the same overrides `cosmos run --set` would apply, checked the same way
+        from cosmos_lang.params import ParamError, compile_with, parse_assignment
+
+        try:
+            c = compile_with(text, args.file, dict(parse_assignment(a) for a in sets),
+                             robot=args.robot)
+        except ParamError as e:
+            print(f"cosmos {args.command}: {e}", file=sys.stderr)
+            return 2
+    else:
+        c = Compiler(args.file, robot=args.robot)
+        c.compile(text)
     if c.diagnostics:
         print(render_all(c.diagnostics, _color(sys.stderr)), file=sys.stderr)
     if args.command == "check":
@@ -125,7 +136,8 @@ def _robots(args: argparse.Namespace) -> int:
 
 
 _HELPS = {"run": "run a script on the simulated arm", "repl": "interactive session",
-          "identify": "fit the contact model (k_e, m_eff, resonance) from an excitation"}
+          "identify": "fit the contact model (k_e, m_eff, resonance) from an excitation",
+          "sweep": "run a script over many parameters, in parallel"}
 
 
 def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.ArgumentParser:
@@ -138,6 +150,9 @@ def build_parser(lazy: dict[str, ModuleType] | None = None) -> argparse.Argument
     pc.add_argument("--json", action="store_true", help="print the instructions as JSON")
     pk = sub.add_parser("check", help="check a script without running it")
     pk.add_argument("file")
+    for q in (pc, pk):
+        q.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                       help="override a top-level 'let' (as `cosmos run --set`)")
     from cosmos_lang.run import add_robot_argument
 
     for sp in (pc, pk):
