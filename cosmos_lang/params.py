@@ -91,18 +91,20 @@ def _first_message(e: CosmosError) -> str:
     return str(e)
 
 
-def script_values(script: S.Script, file: str,
-                  sensor: Sensor | None = None) -> dict[str, U.Quantity]:
-    """The value of every binding at the end of the script, by compiling it."""
+def script_values(script: S.Script, file: str, sensor: Sensor | None = None,
+                  robot: str | None = None) -> dict[str, U.Quantity]:
+    """The value of every binding at the end of the script, by compiling it (for the arm
+    ``robot``, as ``--robot`` gives it)."""
     from cosmos_lang.compiler import Compiler
 
-    c = Compiler(file, sensor=sensor)
+    c = Compiler(file, sensor=sensor, robot=robot)
     c.compile_script(script)
     return dict(c.state.bindings)
 
 
 def apply_overrides(script: S.Script, overrides: Mapping[str, str], *,
-                    option: str = "--set", sensor: Sensor | None = None) -> S.Script:
+                    option: str = "--set", sensor: Sensor | None = None,
+                    robot: str | None = None) -> S.Script:
     """``script`` with the first top-level ``let`` of each name bound to the given value.
 
     Raises ``ParamError`` for an unknown name, a value that does not parse or uses
@@ -121,7 +123,7 @@ def apply_overrides(script: S.Script, overrides: Mapping[str, str], *,
                              f"'let {name}'{suggest(name, list(lets))}; its lets: {known}")
         expr, q = _value_of(name, value, script.file, option)
         if defaults is None:
-            defaults = script_values(script, script.file, sensor)
+            defaults = script_values(script, script.file, sensor, robot)
         own = defaults.get(name)
         st = lets[name]
         if own is not None and own.dim != q.dim:
@@ -159,7 +161,8 @@ def compile_with(text: str, file: str, overrides: Mapping[str, str] | None = Non
     if not overrides:
         c.compile(text)
         return c
-    script = apply_overrides(parse(text, file), overrides, option=option, sensor=sensor)
+    script = apply_overrides(parse(text, file), overrides, option=option, sensor=sensor,
+                             robot=robot)
     c.compile_script(script)
     return c
 

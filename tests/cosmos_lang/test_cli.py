@@ -207,3 +207,13 @@ def test_check_refuses_what_run_refuses_for_the_arm_of_robot(
                         else [command, "--robot", "ur5", str(f)]) == 1
         err = capsys.readouterr().err
         assert f"{f}:2:" in err and "6" in err and "Traceback" not in err, err
+
+
+def test_robot_and_set_together(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "lets.cos"
+    f.write_text("let a = 0\nmove joints (a, 0, 0, -90, 0, 90, 45) deg in 0.5s\n")
+    assert cli.main(["check", "--robot", "panda", "--set", "a=10", str(f)]) == 0
+    assert cli.main(["check", "--robot", "ur5", "--set", "a=10", str(f)]) == 1
+    assert f"{f}:2:" in capsys.readouterr().err
+    assert cli.main(["check", "--robot", "panda", "--set", "a=200", str(f)]) == 1
+    assert "joint 1 at 200 deg" in capsys.readouterr().err
