@@ -26,6 +26,7 @@ from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symb
 from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.errors import Diagnostic, Span, error, warning
 from runtime import robots
+from runtime.advisor import force_loop_advice
 from runtime.gains import FORCE_LAWS
 from runtime.instructions import (
     Gains,
@@ -38,6 +39,7 @@ from runtime.instructions import (
 )
 from runtime.rates import (
     DEFAULT_SERVO_RATE_HZ,
+    default_dynamics_rate,
     dynamics_rate_choices,
     dynamics_rate_problem,
     servo_rate_choices,
@@ -126,6 +128,8 @@ class CheckState:
     length_unit: str | None = None
     rates_span: Span | None = None
     """The ``rates`` statement (where the rate advice is given)."""
+    advised: bool = False
+    """The force loop's advice was given (once per script or session)."""
 
     def copy(self) -> CheckState:
         return replace(self, contact=dict(self.contact), bindings=dict(self.bindings),
@@ -217,8 +221,10 @@ class Checker:
         self._of = {"sensor": [], "robot": []}
         self._frame = _Frame()
         self._unresolved = set(script.unresolved)
+        self._force_at: tuple[Span, str] | None = None
         env = _Env(self._s.bindings)
         self._block(script.statements, env, _Frame())
+        self._advise()
         for setting, found in self._of.items():
             if not self._failed(setting):
                 self._diags += found
@@ -567,6 +573,40 @@ class Checker:
         v = self._need(c.value, dim, env)
         return C.Cond(c.quantity, AXIS_INDEX[c.axis], c.op, v)
 
+    # --- the force loop's advice ------------------------------------------------------
+
+    def _uses_force(self, span: Span) -> None:
+        """A statement that controls a force: the rates will be advised on (once)."""
+        if self._force_at is None:
+            self._force_at = (self._frame.site or span, self._s.gains.force_law or FORCE_LAWS[0])
+
+    def _advise(self) -> None:
+        """runtime.advisor's word on the force loop at the rates, sensor, arm and force
+        law the script runs with: a warning at the ``rates`` line when the loop cannot
+        serve force control (at the first force statement when the script runs at the
+        default rates). Only for a script that controls a force, once."""
+        s = self._s
+        if self._force_at is None or s.advised:
+            return
+        if self._failed("sensor") or self._failed("robot") or "rates" in self._unresolved:
+            return  # the advice would be about a setup the script did not mean
+        servo = s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ
+        dyn = s.setup.dynamics_rate_hz or default_dynamics_rate(servo)
+        if servo_rate_problem(servo) or dynamics_rate_problem(dyn, servo):
+            return  # already an error at the rates line
+        s.advised = True
+        where, law = self._force_at
+        advice = force_loop_advice(servo, dyn, self._sensor, self._arm, force_law=law)
+        if advice.problem is None:
+            return
+        message = advice.problem
+        if s.rates_span is not None:
+            where = s.rates_span
+        else:
+            message = f"at the default rates (servo {servo:g} Hz, dynamics {dyn:g} Hz): {message}"
+        self._diags.append(warning(
+            message, where, "docs/servo.md lists the advice for every rate and sensor"))
+
     # --- settings ----------------------------------------------------------------------
 
     def _setup_first(self, what: str, span: Span) -> None:
@@ -838,6 +878,7 @@ class Checker:
             if st.damping_time is not None:
                 t_damp = self._positive(st.damping_time, U.TIME, env, "the damping time")
         self._check_preload(PRELOAD_N, "the contact's preload", st.span)
+        self._uses_force(st.span)
         ctx = self._ctx(st.span, 2 if st.damping else 1)
         self._s.contact[i] = math.copysign(1.0, v)
         self._out.append(C.MakeContact(ctx, i, v, travel, t_damp, PRELOAD_N))
@@ -863,12 +904,14 @@ class Checker:
                     st.span, f"make contact first, e.g. 'contact {st.axis} with damping'",
                 ))  # fmt: skip
         end = self._ending(st.ending, env, directed=not rot and v != 0)
+        self._uses_force(st.span)
         self._out.append(C.SetForce(self._ctx(st.span), i, v, end))
 
     def _FreeStmt(self, st: S.FreeStmt, env: _Env, frame: _Frame) -> None:
         if len(set(st.axes)) != len(st.axes):
             raise _fail("an axis is named twice", st.span)
         end = self._ending(st.ending, env, directed=False)
+        self._uses_force(st.span)
         self._out.append(C.Free(self._ctx(st.span), tuple(AXIS_INDEX[a] for a in st.axes), end))
 
     def _WaitStmt(self, st: S.WaitStmt, env: _Env, frame: _Frame) -> None:

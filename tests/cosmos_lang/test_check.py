@@ -274,3 +274,56 @@ def test_a_failed_robot_statement_drops_the_joint_checks(head: str) -> None:
         Compiler("t.cos").compile(head + "\nmove joints (0, -45, 0, -135, 0, 90, 45) deg\n")
     assert len(info.value.diagnostics) == 1, info.value.diagnostics
     assert "robot" in info.value.diagnostics[0].span.text
+
+
+# --- the stability advisor at the rates line -----------------------------------------
+
+
+def _warnings(text: str, **kw: object) -> list:
+    c = Compiler("t.cos", **kw)  # type: ignore[arg-type]
+    c.compile(text)
+    return list(c.diagnostics)
+
+
+def test_a_rate_too_slow_for_force_control_is_a_warning_at_the_rates_line() -> None:
+    """Issue 9.2: the advisor's problem for the script's rates, sensor and arm."""
+    from runtime import robots
+    from runtime.advisor import force_loop_advice
+    from runtime.instructions import Sensor
+
+    (w,) = _warnings("sensor wrist\nrates servo 200Hz\ncontact z\nforce z -2N for 1s\n")
+    advice = force_loop_advice(200, 100, Sensor.WRIST, robots.get("puma560"))
+    assert advice.problem is not None and w.message == advice.problem
+    assert not w.is_error and (w.span.line, w.span.column) == (2, 1)
+    assert _warnings("sensor finger\nrates servo 200Hz\ncontact z\n") == []  # it serves
+    # the --sensor of the run decides
+    assert len(_warnings("rates servo 200Hz\ncontact z\n", sensor=Sensor.WRIST)) == 1
+
+
+def test_the_advice_needs_force_control_and_is_given_once() -> None:
+    assert _warnings("rates servo 100Hz\nmove x 1in\nhome\n") == []  # no force: no advice
+    c = Compiler("<repl>")
+    c.compile("rates servo 100Hz\n")
+    c.compile("contact z\n")
+    assert len(c.diagnostics) == 1 and c.diagnostics[0].span.line == 1  # at the rates line
+    c.compile("force z -2N for 1s\n")
+    assert c.diagnostics == ()  # said once
+
+
+def test_the_advice_at_the_default_rates_points_at_the_first_force_statement() -> None:
+    from runtime import robots
+    from runtime.advisor import force_loop_advice
+    from runtime.instructions import Sensor
+    from runtime.rates import DEFAULT_SERVO_RATE_HZ, default_dynamics_rate
+
+    servo = DEFAULT_SERVO_RATE_HZ
+    for name in robots.names():
+        for sensor in Sensor:
+            advice = force_loop_advice(servo, default_dynamics_rate(servo), sensor,
+                                       robots.get(name))  # fmt: skip
+            got = _warnings(f"robot {name}\nsensor {sensor.value}\nmove x 1mm\ncontact z\n")
+            if advice.problem is None:
+                assert got == [], (name, sensor)
+            else:
+                (w,) = got
+                assert w.span.line == 4 and w.message.startswith("at the default rates")
