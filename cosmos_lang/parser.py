@@ -57,9 +57,10 @@ def _kids(t: Tree) -> list[Any]:
 
 def _first_token(t: Tree) -> Token | None:
     for c in t.children:
-        if type(c) is Token:
+        tc = type(c)
+        if tc is Token:
             return c
-        if type(c) is Tree:
+        if tc is Tree:
             tok = _first_token(c)
             if tok is not None:
                 return tok
@@ -67,10 +68,15 @@ def _first_token(t: Tree) -> Token | None:
 
 
 def _last_token(t: Tree) -> Token | None:
-    for c in reversed(t.children):
-        if type(c) is Token:
+    children = t.children
+    i = len(children)
+    while i:
+        i -= 1
+        c = children[i]
+        tc = type(c)
+        if tc is Token:
             return c
-        if type(c) is Tree:
+        if tc is Tree:
             tok = _last_token(c)
             if tok is not None:
                 return tok
