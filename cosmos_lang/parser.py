@@ -56,7 +56,8 @@ def _kids(t: Tree) -> list[Any]:
 
 
 def _first_token(t: Tree) -> Token | None:
-    for c in t.children:
+    children: list[Any] = t.children
+    for c in children:
         tc = type(c)
         if tc is Token:
             return c
@@ -68,7 +69,7 @@ def _first_token(t: Tree) -> Token | None:
 
 
 def _last_token(t: Tree) -> Token | None:
-    children = t.children
+    children: list[Any] = t.children
     i = len(children)
     while i:
         i -= 1
