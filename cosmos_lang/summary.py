@@ -17,6 +17,7 @@ import numpy as np
 
 from runtime import metrics
 from runtime.instructions import AXES, Approach, Hold, Kind, Phase
+from runtime.robots import DEFAULT_ROBOT
 
 if TYPE_CHECKING:
     from rich.console import RenderableType
@@ -73,7 +74,9 @@ class RunSummary:
     real_time_factor: float
     ticks: int
     plant: dict[str, Any] = field(default_factory=dict)
-    """Sensor, stiffnesses, rates, friction, seed, latency: how the run was set up."""
+    """Robot, sensor, stiffnesses, rates, friction, seed, latency: how the run was set up."""
+    robot: str = DEFAULT_ROBOT
+    """The arm's name (``runtime.robots``; a descriptor's path for a user's arm)."""
     impact_peak_is_lower_bound: bool = False
     """The sensor saturated during the impact: the true peak was at least
     ``impact_peak_N`` (the reading was clipped at the sensor's range)."""
@@ -136,7 +139,11 @@ def plant_parameters(session: Session) -> dict[str, Any]:
     pc = getattr(cfg, "plant", None)
     plant = sim.plant
     spec = getattr(plant, "sensor", None)
+    arm = session.robot
     out: dict[str, Any] = {
+        "robot": arm.name,
+        "robot_title": arm.title,
+        "joints": arm.n_joints,
         "sensor": getattr(getattr(pc, "sensor", None), "value", None),
         "k_sensor_N_m": getattr(spec, "k_sensor_N_m", None),
         "k_env_N_m": getattr(pc, "k_env_N_m", None),
@@ -160,7 +167,7 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
     """The figures of one ``execute`` (its rows of the session trace)."""
     trace = session.trace
     rows = trace.array(result.trace_start)[: result.trace_end - result.trace_start]
-    col = {name: rows[:, j] for j, name in enumerate(_columns())}
+    col = {name: rows[:, j] for j, name in enumerate(trace.names)}
     t = col["t"]
     F = np.stack([col["fx"], col["fy"], col["fz"]], axis=1) if len(t) else np.zeros((0, 3))
     Fd = np.stack([col["fx_d"], col["fy_d"], col["fz_d"]], axis=1) if len(t) else np.zeros((0, 3))
@@ -290,13 +297,8 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         fault_cause_text=(f.cause.text.strip() if f is not None and f.cause_differs
                           and f.cause is not None else None),
         warnings=tuple(n for n in result.notes if "warning:" in n),
+        robot=session.robot.name,
     )
-
-
-def _columns() -> tuple[str, ...]:
-    from runtime.trace import COLUMNS
-
-    return COLUMNS
 
 
 # --- rendering -------------------------------------------------------------------------
@@ -362,10 +364,18 @@ def render_table(s: RunSummary) -> RenderableType:
         f"{s.sim_s:.3f} s simulated in {s.wall_s:.2f} s wall "
         f"(real-time factor {s.real_time_factor:.1f}), {s.ticks} servo ticks\n"
     )
+    if s.plant.get("robot") is not None:
+        facts.append(_robot_words(s.plant) + "\n", style="dim")
     facts.append(_setup_line(s.plant), style="dim")
     parts: list[Any] = [table] if s.steps else [Text("no force steps", style="dim")]
     parts.append(facts)
     return Group(*parts)
+
+
+def _robot_words(p: dict[str, Any]) -> str:
+    """``robot puma560 (PUMA 560, 6 joints)``: the table's line above the set-up (not in
+    the golden text)."""
+    return f"robot {p['robot']} ({p.get('robot_title')}, {p.get('joints')} joints)"
 
 
 def saturation_words(s: RunSummary, most: int = 3) -> str:

@@ -98,9 +98,10 @@ def test_inject_ends_in_a_located_fault_naming_the_joint(
     err = flat(err)
     assert code == 1
     assert "figure5.cos:5:1: fault: joint 2 does not follow its torque" in err
-    # (the spike's size over the reading depends on the force law's approach: any count)
-    assert re.search(r"warning: a force reading \d+\.\d\d N off the last one at t = 0\.500 s",
-                     err)
+    # the 20 N spike less the reading's own change in that tick (the impact transition's
+    # holding force moves it by a few hundredths)
+    assert re.search(r"warning: a force reading (19\.9\d|20\.0\d) N off the last one at "
+                     r"t = 0\.500 s", err), err
     assert "stopped safely" in err and trace.exists()
 
 
@@ -111,7 +112,7 @@ def test_the_header_shows_the_dynamics_rate_used(
     assert cosmos(["run", str(p), "--summary-json", str(js)]) == 0
     out = capsys.readouterr().out
     header, setup = flat(out.split("\n\n")[0]), flat(out.splitlines()[-1])
-    assert "instructions, sensor finger, servo 125 Hz, dynamics 125 Hz" in header
+    assert "instructions, robot puma560, sensor finger, servo 125 Hz, dynamics 125 Hz" in header
     assert "servo 125 Hz, dynamics 125 Hz" in setup  # the summary's set-up
     d = json.loads(js.read_text())
     assert (d["plant"]["servo_rate_hz"], d["plant"]["dynamics_rate_hz"]) == (125.0, 125.0)
@@ -126,3 +127,13 @@ def test_an_option_clashing_with_the_scripts_rates_is_refused_before_anything_ru
     assert "--servo-rate 125 with the script's `rates servo 200Hz dynamics 100Hz`" in err
     assert f"({p}:1)" in err and "must divide the 125 Hz servo rate" in err
     assert not trace.exists()
+
+
+def test_the_impact_statement_line_marks_a_clipped_peak(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    p = script(tmp_path, "sensor finger\nrates servo 125Hz\n"
+                         "contact z at -4in/s with damping for 0.1s\nforce z -20oz for 0.2s\n")
+    assert cosmos(["run", str(p)]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if " impact " in ln)
+    assert "peak ≥ " in line
