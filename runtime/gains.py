@@ -17,7 +17,8 @@ and its damping ratio ζ_f = m_z k_v / (2 ω_f m_eff). Two margins bound it:
   discrete damper on a mass diverges at 2).
 
 The motion gains act on the decoupled unit mass: k_p = ω_m², k_v = 2 ζ_m ω_m with
-ω_m = 2π · min(``MOTION_HZ_MAX``, servo rate / ``MOTION_RATE_RATIO``) / (1 + latency).
+ω_m = 2π · min(``MOTION_HZ_MAX``, servo rate / ``MOTION_RATE_RATIO``) / (1 + latency)
+(``MOTION_RATE_RATIO_SLOW`` below 200 Hz).
 
 See docs/servo.md for the derivation and the simulations that checked it.
 """
@@ -54,6 +55,11 @@ INTEGRAL_FRACTION = 0.12
 """The integral's zero sits at this fraction of ω_f: k_i = (1 + k_f) · fraction · ω_f."""
 MOTION_HZ_MAX = 10.0
 MOTION_RATE_RATIO = 40.0
+MOTION_RATE_RATIO_SLOW = 25.0
+"""Below ``MOTION_SLOW_BELOW_HZ`` the 40× margin leaves the position loop too soft for the
+joints' friction (11 mm off at 100 Hz, over the decoder's 10 mm reach tolerance): there
+ω_m T = 2π/25 ≈ 0.25 (k_v T = 0.5, still well inside the sampled damper's bound)."""
+MOTION_SLOW_BELOW_HZ = 200.0
 MOTION_ZETA = 1.0
 FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
@@ -242,7 +248,8 @@ def default_gains(
     kv_force, ki_force = best * kv_force, best * ki_force
     kv_impact = impact_kv(T_eff, k_e_N_m, m_eff_kg, m_z, kv_cap)
 
-    omega_m = 2.0 * math.pi * min(MOTION_HZ_MAX, 1.0 / (T * MOTION_RATE_RATIO))
+    ratio = MOTION_RATE_RATIO_SLOW if 1.0 / T < MOTION_SLOW_BELOW_HZ - 1e-9 else MOTION_RATE_RATIO
+    omega_m = 2.0 * math.pi * min(MOTION_HZ_MAX, 1.0 / (T * ratio))
     omega_m /= 1 + latency_periods
     kp = omega_m**2
     kv = 2.0 * MOTION_ZETA * omega_m
