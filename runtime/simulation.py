@@ -70,19 +70,21 @@ class Watchdogs:
     Reading: from one tick to the next a contact reading cannot change by more than
     ``k_factor`` · max(k_sensor, k_env) · |ẋ| · T (the tool's recent speed) plus
     ``quant_counts`` resolutions, ``ma_factor`` · m_past · |Δẋ|/T (the wrist payload's
-    m·a) and ``noise_sigmas`` σ of the sensor noise (and at least ``min_jump_N`` and
-    ``range_fraction`` of the range); a reading past that bound is rejected (the last
-    good one is held) and a warning given; more than ``max_rejected`` in a row end in
-    a fault. The first two readings of a run are taken as they come.
+    m·a), its ringing (``ring_factor``), the force loop's drive towards F_d
+    (``drive_factor``) and ``noise_sigmas`` σ of the sensor noise (and at least
+    ``min_jump_N`` and ``range_fraction`` of the range); a reading past that bound is
+    rejected (the last good one is held) and a warning given; more than
+    ``max_rejected`` in a row end in a fault. The first two readings of a run are
+    taken as they come.
 
-    Frozen: in contact (|F| over the contact threshold, below the range), a reading
-    that does not change by a single bit while the tool moves ``freeze_counts``
-    resolutions' worth (k_eff · displacement along the reading's largest axis, the
-    surface normal) since it last changed.
+    Frozen: in contact (|F| over the contact threshold and the payload's possible m·a,
+    below the range), a reading that does not change by a single bit while the tool
+    moves ``freeze_counts`` resolutions' worth (k_eff · displacement along the
+    reading's largest axis, the surface normal) since it last changed.
 
-    Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque the joint
-    received (A q̈ + g + Jᵀ F_s, the model's) against the mean commanded one; a
-    difference over the joint's friction (Coulomb + viscous · |q̇|) plus
+    Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque
+    each joint received (A q̈ + g + Jᵀ F_s, the model's) against the mean commanded
+    one; a difference over the joint's friction (Coulomb + viscous · |q̇|) plus
     ``torque_margin_Nm`` and ``torque_rel`` · |τ| on ``torque_windows`` windows in a
     row is a joint that does not follow its torque.
     """
