@@ -2,15 +2,20 @@
 
 Each servo tick (period T, a whole number n_sub of physics steps):
 
-1. read q, q̇ and the sensor (sample);
+1. read q, q̇ and the sensor (sample); an injected sensor fault (``runtime.faults``)
+   corrupts the reading here, and the reading watchdog checks it (a reading no
+   contact could produce is replaced by the last good one; a frozen one faults);
 2. every ``dyn_every``-th tick: the slow level (``Servo.update_dynamics``) and the
-   slow monitors (joint limits, singularity);
+   slow monitors (joint limits, singularity); at the end of each torque window the
+   torque watchdog (a joint that does not follow its torque);
 3. the driver (the decoder) writes the set-point and, at boundaries, the task;
 4. the fast level computes Γ; it enters a queue ``latency_periods`` deep;
-5. the torque from ``latency_periods`` ticks ago is applied (and clipped);
+5. the torque from ``latency_periods`` ticks ago is applied (and clipped); an injected
+   actuator fault changes what the motors deliver here;
 6. the tick is traced; the fast monitors run (non-finite or diverging state,
-   sensed force over the limit, torque saturation or sensor saturation lasting
-   longer than their windows);
+   sensed force over the limit, sensed torque over ``limit torque``, torque
+   saturation or sensor saturation lasting longer than their windows) and the
+   contact's onset is noted (a fault soon after names its statement: ``Fault.cause``);
 7. the plant advances n_sub physics steps with that torque held (zero-order hold).
 
 Time is an integer tick counter (t = k T): no wall clock anywhere, so a run is
