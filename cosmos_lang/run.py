@@ -19,8 +19,10 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from runtime import robots
 from runtime.errors import CosmosError
 from runtime.instructions import Instruction, Kind, Sensor
+from runtime.robots import RobotError
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -62,6 +64,13 @@ def _nonnegative_int(text: str) -> int:
     if v < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
     return v
+
+
+def add_robot_argument(p: Any) -> None:
+    """``--robot NAME|PATH`` (check, compile, run, repl: one spelling, one help)."""
+    p.add_argument("--robot", metavar="NAME|PATH", default=None,
+                   help="the arm: a built-in name (`cosmos robots` lists them) or a TOML "
+                        "descriptor; overrides the script's `robot` (default puma560)")
 
 
 def _nonnegative_float(text: str) -> float:
@@ -108,6 +117,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                           "following the servo rate: 100 for 200/500/1000)")
     sim.add_argument("--sensor", choices=[s.value for s in Sensor],
                      help="force sensor (default: the script's, else finger)")
+    add_robot_argument(sim)
     sim.add_argument("--friction", choices=["on", "off"], default="on",
                      help="joint friction in the plant (default on)")
     sim.add_argument("--seed", type=_nonnegative_int, default=0,
@@ -148,6 +158,7 @@ def _options(args: argparse.Namespace) -> Any:
         servo_rate_hz=args.servo_rate,
         dynamics_rate_hz=args.dynamics_rate,
         sensor=Sensor(args.sensor) if args.sensor else None,
+        robot=args.robot,
         friction=args.friction == "on",
         seed=args.seed,
         latency_periods=args.latency,
@@ -405,7 +416,8 @@ def _write_outputs(args: argparse.Namespace, session: Session, result: ExecResul
             ok = False
     if args.plot:
         try:
-            write_plot(args.plot, session, result, title=f"{Path(args.file).name}: contact force")
+            write_plot(args.plot, session, result,
+                       title=f"{Path(args.file).name}: contact force, {session.robot.title}")
         except CosmosError as e:
             err.print(str(e), style="red", markup=False)
             ok = False
@@ -439,13 +451,19 @@ def main(args: argparse.Namespace) -> int:
 
     color = err.is_terminal and "NO_COLOR" not in os.environ
     try:
+        if args.robot is not None:
+            robots.get(args.robot)  # a bad --robot: refused before anything compiles
         overrides = dict(parse_assignment(a) for a in getattr(args, "set", None) or ())
         text = read_script(args.file)
         compiler = compile_with(text, args.file, overrides,
-                                sensor=Sensor(args.sensor) if args.sensor else None)
+                                sensor=Sensor(args.sensor) if args.sensor else None,
+                                robot=args.robot)
         program = compiler.program()
     except LanguageError as e:
         print(render_all(e.diagnostics, color), file=sys.stderr)
+        return EXIT_ERROR
+    except RobotError as e:  # --robot: an unknown name or a bad descriptor
+        err.print(f"cosmos run: {e}", style="red", markup=False)
         return EXIT_ERROR
     except ParamError as e:
         err.print(f"cosmos run: {e}", style="red", markup=False)
@@ -468,6 +486,11 @@ def main(args: argparse.Namespace) -> int:
     try:
         session.simulation  # noqa: B018 - build it now: bad rates fail before anything runs
     except CosmosError as e:
+        usage = not isinstance(e, RobotError) and any(
+            getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate", "k_sensor",
+                                                   "k_env"))
+
+
         usage = any(getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate",
                                                           "k_sensor", "k_env")) or bool(
             args.inject)
@@ -530,7 +553,8 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
         from runtime.video import VideoError, VideoRecorder
 
         try:
-            recorder = VideoRecorder(args.video, sim.plant)
+            recorder = VideoRecorder(args.video, sim.plant, robot=session.robot.title,
+                                     force_unit=program.force_unit)
         except VideoError as e:
             err.print(f"cosmos run: {e}", style="red", markup=False)
             return EXIT_ERROR
@@ -538,7 +562,7 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
         from runtime.video import VideoError, Viewer
 
         try:
-            viewer = Viewer(sim.plant.model, sim.plant.data)
+            viewer = Viewer(sim.plant, robot=session.robot.title, force_unit=program.force_unit)
         except VideoError as e:
             err.print(f"cosmos run: cannot show the viewer: {e}", style="yellow", markup=False)
 
@@ -547,10 +571,10 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
     def on_tick(s: Any) -> None:
         display.tick(s)
         if recorder is not None:
-            recorder.capture(float(s.t_s))
+            recorder.capture(float(s.t_s), s.F_s)
         if viewer is not None and float(s.t_s) >= next_view[0]:
             next_view[0] = float(s.t_s) + VIEWER_EVERY_S
-            viewer.sync()
+            viewer.sync(float(s.t_s), s.F_s)
 
     if not args.quiet:
         out.print(f"[bold]{args.file}[/bold]: {len(program.instructions)} instructions, "
@@ -588,8 +612,9 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
 def _setup_words(session: Session) -> str:
     cfg = session.simulation.config
     pc = cfg.plant
-    return (f"sensor {pc.sensor.value}, servo {cfg.servo_rate_hz:g} Hz, dynamics "
-            f"{cfg.dynamics_rate_hz:g} Hz, friction {'on' if pc.friction else 'off'}"
+    return (f"robot {session.robot.name}, sensor {pc.sensor.value}, servo "
+            f"{cfg.servo_rate_hz:g} Hz, dynamics {cfg.dynamics_rate_hz:g} Hz, "
+            f"friction {'on' if pc.friction else 'off'}"
             + (f", latency {cfg.latency_periods}" if cfg.latency_periods else ""))
 
 

@@ -60,7 +60,10 @@ class Trace:
     preallocated block that doubles when full). Columns by name: ``trace["fz"]``;
     ``n_joints`` columns q1 … qn."""
 
-    def __init__(self, capacity: int = 16384, n_joints: int = 6) -> None:
+    def __init__(self, capacity: int = 16384, n_joints: int = 6, *,
+                 robot: str = "puma560") -> None:  # fmt: skip
+        self.robot = robot
+        """The arm's name (``runtime.robots``) the rows were recorded on."""
         self.names: tuple[str, ...] = columns_for(n_joints)
         self.index: dict[str, int] = {name: i for i, name in enumerate(self.names)}
         self._ncol = len(self.names)

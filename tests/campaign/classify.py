@@ -20,7 +20,9 @@ Classes, worst first (``CLASSES``):
 
 Secondary flags (``Result.flags``) say more: ``free_off`` (a free axis carrying a
 force beyond the tolerance), ``free_chatter`` (a free axis whose velocity flips sign
-more than 10 times a second), ``rates_warned`` (the checker warned at the `rates`
+more than 10 times a second), ``sensor_clipped`` (the sensor read its full range on
+some tick), ``summary_hides_clip`` (… and the run's summary does not say so),
+``rates_warned`` (the checker warned at the `rates`
 line), ``before_first_tick`` (the fault came before anything moved).
 """
 
@@ -100,15 +102,31 @@ class Result:
 
 def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
     """``cosmos check`` in-process: (passes, diagnostics)."""
-    from cosmos_lang.compiler import Compiler
     from cosmos_lang.errors import LanguageError
 
-    c = Compiler(file, robot=script.robot or None)  # the arm the run uses (like --robot)
+    c = _compiler(script, file)
     try:
         c.compile(script.text)
     except LanguageError as e:
         return False, list(e.diagnostics)
     return True, list(c.diagnostics)
+
+
+def _compiler(script: Script, file: str = "campaign.cos") -> Any:
+    """A fresh Compiler (the script picks its arm with a `robot` line)."""
+    from cosmos_lang.compiler import Compiler
+
+    return Compiler(file)
+
+
+def language_arms() -> tuple[str, ...]:
+    """The arms a script can pick today: the default, and every arm of
+    ``runtime.robots.names()`` whose `robot NAME` line the checker accepts."""
+    from runtime import robots
+    from tests.campaign.generator import supported
+
+    return tuple(n for n in robots.names()
+                 if n == robots.DEFAULT_ROBOT or supported(f"robot {n}"))
 
 
 def _rates_lines(text: str) -> set[int]:
@@ -148,14 +166,11 @@ def _main_thread() -> bool:
 
 
 def session_options(script: Script) -> Any:
-    """The Session's options for a script: its arm, when the session knows arms."""
+    """The Session's options for a script: none (the script says it all, as a user's
+    `cosmos run FILE` without options)."""
     from cosmos_lang.session import SessionOptions
 
-    kw: dict[str, Any] = {}
-    names = {f.name for f in fields(SessionOptions)}
-    if "robot" in names and script.robot:
-        kw["robot"] = script.robot
-    return SessionOptions(**kw)
+    return SessionOptions()
 
 
 def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
@@ -186,7 +201,13 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
     wall0 = time.perf_counter()
     session: Any = None
     try:
+        # as `cosmos run` does: compile, hand the compiler to the session, build the
+        # simulation from the script's setup (bad rates refuse here), then execute
+        compiler = _compiler(script)
+        compiler.compile(script.text)
+        program = compiler.program()
         session = Session(session_options(script), file="campaign.cos")
+        session.compiler = compiler
         cap_hit = [False]
 
         def on_tick(sim: Any) -> None:
@@ -202,7 +223,7 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
                     raise
                 res.cls, res.detail = "check_run_disagreement", f"building the simulation: {e}"
                 return res
-            result = session.execute(script.text, on_tick=on_tick, handle_sigint=False)
+            result = session.execute(program, on_tick=on_tick, handle_sigint=False)
     except _WallCapError:
         res.cls, res.detail = "hang", f"stuck inside a tick past {wall_cap_s * 2 + 10:g} s"
         return res
@@ -221,6 +242,11 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
     finally:
         res.wall_s = time.perf_counter() - wall0
     res.sim_s = float(result.sim_s)
+    used = getattr(getattr(session.simulation, "robot", None), "name", script.robot)
+    if script.robot and used != script.robot:
+        res.cls = "check_run_disagreement"
+        res.detail = f"the script says robot {script.robot}, the run used {used}"
+        return res
     if cap_hit[0]:
         res.cls, res.detail = "hang", f"still running after {wall_cap_s:g} s wall clock"
         return res
@@ -230,6 +256,16 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
         t_bad = float(rows[np.argmax(bad), 0])
         res.cls, res.detail = "nan", f"non-finite trace values from t = {t_bad:.3f} s"
         return res
+    _clipped(res, rows, session)
+    try:  # the summary `cosmos run` prints: part of the run, and honest (issue 9.4)
+        from cosmos_lang.summary import summarize
+
+        summary = summarize(session, result)
+    except Exception as e:
+        res.cls, res.detail = "traceback", f"summary: {_exc(e)}"
+        return res
+    if "sensor_clipped" in res.flags and not getattr(summary, "sensor_saturation", ()):
+        res.flags.append("summary_hides_clip")
     fault = result.fault
     if fault is not None:
         src = fault.source
@@ -245,6 +281,23 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
         return res
     _force_checks(res, result, session)
     return res
+
+
+def _clipped(res: Result, rows: np.ndarray, session: Any) -> None:
+    """Flag ``sensor_clipped`` when the sensor read its full range on some tick (issue
+    9.4: the summary must then say so, and a clipped peak is a lower bound)."""
+    from runtime.trace import INDEX
+
+    range_N = getattr(getattr(session.simulation.plant, "sensor", None), "range_N", None)
+    if not rows.size or range_N is None:
+        return
+    full = 0.999 * float(range_N)
+    hit = np.abs(rows[:, INDEX["fx"]:INDEX["fx"] + 3]) >= full
+    if np.any(hit):
+        n = int(np.count_nonzero(np.any(hit, axis=1)))
+        res.flags.append("sensor_clipped")
+        res.detail = (res.detail + "; " if res.detail else "") + \
+            f"the sensor read its full range ({float(range_N):.1f} N) on {n} ticks"
 
 
 def _force_checks(res: Result, result: Any, session: Any) -> None:
@@ -265,9 +318,11 @@ def _force_checks(res: Result, result: Any, session: Any) -> None:
         spec = instr.spec
         Sf, St = np.asarray(spec.S_f), np.asarray(spec.S_tau)
         Fd = np.asarray(instr.force_desired, dtype=float)
-        window = max(SETTLE_WINDOW_S, period) - 1e-9
-        sel = (t > rec.end_s - window - 1e-9) & (t <= rec.end_s + 1e-9)
-        if not np.any(sel):
+        # the last 50 ms in whole ticks, ending at the statement's last tick
+        end = int(np.searchsorted(t, rec.end_s + 0.5 * period))
+        n = max(1, round(SETTLE_WINDOW_S / period))
+        sel = slice(max(0, end - n), end)
+        if end <= 0:
             continue
         f_mean, m_mean = F[sel].mean(axis=0), M[sel].mean(axis=0)
         for i, mode in enumerate(spec.modes):
@@ -353,8 +408,6 @@ def run_cli(script: Script, timeout_s: float = 120.0, workdir: str | None = None
         argv = [sys.executable, "-m", "cosmos_lang.cli", cmd, str(path)]
         if cmd == "run":
             argv.append("-q")
-        if cmd == "run" and _robot_option() and script.robot:
-            argv += ["--robot", script.robot]
         try:
             p = subprocess.run(argv, cwd=str(ROOT), env=env, capture_output=True, text=True,
                                timeout=timeout_s)
@@ -381,14 +434,6 @@ def run_cli(script: Script, timeout_s: float = 120.0, workdir: str | None = None
             else:
                 out["cls"] = "unlocated"
     return out
-
-
-def _robot_option() -> bool:
-    try:
-        from cosmos_lang import run as run_mod
-    except ImportError:
-        return False
-    return "--robot" in Path(run_mod.__file__).read_text(encoding="utf-8")
 
 
 def shortest(results: list[Result], scripts: dict[int, Script]) -> dict[str, Result]:

@@ -132,3 +132,88 @@ def test_unreadable_scripts_are_user_errors_in_words(
     assert cli.main(["check", str(binary)]) == 1
     assert "not a text file" in capsys.readouterr().err
     assert cli.main(["check", str(bom)]) == 0  # a UTF-8 byte-order mark is fine
+
+
+def test_robots_lists_every_arm_as_a_table_and_as_json(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from runtime import robots
+
+    assert cli.main(["robots"]) == 0
+    out = capsys.readouterr().out
+    for name in robots.names():
+        assert name in out and robots.get(name).title in out
+    assert cli.main(["robots", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["name"] for d in data] == list(robots.names())
+    for d in data:
+        r = robots.get(d["name"])
+        assert d["joints"] == r.n_joints == len(d["home_deg"]) == len(d["lower_deg"])
+        assert d["upper_deg"] == pytest.approx(r.upper_deg, abs=1e-4)
+        assert d["home_deg"] == pytest.approx(r.home_deg, abs=1e-4)
+        assert d["source"] == r.source and isinstance(d["notes"], list)
+    assert [d["default"] for d in data].count(True) == 1
+    xarm = str(ROOT / "examples" / "robots" / "xarm7.toml")  # a user's own arm
+    assert cli.main(["robots", "--json", "ur5", xarm]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["joints"] for d in data] == [6, 7] and data[1]["name"] == robots.get(xarm).name
+    assert cli.main(["robots", "nope"]) == 1
+    assert capsys.readouterr().err.startswith("cosmos robots: unknown robot 'nope'")
+
+
+@pytest.mark.parametrize("command", ["check", "compile"])
+def test_robot_option_is_checked_like_run_does(
+    command: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from runtime import robots
+
+    for name in robots.names():
+        assert cli.main([command, "--robot", name, FIG5]) == 0
+    capsys.readouterr()
+    assert cli.main([command, "--robot", "puma56", FIG5]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"cosmos {command}: unknown robot 'puma56'")
+    assert "did you mean 'puma560'" in err and "Traceback" not in err
+    assert cli.main([command, "--robot", "/no/such/arm.toml", FIG5]) == 1
+    assert "arm.toml" in capsys.readouterr().err
+    xarm = str(ROOT / "examples" / "robots" / "xarm7.toml")  # a user's own arm
+    assert cli.main([command, "--robot", xarm, FIG5]) == 0
+
+
+def test_robot_option_checks_move_joints_against_that_arm(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from runtime import robots
+
+    for name in robots.names():
+        arm = robots.get(name)
+        f = tmp_path / f"{name}.cos"
+        too_far = [*arm.home_deg]
+        too_far[0] = arm.upper_deg[0] + 5.0
+        f.write_text("move joints (" + ", ".join(f"{v:g}" for v in too_far) + ") deg\n")
+        assert cli.main(["check", "--robot", name, str(f)]) == 1
+        assert "joint 1 at" in capsys.readouterr().err
+
+
+def test_check_refuses_what_run_refuses_for_the_arm_of_robot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / "seven.cos"
+    f.write_text("robot panda\nmove joints (0, 0, 0, -90, 0, 90, 45) deg in 0.5s\n")
+    assert cli.main(["check", str(f)]) == 0  # the script's own arm: seven joints
+    capsys.readouterr()
+    for command in ("check", "run"):
+        assert cli.main([command, "--robot", "ur5", str(f), "-q"] if command == "run"
+                        else [command, "--robot", "ur5", str(f)]) == 1
+        err = capsys.readouterr().err
+        assert f"{f}:2:" in err and "6" in err and "Traceback" not in err, err
+
+
+def test_robot_and_set_together(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "lets.cos"
+    f.write_text("let a = 0\nmove joints (a, 0, 0, -90, 0, 90, 45) deg in 0.5s\n")
+    assert cli.main(["check", "--robot", "panda", "--set", "a=10", str(f)]) == 0
+    assert cli.main(["check", "--robot", "ur5", "--set", "a=10", str(f)]) == 1
+    assert f"{f}:2:" in capsys.readouterr().err
+    assert cli.main(["check", "--robot", "panda", "--set", "a=200", str(f)]) == 1
+    assert "joint 1 at 200 deg" in capsys.readouterr().err

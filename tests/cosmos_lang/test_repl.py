@@ -244,8 +244,10 @@ def test_meta_commands(tmp_path: Path) -> None:
     rc, out = _piped(
         fake,
         f":help\n:listing\nwait 1s\n:listing\n:state\n:plot {plot}\n:trace {trace}\n"
-        f":units\n:load {load}\n:reset\n:nonsense\n:quit\nwait 9s\n",
+        f":units\n:robot\n:load {load}\n:reset\n:nonsense\n:quit\nwait 9s\n",
     )
+    assert re.search(r"robot\s+puma560 \(PUMA 560\), 6 joints", out)
+    assert re.search(r"q3\s+\+0\.00 deg\s+range -225\.\.45, home -180", out)
     for name in META_COMMANDS:
         assert name in out, name
     assert "no statement has been compiled yet" in out and "LISTING" in out
@@ -551,3 +553,31 @@ def test_pty_session_press_state_and_ctrl_c(tmp_path: Path) -> None:
 
 def _plain(text: str) -> str:
     return re.sub(r"\x1b\[[0-9;?]*[A-Za-z]|\r", "", text)
+
+
+def test_state_and_robot_show_every_joint_of_a_seven_joint_arm() -> None:
+    from cosmos_lang.repl_session import SessionBackend
+    from cosmos_lang.session import SessionOptions
+
+    backend = SessionBackend(SessionOptions(robot="panda"))
+    r = backend.execute("move joints (0, 0, 0, -90, 0, 90, 30) deg in 1s", file="<t>",
+                        first_line=1, report=lambda _line: None)
+    assert r.ok, r.message
+    state = backend.arm_state()
+    assert state.robot == "panda" and len(state.q_rad) == 7
+    rows = dict(state_rows(state))
+    assert "q7 +" in rows["joints (deg)"] and rows["robot"] == "panda"
+    from cosmos_lang.repl import robot_rows
+
+    arm = dict(robot_rows(state))
+    assert arm["robot"] == "panda (Franka Emika Panda), 7 joints"
+    assert arm["q7"].startswith("  +30.0") and "home 45" in arm["q7"]
+
+
+def test_saved_session_replays_on_the_same_arm() -> None:
+    from cosmos_lang.repl_session import SessionBackend
+    from cosmos_lang.session import SessionOptions
+
+    header = SessionBackend(SessionOptions(robot="ur5")).script_header()
+    assert "# Replay: cosmos run FILE --robot ur5" in header
+    assert "--robot" not in SessionBackend(SessionOptions()).script_header()

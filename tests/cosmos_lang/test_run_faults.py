@@ -98,8 +98,10 @@ def test_inject_ends_in_a_located_fault_naming_the_joint(
     err = flat(err)
     assert code == 1
     assert "figure5.cos:5:1: fault: joint 2 does not follow its torque" in err
-    assert re.search(r"warning: a force reading (19|20)\.\d\d N off the last one at "
-                     r"t = 0\.500 s", err)
+    # the 20 N spike less the reading's own change in that tick (the impact transition's
+    # holding force moves it by a few hundredths)
+    assert re.search(r"warning: a force reading (19\.9\d|20\.0\d) N off the last one at "
+                     r"t = 0\.500 s", err), err
     assert "stopped safely" in err and trace.exists()
 
 
@@ -110,7 +112,7 @@ def test_the_header_shows_the_dynamics_rate_used(
     assert cosmos(["run", str(p), "--summary-json", str(js)]) == 0
     out = capsys.readouterr().out
     header, setup = flat(out.split("\n\n")[0]), flat(out.splitlines()[-1])
-    assert "instructions, sensor finger, servo 125 Hz, dynamics 125 Hz" in header
+    assert "instructions, robot puma560, sensor finger, servo 125 Hz, dynamics 125 Hz" in header
     assert "servo 125 Hz, dynamics 125 Hz" in setup  # the summary's set-up
     d = json.loads(js.read_text())
     assert (d["plant"]["servo_rate_hz"], d["plant"]["dynamics_rate_hz"]) == (125.0, 125.0)
