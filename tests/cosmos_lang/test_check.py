@@ -249,6 +249,15 @@ def test_gains_force_law_names_a_law() -> None:
     assert f"unknown force law 'integral' (choose {', '.join(FORCE_LAWS)})" in d.message
 
 
+def test_gains_impact_hold_and_the_compensator_law() -> None:
+    c = Compiler("t.cos")
+    c.compile("gains impact kv 50 hold 0\ngains force law compensator\nwait 1ms\n")
+    g = c.instructions[0].gains
+    assert g.impact_hold == 0 and g.kv_impact == 50 and g.force_law == "compensator"
+    (d,) = _errors("gains impact hold -1\n")
+    assert "zero or positive" in d.message
+
+
 def test_limit_torque_is_checked_against_torques_and_the_sensor() -> None:
     """Issue 9.7 (compile side): `limit torque M` like `limit force`."""
     c = Compiler("t.cos")
