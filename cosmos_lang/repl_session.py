@@ -61,6 +61,7 @@ class SessionBackend:
                 servo_rate_hz=getattr(args, "servo_rate", None),
                 dynamics_rate_hz=getattr(args, "dynamics_rate", None),
                 sensor=Sensor(sensor) if sensor else None,
+                robot=getattr(args, "robot", None),
                 friction=getattr(args, "friction", "on") != "off",
                 seed=int(getattr(args, "seed", 0) or 0),
                 latency_periods=int(getattr(args, "latency", 0) or 0),
@@ -175,13 +176,14 @@ class SessionBackend:
         if len(trace) > 0:
             # The last tick's record: pose estimate and the sensor's reading
             # (reading the sensor again would draw sensor noise and change the run).
+            joints = tuple(c for c in trace.names if c[0] == "q")  # q1 … qn: the arm's
             row = {c: float(trace[c][-1]) for c in (
                 "t", "x", "y", "z", "rx", "ry", "rz", "fx", "fy", "fz", "tx", "ty", "tz",
-                "q1", "q2", "q3", "q4", "q5", "q6")}  # fmt: skip
+                *joints)}  # fmt: skip
             t_s = float(sim.t_s)  # the clock (the row's t is its tick's start)
             pos = (row["x"], row["y"], row["z"])
             rpy = (row["rx"], row["ry"], row["rz"])
-            q = tuple(row[f"q{i}"] for i in range(1, 7))
+            q = tuple(row[c] for c in joints)
             force = tuple(row[c] for c in ("fx", "fy", "fz", "tx", "ty", "tz"))
         else:
             x, R = sim.plant.tool_pose()
@@ -204,7 +206,7 @@ class SessionBackend:
             modes=modes, force_desired_N=fd, S_f=S_f, S_tau=S_tau,
             force_unit=unit_f if unit_f in UNITS else "N",
             length_unit=unit_l if unit_l in UNITS else "m",
-            sensor=sensor, status=self._status,
+            sensor=sensor, status=self._status, robot=self.session.robot.name,
         )
 
     def _instruction_in_force(self) -> Instruction | None:
@@ -270,7 +272,8 @@ class SessionBackend:
         save_force_plot(
             path, trace["t"], trace["fz"], trace["fz_d"], trace["phase"],
             unit=self.session.force_unit, boundaries=boundaries,
-            title="COSMOS session: contact force", position_mm=trace["z"] * 1e3,
+            title=f"COSMOS session: contact force, {self.session.robot.title}",
+            position_mm=trace["z"] * 1e3,
         )  # fmt: skip
 
     def write_trace(self, path: Path) -> None:
@@ -291,6 +294,8 @@ class SessionBackend:
         if rates:
             setup.append("rates " + " ".join(rates))
         flags = []
+        if o.robot is not None:
+            flags.append(f"--robot {o.robot}")
         if not o.friction:
             flags.append("--friction off")
         if o.seed:
@@ -305,7 +310,8 @@ class SessionBackend:
         from cosmos_lang.compiler import Compiler
 
         self.session.reset()
-        self.session.compiler = Compiler(file=self.file, sensor=self.options.sensor)
+        self.session.compiler = Compiler(file=self.file, sensor=self.options.sensor,
+                                         robot=self.options.robot)
         self.session.force_unit = ("N", 1.0)
         self.session.length_unit = ("m", 1.0)
         self._last = None

@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
+import numpy as np
+
 from runtime.instructions import Gains
 
 FORCE_OMEGA_T = 1.05
@@ -39,16 +41,28 @@ FORCE_ZETA = 0.45
 DAMPING_KVT = 1.0
 """Bound on k_v · T · m_z / m_eff (the sampled damper diverges at 2)."""
 KF_MAX = 30.0
+FORCE_PREFILTER = 1.1
+"""``pi_fc``: the desired force's pre-filter time constant, in units of 1/ω_f (Figure 6 at
+500 Hz: 1.0 overshot 26 %, 1.2 rose in 6.4 ms; docs/servo.md)."""
+FRICTION_FRACTION = 0.8
+"""The force law ``pi_fc``: the fraction of the model's joint Coulomb friction fed forward
+(``runtime.servo.ServoSettings.friction_fraction``; the advisor uses it too)."""
+KF_FREE_MAX = 1.0
+"""Ceiling on the free axes' force gain: the sampled part, k_f times the surface's friction,
+must stay below the friction itself (the physical part, which sticks the tool)."""
 INTEGRAL_FRACTION = 0.12
 """The integral's zero sits at this fraction of ω_f: k_i = (1 + k_f) · fraction · ω_f."""
 MOTION_HZ_MAX = 10.0
 MOTION_RATE_RATIO = 40.0
 MOTION_ZETA = 1.0
-FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator")
+FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
 eq. 22/23 with the integral on the force error; ``paper``, eq. 22/23 as published
 (no integral); ``compensator``, a reference-model feed-forward with eq. 22/23's PI
-feedback on the error from it and a resonance notch (runtime/compensator.py, claims)."""
+feedback on the error from it and a resonance notch (runtime/compensator.py, claims);
+``pi_fc``, ``pi`` plus a feed-forward of a fraction of the model's joint Coulomb
+friction and a pre-filtered desired force (``ServoSettings.friction_fraction``;
+docs/servo.md, forceloop)."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +83,12 @@ class ResolvedGains:
     ki_force: float
     kv_impact: float
     force_law: str = FORCE_LAWS[0]
+    kf_free: float = 0.0
+    """The force gain on free axes (dimensionless): a free axis is regulated to zero
+    force through it, against the tangential stick spring and the surface's friction."""
+    force_prefilter_s: float = 0.0
+    """``pi_fc``: the time constant of the desired force's first-order pre-filter (s);
+    the default is FORCE_PREFILTER/ω_f, about the force loop's own time scale."""
     impact_hold: float = 1.0
     """The impact transition's holding force, a multiple of the decoder's
     ``impact_hold_N`` (0 = eq. 24's pure damping; claims, docs/decoder.md)."""
@@ -84,6 +104,50 @@ class ResolvedGains:
         if merged.force_law == "paper":
             merged = replace(merged, ki_force=0.0)
         return merged
+
+
+def closed_force_loop(T: float, k_e: float, m: float, kf: float, kv: float, ki: float,
+                      latency: int, m_z: float | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the sampled loop, state [z, ż, I, u_{k−1} … u_{k−L}], input f_d,
+    output f_s = k_e z: the contact m z̈ + k_e z = u exactly over one period, u held
+    (ZOH), u = (1 + k_f) f_d − k_f f_s − m_z k_v ż + I, I += T k_i (f_d − f_s), applied
+    ``latency`` periods late. m_z defaults to m."""
+    mz = m if m_z is None else m_z
+    w0 = math.sqrt(k_e / m)
+    c, s = math.cos(w0 * T), math.sin(w0 * T)
+    Phi = np.array([[c, s / w0], [-w0 * s, c]])  # the undamped contact over one period
+    Gam = np.array([(1.0 - c) / k_e, s / (m * w0)])  # ZOH input
+    n = 3 + latency
+    A = np.zeros((n, n))
+    B = np.zeros(n)
+    # u_k = −k_f k_e z − m k_v ż + I + (1 + k_f) f_d
+    u_row = np.zeros(n)
+    u_row[0], u_row[1], u_row[2] = -kf * k_e, -mz * kv, 1.0
+    u_fd = 1.0 + kf
+    # the applied input: u_k (no latency) or the oldest buffered one
+    if latency == 0:
+        A[:2, :] += np.outer(Gam, u_row)
+        B[:2] += Gam * u_fd
+    else:
+        A[:2, 3 + latency - 1] += Gam
+    A[:2, :2] += Phi
+    A[2, 0], A[2, 2], B[2] = -T * ki * k_e, 1.0, T * ki  # I += T k_i (f_d − k_e z)
+    if latency > 0:
+        A[3, :] = u_row
+        B[3] = u_fd
+        for j in range(1, latency):
+            A[3 + j, 3 + j - 1] = 1.0
+    C = np.zeros(n)
+    C[0] = k_e
+    return A, B, C
+
+
+def _radius(T: float, k_e: float, m: float, kf: float, kv: float, ki: float, latency: int,
+            m_z: float) -> float:
+    """The spectral radius of the sampled force loop (< 1: stable)."""
+    A, _, _ = closed_force_loop(T, k_e, m, kf, kv, ki, latency, m_z)
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
 # --- claims: the impact transition's damping (eq. 24) -------------------------------------
@@ -125,6 +189,8 @@ def default_gains(
     *,
     m_z_kg: float | None = None,
     damper_factor: float | None = None,
+    k_tangential_N_m: float | None = None,
+    m_free_kg: float | None = None,
     overrides: Gains | None = None,
 ) -> ResolvedGains:
     """The default gains for servo period T, contact stiffness k_e (N/m), effective
@@ -132,8 +198,10 @@ def default_gains(
     ``latency_periods`` whole periods. ``m_z_kg`` = uᵀΛu (the mass eq. 22 multiplies
     k_v by; defaults to m_eff). ``damper_factor``: the largest k_v·T multiplier of the
     sampled damper over the force/free subspace (defaults to m_z/m_eff, the force
-    axis' own; see Simulation.resolve_gains). ``overrides``: user gains that take
-    precedence.
+    axis' own; see Simulation.resolve_gains). ``k_tangential_N_m``: the stiffness a
+    free axis meets on the surface, sticking (defaults to k_e); ``m_free_kg``: the
+    effective mass along the free axis (defaults to m_eff). ``overrides``: user gains
+    that take precedence.
     """
     if servo_period_s <= 0 or k_e_N_m <= 0 or m_eff_kg <= 0 or latency_periods < 0:
         raise ValueError("default_gains needs T > 0, k_e > 0, m_eff > 0, latency >= 0")
@@ -150,6 +218,28 @@ def default_gains(
     kv_cap = DAMPING_KVT / (factor * T_eff)
     kv_force = min(2.0 * FORCE_ZETA * omega_f * m_eff_kg / m_z, kv_cap)
     ki_force = (1.0 + kf) * INTEGRAL_FRACTION * omega_f
+    # Free axes: what they touch is the surface's tangential stick spring (k_t, the
+    # table's own for the wrist, whose sensor complies along its axis only) and, once
+    # sliding, its friction, a relay on the velocity's sign that a sampled gain k_f
+    # turns into a (1 + k_f)-fold friction switching every tick. k_f,free ≤ 1 keeps the
+    # amplified part below the physical friction (which sticks the tool, implicitly);
+    # the stick spring's sampled loop takes the same ω T bound as the force axes.
+    k_t = k_e_N_m if k_tangential_N_m is None else k_tangential_N_m
+    m_t = m_eff_kg if m_free_kg is None else m_free_kg
+    omega_t = math.sqrt(k_t / m_t)
+    kf_free = min(KF_FREE_MAX, max((FORCE_OMEGA_T / (T_eff * omega_t)) ** 2 - 1.0, 0.0))
+    # Slow rates (ω₀ T near or above 1): the sampled damper and integral may destabilise
+    # the bare contact itself. Keep the largest fraction of them that minimises the
+    # sampled model's spectral radius (closed_force_loop; none at all if that is best).
+    best, best_r = 1.0, math.inf
+    for frac in (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.0):
+        r = _radius(T, k_e_N_m, m_eff_kg, kf, frac * kv_force, frac * ki_force,
+                    latency_periods, m_z)
+        if r < best_r - 1e-9:
+            best, best_r = frac, r
+        if r < 1.0 - 1e-6 and frac == 1.0:
+            break  # stable as designed (every rate from 100 Hz up without latency)
+    kv_force, ki_force = best * kv_force, best * ki_force
     kv_impact = impact_kv(T_eff, k_e_N_m, m_eff_kg, m_z, kv_cap)
 
     omega_m = 2.0 * math.pi * min(MOTION_HZ_MAX, 1.0 / (T * MOTION_RATE_RATIO))
@@ -165,5 +255,7 @@ def default_gains(
         kv_force=kv_force,
         ki_force=ki_force,
         kv_impact=kv_impact,
+        kf_free=kf_free,
+        force_prefilter_s=FORCE_PREFILTER / omega_f,
     )
     return g if overrides is None else g.merged(overrides)

@@ -44,8 +44,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from runtime.gains import ResolvedGains
-from runtime.instructions import Phase, Spec
+from runtime.gains import FRICTION_FRACTION, ResolvedGains
+from runtime.instructions import AxisMode, Phase, Spec
 from runtime.model import Coefficients, RobotModel
 
 Damping = Literal["projected", "full"]
@@ -103,6 +103,16 @@ class ServoSettings:
     integral_limit_N: float = 30.0
     integral_limit_Nm: float = 1.0
     """The clamp on the torque axes' integral (N·m)."""
+    friction_fraction: float = FRICTION_FRACTION
+    """The force law ``pi_fc`` (runtime.gains.FORCE_LAWS): the fraction of the model's
+    Coulomb friction fed forward at the joints, in [0, 1). Below 1, the compensation
+    alone can never break the joints' stiction (no limit cycle of its own)."""
+    friction_speed_rad_s: float = 0.02
+    """``pi_fc``: the joint speed at which a joint's compensation follows its velocity's
+    sign in full."""
+    friction_torque_band: float = 0.1
+    """``pi_fc``: at rest, the compensation reaches c F_c when the law's own torque at the
+    joint reaches this fraction of F_c (linear below: no switch at zero)."""
     null_space_projection: bool = True
     """Redundant arms: project the posture torque through N̄ᵀ (Khatib 1987). False adds
     it unprojected (for the test that shows why not)."""
@@ -202,8 +212,12 @@ class Servo:
         self.phase = Phase.FREE
         self.gains: ResolvedGains | None = None
         self.F_d = np.zeros(6)
-        self._Fd_term = np.zeros(6)  # (1 + k_f) Ω̃ F_d
-        self._kf = 0.0
+        self._Fd_term = np.zeros(6)  # (1 + k_f) Ω̃ F_d (pre-filtered with pi_fc)
+        self._Fd_f = np.zeros(6)  # the pre-filtered Ω̃ F_d (= F_d without pi_fc)
+        self._kf1 = 1.0
+        self._alpha = 0.0
+        self._Kf = np.zeros((6, 6))  # the force gain, base frame: R6ᵀ diag(k_f | k_f,free) R6
+        self._kf = 0.0  # k_f of the current phase (0 in IMPACT)
         self._Omt_ki_T = np.zeros((6, 6))  # k_i T diag(S_f, S_τ) Ω̃: the error, task frame
         self._task_T = np.eye(6)  # diag(S_f, S_τ)ᵀ: task → base
         self._kv6 = np.zeros(6)
@@ -225,6 +239,7 @@ class Servo:
         self._W_dq = W[:, _DQ:_ONE]
         self.z = np.zeros(_NZ)
         self.z[_ONE] = 1.0
+        self._W_task, self._z_task = W[:, :_B], self.z[:_B]  # Jᵀ[ΛΩF*_m + Ω̃F*_a] (pi_fc)
         self._z_ad = self.z[_AD:_E]
         self._z_epos = self.z[_E : _E + 3]
         self._z_qd = self.z[_QD:_FA]
@@ -251,6 +266,17 @@ class Servo:
         self._int_lo = -self._int_hi
         self._tmp6 = np.zeros(6)
         self._tmp_n = np.zeros(n)
+        # Friction compensation (force law pi_fc): the model's joint Coulomb friction.
+        coulomb = np.zeros(n)
+        fr = np.asarray(getattr(getattr(model, "model", None), "friction", coulomb), dtype=float)
+        coulomb[: min(n, fr.size)] = fr.reshape(-1)[:n]
+        self._fc_Nm = st.friction_fraction * coulomb  # c F_c per joint (N·m)
+        band = st.friction_torque_band * coulomb
+        self._inv_fc = np.divide(1.0, band, out=np.zeros(n), where=band > 0)
+        self._inv_vs = 1.0 / st.friction_speed_rad_s
+        self._compensate = False
+        self._tau_task = np.zeros(n)
+        self._fc_s = np.zeros(n)
         self._sat = np.zeros(n, dtype=bool)
         self.x = np.zeros(3)
         self.xdot = np.zeros(6)
@@ -364,11 +390,27 @@ class Servo:
         # along the approach (0 = the paper's pure damping, eq. 24).
         self._kf = 0.0 if phase is Phase.IMPACT else gains.kf
         # --- end claims ---
-        self._Fd_term[:] = (1.0 + self._kf) * self.F_d
+        # pi_fc: the desired force through a first-order pre-filter (restarted at F_d on a
+        # new phase or spec, so the decoder's takeover stays continuous).
+        self._kf1 = 1.0 + self._kf
+        tau_p = gains.force_prefilter_s if gains.force_law == "pi_fc" else 0.0
+        self._alpha = 1.0 - math.exp(-self.period_s / tau_p) if tau_p > 0.0 else 0.0
+        if new_phase or self._alpha == 0.0:
+            self._Fd_f[:] = self.F_d
+        self._Fd_term[:] = self._kf1 * self._Fd_f
         R6 = spec.task_rotation
-        self._Omt_ki_T[:] = R6 @ ((gains.ki_force * self.period_s) * Omt)
+        # Force axes close the loop with k_f (designed on the normal contact); free axes
+        # with k_f,free (designed on what a free axis touches: the tangential stick spring
+        # and the table's friction, see runtime.gains) and no integral.
+        is_force = np.array([m is AxisMode.FORCE for m in spec.modes], dtype=float)
+        is_free = np.array([m is AxisMode.FREE for m in spec.modes], dtype=float)
+        kf6 = self._kf * is_force + (0.0 if phase is Phase.IMPACT else gains.kf_free) * is_free
+        self._Kf[:] = R6.T @ (kf6[:, None] * R6)
+        self._Omt_ki_T[:] = (gains.ki_force * self.period_s) * (is_force[:, None] * R6)
         self._task_T[:] = R6.T
         self._integrate = phase is Phase.FORCE and gains.ki_force > 0.0
+        # pi_fc: Coulomb feed-forward, off in the impact phase (eq. 24 only damps).
+        self._compensate = gains.force_law == "pi_fc" and phase is not Phase.IMPACT
         self._kp6[:3], self._kp6[3:] = gains.kp_pos, gains.kp_ori
         np.negative(self._kp6, out=self._neg_kp6)
         self._has_force_axes = spec.has_force_axes
@@ -419,14 +461,20 @@ class Servo:
         _multiply(self._kv6, sp.v_d, out=z_ad)
         z_ad += sp.a_d
         self._z_qd[:] = qd
-        # F_cmd = (1 + k_f) F_d − k_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
+        # F_cmd = (1 + k_f) F_d − K_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
         z_fa = self._z_fa
-        _multiply(F_s, -self._kf, out=z_fa)
-        z_fa += self._Fd_term
+        if self._alpha:  # pi_fc's pre-filter: Fd_f += α (F_d − Fd_f)
+            Fd_f = self._Fd_f
+            _subtract(self.F_d, Fd_f, out=self._tmp6)
+            self._tmp6 *= self._alpha
+            Fd_f += self._tmp6
+            _multiply(Fd_f, self._kf1, out=self._Fd_term)
+        _dot(self._Kf, F_s, out=z_fa)
+        _subtract(self._Fd_term, z_fa, out=z_fa)
         if self._integrate:
             integral = self.integral_N
             if not self.saturated:  # anti-windup: hold the integral while saturated
-                _subtract(self.F_d, F_s, out=self._tmp6)
+                _subtract(self._Fd_f, F_s, out=self._tmp6)
                 _dot(self._Omt_ki_T, self._tmp6, out=self._ferr)
                 integral += self._ferr
                 _maximum(integral, self._int_lo, out=integral)
@@ -447,6 +495,8 @@ class Servo:
         # eq. 18 (everything folded into W at the slow rate).
         tau = self.tau
         _dot(self.W, z, out=tau)
+        if self._compensate:
+            self._friction_feedforward(qd, z, tau)
         tmp = self._tmp_n
         _abs(tau, out=tmp)
         _greater(tmp, self.torque_limits_Nm, out=self._sat)
@@ -457,6 +507,22 @@ class Servo:
             _maximum(tau, np.negative(lim6, out=tmp), out=tau)
             _minimum(tau, lim6, out=tau)
         return tau
+
+    def _friction_feedforward(self, qd: np.ndarray, z: np.ndarray, tau: np.ndarray) -> None:
+        """Force law pi_fc: τ += c F_c ∘ s, s = clip(q̇/v_s + τ_task/(b F_c), −1, 1), with
+        τ_task = Jᵀ[ΛΩF*_m + Ω̃F*_a] the law's own torque (no gravity, no b̃): a moving
+        joint is helped along its velocity, a joint at rest in the direction the law
+        pushes it, fully once the push reaches b F_c (b = friction_torque_band)."""
+        tt = self._tau_task
+        _dot(self._W_task, self._z_task, out=tt)
+        s = self._fc_s
+        _multiply(tt, self._inv_fc, out=s)
+        _multiply(qd, self._inv_vs, out=tt)
+        s += tt
+        _maximum(s, -1.0, out=s)
+        _minimum(s, 1.0, out=s)
+        s *= self._fc_Nm
+        tau += s
 
     # --- estimates for the decoder and the trace --------------------------------
 

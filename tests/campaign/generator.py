@@ -37,9 +37,15 @@ DOCUMENTED_SERVO_RATES_HZ: tuple[int, ...] = (
 HOME_TIP_M: dict[tuple[str, str], tuple[float, float, float]] = {
     ("puma560", "finger"): (0.5963, -0.1501, 0.4725),
     ("puma560", "wrist"): (0.5963, -0.1501, 0.4265),
+    ("panda", "finger"): (0.3069, 0.0, 0.4603),
+    ("panda", "wrist"): (0.3069, 0.0, 0.4143),
+    ("ur5", "finger"): (0.4869, 0.1092, 0.3019),
+    ("ur5", "wrist"): (0.4869, 0.1092, 0.2559),
 }
 """The tool tip at home (base frame, m), measured on the model; ``classify.home_tip``
-measures it for an arm not listed here."""
+checks them against the model; `move to` is left out for an arm not listed here."""
+HOME_RPY_DEG: dict[str, tuple[int, int, int]] = {"puma560": (180, 0, 180)}
+"""The home orientation as `orient (r, p, y) deg`, where it is known."""
 
 TABLE_GAP_M = 0.010
 """docs/language.md: the tool tip starts 10 mm above the table."""
@@ -228,7 +234,9 @@ class _Gen:
             unit = self.rng.choice(("m", "mm"))
             k = 1.0 if unit == "m" else 1000.0
             xyz = ", ".join(_num(round(c * k, 4 if unit == "m" else 1)) for c in p)
-            orient = " orient (180, 0, 180) deg" if self.rng.random() < 0.6 else ""
+            rpy = HOME_RPY_DEG.get(self.arm.name)
+            orient = (f" orient ({rpy[0]}, {rpy[1]}, {rpy[2]}) deg"
+                      if self.rng.random() < 0.6 and rpy else "")
             pace = ""
             if self.rng.random() < 0.4:
                 v = self.speed(0.5, 2.0)
@@ -533,6 +541,8 @@ def generate_one(index: int, seed: int, arm: Arm | None = None,
                     g.free_move()
 
     settings: list[str] = []
+    if arm.name != robots.DEFAULT_ROBOT:  # how a script picks its arm (docs/robots.md)
+        settings.append(f"robot {arm.name}")
     if sensor != "finger" or rng.random() < 0.7:
         settings.append(f"sensor {sensor}")
     if servo is not None:
@@ -572,6 +582,14 @@ def generate_one(index: int, seed: int, arm: Arm | None = None,
         if any(s.startswith("limit speed") for s in settings):
             settings = [s for s in settings if not s.startswith("limit speed")]
 
+    # statements that land during the session (feature-detected, their own random
+    # stream: the scripts above stay the same whether or not the checker knows them)
+    extra = random.Random(f"{seed}:{index}:extras")
+    for statement, tag, p in _extras(sensor):
+        if extra.random() < p:
+            settings.append(statement)
+            g.feature(tag)
+
     lines = [f"# campaign seed {seed} script {index}", *settings, *head_defs, *g.lines]
     if rng.random() < 0.1 and len(lines) > 3:  # two settings on one line
         lines[1:3] = [f"{lines[1]}; {lines[2]}"] if not lines[2].endswith("{") and \
@@ -579,6 +597,36 @@ def generate_one(index: int, seed: int, arm: Arm | None = None,
     return Script(index=index, seed=seed, text="\n".join(lines) + "\n", sensor=sensor,
                   servo_hz=servo, dynamics_hz=dyn, robot=arm.name,
                   features=tuple(sorted(st.features)))
+
+
+_SUPPORTED: dict[str, bool] = {}
+
+
+def supported(statement: str) -> bool:
+    """Whether the checker accepts a setting (statements that land during the session)."""
+    if statement not in _SUPPORTED:
+        from cosmos_lang.compiler import Compiler
+        from cosmos_lang.errors import LanguageError
+
+        try:
+            Compiler("probe.cos").compile(statement + "\n")
+            _SUPPORTED[statement] = True
+        except LanguageError:
+            _SUPPORTED[statement] = False
+    return _SUPPORTED[statement]
+
+
+def _extras(sensor: str) -> list[tuple[str, str, float]]:
+    """(statement, feature tag, probability) of the settings the checker knows today:
+    `limit torque` (issue 9.7) within the sensor's torque range and well above the
+    torques the scripts command, `gains force law paper` (the paper's law, ki = 0)."""
+    out = []
+    limit = "limit torque 100oz*in" if sensor == "finger" else "limit torque 5N*m"
+    for stmt, tag, p in ((limit, "limit_torque", 0.1),
+                         ("gains force law paper", "force_law_paper", 0.05)):
+        if supported(stmt):
+            out.append((stmt, tag, p))
+    return out
 
 
 def generate(seed: int, n: int, arm: Arm | None = None, start: int = 0) -> list[Script]:
