@@ -118,6 +118,12 @@ class DecoderSettings:
     mode rides ±1.5 N on the decaying force); with 2 N at no speed (docs/decoder.md)."""
     impact_hold_ramp_s: float = 0.030
     """The holding force ramps in from 0 over this time (nothing added at the impact)."""
+    impact_hold_end: float = 0.25
+    """... and down to this fraction of itself over the transition's last ramp (0.5 N):
+    with friction a tool held at 2 N sticks there and the first force step creeps (the
+    PUMA's wrist, Figure 6 at 200 Hz: 0.95 oz off at the end of its first step with a
+    constant hold, 0.14 oz ramped down to 0.5 N); the rebound that loses the contact
+    comes 50–70 ms in, before the ramp down (the ablation still counts no bounce)."""
     contact_model: Any = None
     """``gains force law compensator``: the ``runtime.compensator.ContactModel`` it is
     designed from (e.g. ``cosmos identify``'s fit); None = the plant's own values."""
@@ -255,6 +261,7 @@ class _Active:
     hold_F: np.ndarray | None = None
     """IMPACT: the full holding force (6,), base frame, that F_d ramps to."""
     hold_ramp_k: int = 0
+    hold_scale: float = 0.0
 
 
 class Decoder:
@@ -547,6 +554,19 @@ class Decoder:
         a.hold_F = F
         a.hold_ramp_k = max(1, round(self.settings.impact_hold_ramp_s / self._period_s))
 
+    def _hold_scale(self, a: _Active) -> float:
+        """The held force's fraction at tick a.k: up from 0 over the ramp, 1 through the
+        middle of the transition, down to ``impact_hold_end`` over the last ramp (the
+        force law then starts from the preload-sized hold, not a stuck 2 N)."""
+        k, n = a.k, a.hold_ramp_k
+        up = min(1.0, k / n)
+        if a.n_duration is None:
+            return up
+        left = a.n_duration - k
+        end = self.settings.impact_hold_end
+        down = end + (1.0 - end) * max(0.0, min(1.0, left / n))
+        return min(up, down)
+
     def _takeover(self, instr: Instruction) -> bool:
         """A force instruction right after an impact, or right after contact was made."""
         if instr.phase is not Phase.FORCE:
@@ -618,9 +638,12 @@ class Decoder:
         if a.ramp is not None and a.k > 0 and a.k <= a.ramp_done_k:
             a.ramp.sample(t, a.F_d)
             sim.servo.set_task(a.instr.spec, a.instr.phase, a.F_d.copy(), self._gains)
-        elif a.hold_F is not None and a.k > 0 and a.k <= a.hold_ramp_k:
-            np.multiply(a.hold_F, a.k / a.hold_ramp_k, out=a.F_d)
-            sim.servo.set_task(a.instr.spec, a.instr.phase, a.F_d.copy(), self._gains)
+        elif a.hold_F is not None and a.k > 0:
+            scale = self._hold_scale(a)
+            if scale != a.hold_scale:
+                a.hold_scale = scale
+                np.multiply(a.hold_F, scale, out=a.F_d)
+                sim.servo.set_task(a.instr.spec, a.instr.phase, a.F_d.copy(), self._gains)
         if a.cart is not None:
             done = a.cart.sample(t, sp.x_d, sp.R_d, sp.v_d, sp.a_d)
         elif a.joints is not None:

@@ -59,7 +59,8 @@ FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
 eq. 22/23 with the integral on the force error; ``paper``, eq. 22/23 as published
 (no integral); ``compensator``, a reference-model feed-forward with eq. 22/23's PI
-feedback on the error from it and a resonance notch (runtime/compensator.py, claims);
+feedback on the error from it and a friction feed-forward (runtime/compensator.py,
+claims);
 ``pi_fc``, ``pi`` plus a feed-forward of a fraction of the model's joint Coulomb
 friction and a pre-filtered desired force (``ServoSettings.friction_fraction``;
 docs/servo.md, forceloop)."""

@@ -775,7 +775,8 @@ def test_impact_hold_keeps_the_contact_that_pure_damping_loses(sensor: Sensor) -
     """Friction off, 4 in/s, 200 Hz: eq. 24's pure damping lets the contact spring push
     the tool back, the force decaying to about nothing by the end of the 0.10 s (the
     force law then starts from there: the bounce the ablation counts); the held force
-    keeps it above one sensor resolution at every tick and ends near the hold (2 N)."""
+    keeps it above one sensor resolution at every tick and ends near the hold's 25 %
+    (0.5 N, ramped down from 2 N over the last 30 ms)."""
     res_N = sensor_spec(sensor).resolution_N
     for hold in (0.0, 1.0):
         sim, dec, f = _impact_run(hold, friction=False, sensor=sensor)
@@ -786,4 +787,4 @@ def test_impact_hold_keeps_the_contact_that_pure_damping_loses(sensor: Sensor) -
             assert np.abs(during[-1]) < 0.3 and np.abs(during[-3:]).max() < 0.5
         else:
             assert during.min() > res_N
-            assert during[-5:].mean() == pytest.approx(2.0, abs=0.6)
+            assert 0.3 < during[-1] < 2.0  # on its way down to 25 % of 2 N (it lags)
