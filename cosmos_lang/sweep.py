@@ -119,10 +119,15 @@ def _axes() -> dict[str, AxisInfo]:
     }
     a.update(_gains_axes())
     plant_fields = {f.name for f in fields(PlantConfig)}
+    from cosmos_lang.session import SessionOptions
+
     if "robot" in plant_fields:  # the robot issue's PlantConfig.robot
         from runtime import robots
 
-        a["robot"] = AxisInfo("plant", "robot", "choice", "the arm",
+        # through SessionOptions.robot (--robot) where it exists: the checks use the arm
+        target: Literal["option", "plant"] = (
+            "option" if "robot" in {f.name for f in fields(SessionOptions)} else "plant")
+        a["robot"] = AxisInfo(target, "robot", "choice", "the arm",
                               choices=tuple(robots.names()))
     if "deadband_fraction" in plant_fields:  # the claims issue's dead band
         a["deadband"] = AxisInfo("plant", "deadband_fraction", "float",
@@ -552,7 +557,8 @@ def prepare(script: str, text: str, params: Mapping[str, Value],
     lets, options, gains = options_for(params)
     if max_time_s is not None:
         options = replace(options, max_time_s=max_time_s)
-    compiler = compile_with(text, script, lets, sensor=options.sensor, option="--param")
+    compiler = compile_with(text, script, lets, sensor=options.sensor, option="--param",
+                            robot=getattr(options, "robot", None))
     program = with_gains(compiler.program(), gains)
     session = Session(options, file=script)
     session.compiler = compiler
