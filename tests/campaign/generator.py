@@ -42,8 +42,8 @@ HOME_TIP_M: dict[tuple[str, str], tuple[float, float, float]] = {
     ("ur5", "finger"): (0.4869, 0.1092, 0.3019),
     ("ur5", "wrist"): (0.4869, 0.1092, 0.2559),
 }
-"""The tool tip at home (base frame, m), measured on the model; ``classify.home_tip``
-checks them against the model; `move to` is left out for an arm not listed here."""
+"""The tool tip at home (base frame, m), measured on the model (test_campaign checks
+them against it); `move to` is left out for an arm not listed here."""
 HOME_RPY_DEG: dict[str, tuple[int, int, int]] = {"puma560": (180, 0, 180)}
 """The home orientation as `orient (r, p, y) deg`, where it is known."""
 

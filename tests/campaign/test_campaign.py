@@ -125,3 +125,21 @@ def test_campaign_other_arms(name: str) -> None:
     bad = [(r.cls, r.line, r.detail, scripts[k].text) for k, r in enumerate(results)
            if r.family in FORBIDDEN]
     assert not bad, bad[:3]
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_home_tips_match_the_model(name: str) -> None:
+    import numpy as np
+
+    from runtime.instructions import Sensor
+    from runtime.plant import PlantConfig
+    from runtime.simulation import SimConfig, Simulation
+    from tests.campaign.generator import HOME_TIP_M
+
+    for sensor in Sensor:
+        tip = HOME_TIP_M.get((name, sensor.value))
+        if tip is None:
+            continue
+        sim = Simulation(SimConfig(plant=PlantConfig(robot=name, sensor=sensor)))
+        p, _ = sim.model.pose(sim.plant.q)
+        assert np.allclose(p, tip, atol=1e-3), (name, sensor, p)
