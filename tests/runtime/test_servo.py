@@ -4,6 +4,7 @@ equations from the model, and the gain rule. No simulation here."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -25,7 +26,7 @@ def model() -> RobotModel:
 def gains(**kw: float) -> ResolvedGains:
     base = dict(
         kp_pos=400.0, kv_pos=40.0, kp_ori=300.0, kv_ori=35.0,
-        kf=3.0, kv_force=50.0, ki_force=0.0, kv_impact=80.0,
+        kf=3.0, kv_force=50.0, ki_force=0.0, kv_impact=80.0, kf_free=0.7,
     )  # fmt: skip
     base.update(kw)
     return ResolvedGains(**base)
@@ -67,7 +68,12 @@ def direct_eq18(
         Fa = Ot @ F_d - damp
     else:
         Fd = np.zeros(6) if phase is Phase.FREE else Ot @ F_d
-        Fa = Ot @ (Fd + g.kf * (Fd - F_s)) - damp
+        # k_f on the force axes, k_f,free on the free ones (task frame)
+        R6 = spec.task_rotation
+        kf6 = [g.kf if m is AxisMode.FORCE else g.kf_free if m is AxisMode.FREE else 0.0
+               for m in spec.modes]
+        Kf = R6.T @ np.diag(kf6) @ R6
+        Fa = Ot @ (Fd + g.kf * Fd - Kf @ F_s) - damp
     return J.T @ (Lam @ Om @ Fm + Ot @ Fa) + model.b_tilde(q, qd) + model.gravity(q)
 
 
@@ -301,3 +307,174 @@ def test_integral_clamps_per_task_axis_in_a_rotated_frame(model: RobotModel) -> 
     for _ in range(500):
         s.tick(q, np.zeros(6), np.zeros(6), sp)
     np.testing.assert_allclose(s.integral_N, [0, 0, -2.0, 0, 0, 0], atol=1e-12)
+
+
+def test_free_axes_use_their_own_force_gain_and_no_integral(model: RobotModel) -> None:
+    """A free axis closes the loop with k_f,free (not the normal contact's k_f) and
+    integrates nothing: the table's friction read on it is not amplified k_f-fold."""
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, BIG, servo_period_s=1e-3)
+    s.update_dynamics(q)
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE).with_mode(0, AxisMode.FREE)
+    g = gains(kf=20.0, kf_free=0.5, ki_force=100.0)
+    s.set_task(spec, Phase.FORCE, np.array([0, 0, -5.0, 0, 0, 0]), g)
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    F0 = np.array([0.0, 0.0, -5.0, 0.0, 0.0, 0.0])  # on the set-point: no error on z
+    a = s.tick(q, np.zeros(6), F0, sp).copy()
+    F1 = F0 + np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # friction read along free x
+    b = s.tick(q, np.zeros(6), F1, sp).copy()
+    expected = model.jacobian(q).T @ (spec.Omega_tilde @ np.array([-0.5 * 2.0, 0, 0, 0, 0, 0]))
+    np.testing.assert_allclose(b - a, expected, rtol=1e-9, atol=1e-9)
+    assert s.integral_N[0] == 0.0  # no integral on the free axis
+
+
+@pytest.mark.parametrize("rate", [200.0, 500.0, 1000.0])
+@pytest.mark.parametrize("k_t", [4.8e4, 1.0e6])
+def test_free_axis_gain_keeps_its_margins(rate: float, k_t: float) -> None:
+    g = default_gains(1.0 / rate, 4.8e4, 7.0, k_tangential_N_m=k_t, m_free_kg=10.0)
+    assert 0.0 <= g.kf_free <= 1.0
+    omega = math.sqrt((1.0 + g.kf_free) * k_t / 10.0)
+    assert g.kf_free == 0.0 or omega / rate <= FORCE_OMEGA_T + 1e-9
+
+
+def _free_in_contact(rate: float, sensor: str, push_N: float) -> dict[str, float]:
+    """contact z, force z, then free x y with a push along x growing to push_N (the
+    plant's helper), then without it, then force z: the figures of the free phases."""
+    from cosmos_lang.session import Session, SessionOptions
+    from runtime.instructions import Sensor
+
+    s = Session(SessionOptions(servo_rate_hz=rate, sensor=Sensor(sensor)))
+    r = s.execute("contact z at -1in/s with damping for 0.1s\nforce z -20oz for 0.2s",
+                  handle_sigint=False)
+    assert r.ok, r.fault
+    sim = s.simulation
+    x0 = float(sim.servo.x[0])
+    i0, t0 = len(sim.trace), sim.t_s
+
+    def hand(sim_: Any) -> None:  # a hand's push, growing over the statement
+        sim_.plant.push((push_N * min(1.0, (sim_.t_s - t0) / 0.4), 0.0, 0.0))
+
+    r = s.execute("free x y for 0.4s", on_tick=hand, handle_sigint=False)
+    assert r.ok, r.fault
+    x1 = float(sim.servo.x[0])
+    sim.plant.push((0.0, 0.0, 0.0))
+    i1 = len(sim.trace)
+    r = s.execute("free x y for 0.3s\nforce z -20oz for 0.2s", handle_sigint=False)
+    assert r.ok, r.fault
+    tr = sim.trace
+    vx, fz, fz_d = tr.column("vx", i1), tr.column("fz", i0), tr.column("fz_d", i0)
+    moving = vx[np.abs(vx) > 1e-4]
+    return {
+        "moved_mm": (x1 - x0) * 1e3,
+        "sign_changes": float(np.sum(np.diff(np.sign(moving)) != 0)),
+        "fz_err_N": float(np.mean(np.abs(fz - fz_d)[len(fz) // 2:])),
+    }
+
+
+@pytest.mark.parametrize("sensor", ["finger", "wrist"])
+@pytest.mark.parametrize("rate", [100.0, 200.0, 500.0, 1000.0])
+def test_a_free_axis_in_contact_is_compliant_and_calm(rate: float, sensor: str) -> None:
+    """Issue 9.1: pushing along a free axis on a surface with friction moves the tool,
+    nothing chatters once the push is gone, and the normal force stays at its set-point."""
+    f = _free_in_contact(rate, sensor, push_N=10.0)
+    assert f["moved_mm"] > 0.1  # the wrist: 0.16–0.4 mm (the joints' friction resists)
+    assert f["sign_changes"] <= 4
+    # where the advisor warns that the force loop cannot beat the joints' friction (the
+    # wrist below 250 Hz: k_f ≤ 1.6), the normal force may wander further
+    from runtime.advisor import force_loop_advice
+    from runtime.instructions import Sensor
+    from runtime.robots import get
+
+    warned = force_loop_advice(rate, 100.0, Sensor(sensor), get()).problem is not None
+    assert f["fz_err_N"] < (2.0 if warned else 0.5)
+
+
+@pytest.mark.parametrize("sensor", ["finger", "wrist"])
+def test_free_right_after_contact_does_not_chatter(sensor: str) -> None:
+    """Issue 9.1's scripts: 'free x y' right after the contact (1 N preload), then a
+    force. Before: the finger's x velocity flipped sign 230 times in 0.5 s and the force
+    faulted on saturation; the wrist faulted in the free statement."""
+    from cosmos_lang.session import Session, SessionOptions
+    from runtime.instructions import Sensor
+
+    s = Session(SessionOptions(servo_rate_hz=500.0, sensor=Sensor(sensor)))
+    r = s.execute("contact z at -1in/s with damping for 0.1s\nfree x y for 0.5s\n"
+                  "force z -20oz for 0.3s", handle_sigint=False)
+    assert r.ok, r.fault
+    tr = s.simulation.trace
+    free = tr.column("line") == 2
+    vx = tr.column("vx")[free]
+    moving = vx[np.abs(vx) > 1e-4]
+    assert np.sum(np.diff(np.sign(moving)) != 0) <= 6
+    assert not tr.column("saturated").any()
+
+
+def test_friction_feedforward_follows_the_law_and_stays_below_the_friction(
+    model: RobotModel,
+) -> None:
+    """pi_fc adds c F_c ∘ clip(q̇/v_s + τ_task/(b F_c), −1, 1): at rest in the direction
+    the law pushes, never more than c F_c (< F_c) per joint; off in the impact phase."""
+    q = Q_HOME_RAD.copy()
+    st = ServoSettings()
+    s = Servo(model, BIG, st, servo_period_s=1e-3)
+    s.update_dynamics(q)
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    F_d = np.array([0, 0, -5.0, 0, 0, 0])
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    F_s = np.array([0, 0, -1.0, 0, 0, 0])
+    s.set_task(spec, Phase.FORCE, F_d, gains())
+    plain = s.tick(q, np.zeros(6), F_s, sp).copy()
+    s.set_task(spec, Phase.FORCE, F_d, gains(force_law="pi_fc"))
+    fc = s.tick(q, np.zeros(6), F_s, sp).copy()
+    coulomb = np.asarray(model.model.friction, dtype=float)
+    task = plain - model.gravity(q)  # at rest b̃ = 0
+    expected = st.friction_fraction * coulomb * np.clip(
+        task / (st.friction_torque_band * coulomb), -1.0, 1.0)
+    np.testing.assert_allclose(fc - plain, expected, atol=1e-9)
+    assert np.all(np.abs(fc - plain) < coulomb)
+    s.set_task(spec, Phase.IMPACT, F_d, gains(force_law="pi_fc"))
+    a = s.tick(q, np.zeros(6), F_s, sp).copy()
+    s.set_task(spec, Phase.IMPACT, F_d, gains())
+    np.testing.assert_allclose(a, s.tick(q, np.zeros(6), F_s, sp), atol=1e-12)
+
+
+def _figure(name: str, rate: float, law: str) -> list[Any]:
+    import dataclasses
+    from pathlib import Path
+
+    from cosmos_lang.session import Session, SessionOptions
+    from runtime import metrics
+
+    path = Path(__file__).resolve().parents[2] / "examples" / f"{name}.cos"
+    s = Session(SessionOptions(servo_rate_hz=rate), file=str(path))
+    prog = [dataclasses.replace(i, gains=dataclasses.replace(i.gains, force_law=law))
+            for i in s.compile(path.read_text())]
+    r = s.execute(prog, handle_sigint=False)
+    assert r.ok, r.fault
+    tr = s.simulation.trace
+    assert metrics.bounces(tr.column("fz"), tr.column("phase")) == 0
+    return metrics.trace_force_steps(tr)
+
+
+def test_figure6_at_the_paper_rates_with_friction_compensation() -> None:
+    """Issue 11.2: the wrist at 200/100 Hz, friction on. Before (pi): rise 84 ms (the
+    force waited in the joints' stiction, then crept). With pi_fc: rise ≤ 20 ms and
+    error ≤ 3.2 oz, no bounce."""
+    from cosmos_lang.units import OZ_N
+
+    steps = _figure("figure6", 200.0, "pi_fc")
+    assert max(st.rise_time_s for st in steps[1:] if st.rise_time_s) <= 0.020
+    assert max(st.steady_state_error_N for st in steps) <= 3.2 * OZ_N
+
+
+def test_figure6_at_the_default_rates_with_friction_compensation() -> None:
+    """Issue 11.2 at 500/100 Hz: rise ≤ 6 ms, error ≤ 0.5 oz, overshoot ≤ 25 % (pi: 0.85
+    oz and 31 %)."""
+    from cosmos_lang.units import OZ_N
+
+    steps = _figure("figure6", 500.0, "pi_fc")
+    assert max(st.rise_time_s for st in steps[1:] if st.rise_time_s) <= 0.006
+    assert max(st.steady_state_error_N for st in steps) <= 0.5 * OZ_N
+    assert max(st.overshoot_pct for st in steps[1:]) <= 25.0
