@@ -1,0 +1,197 @@
+"""The run loop against the physics alone (issue 12's target): prints figures.
+
+    python3 bench/loop_speed.py                # ratio + per-part costs (about 60 s)
+    python3 bench/loop_speed.py --reps 7 --profile
+
+In one process, alternating A/B/A/B (the machine is shared and noisy):
+
+(a) the bare plant loop: the run's own plant configuration, zero torque, per tick
+    ``plant.step(n_sub)`` and ``plant.sensed_force()``, for the ticks of a whole run;
+(b) a whole run of examples/figure5.cos through the Session at the default rates
+    (servo 500 Hz, dynamics 100 Hz: what ``cosmos run --servo-rate 500`` does).
+
+Prints the median real-time factor of each (CPU time, ``time.process_time``, and
+wall time) and RTF(run)/RTF(bare); the target is at least 0.5. Then one instrumented
+run (every part's calls timed, so a little slower than (b)): µs per call and ms per
+run of mj_step, the sensor read, the slow level (Servo.update_dynamics ⊃
+RobotModel.update ⊃ B, C), Servo.tick, the decoder's tick, the trace row and the
+monitors/watchdogs; "rest" is the loop's own code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import os
+import pstats
+import re
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from cosmos_lang.compiler import Compiler  # noqa: E402
+from cosmos_lang.session import Session, SessionOptions, _SessionDriver  # noqa: E402
+from runtime.decoder import Decoder  # noqa: E402
+from runtime.model import RobotModel  # noqa: E402
+from runtime.plant import Plant  # noqa: E402
+from runtime.servo import Servo  # noqa: E402
+from runtime.simulation import Simulation  # noqa: E402
+from runtime.trace import Trace  # noqa: E402
+
+SCRIPT = ROOT / "examples" / "figure5.cos"
+SERVO_HZ = 500.0
+
+
+def session() -> tuple[Session, Any]:
+    """A fresh Session on figure5.cos at 500 Hz, its simulation built (as `cosmos run`)."""
+    c = Compiler(str(SCRIPT))
+    c.compile(SCRIPT.read_text())
+    s = Session(SessionOptions(servo_rate_hz=SERVO_HZ), file=str(SCRIPT))
+    s.compiler = c
+    s.simulation  # noqa: B018 - built before the clock starts
+    return s, c.program()
+
+
+def run_once() -> tuple[float, float, int, Session]:
+    """(CPU s, wall s, ticks, session) of one whole run."""
+    s, prog = session()
+    sim = s.simulation
+    k0 = sim.tick_count
+    c0, w0 = time.process_time(), time.perf_counter()
+    res = s.execute(prog)
+    c1, w1 = time.process_time(), time.perf_counter()
+    if res.fault is not None:
+        raise RuntimeError(f"figure5.cos faulted: {res.fault}")
+    return c1 - c0, w1 - w0, sim.tick_count - k0, s
+
+
+def bare_once(sim: Simulation, ticks: int) -> tuple[float, float]:
+    """(CPU s, wall s) of the bare plant loop: the same plant configuration, zero
+    torque, the same physics steps per tick, the sensor read each tick."""
+    plant = Plant(sim.config.plant)
+    plant.apply_torque(np.zeros(plant.nv))
+    step, sense, n_sub = plant.step, plant.sensed_force, sim.n_sub
+    c0, w0 = time.process_time(), time.perf_counter()
+    for _ in range(ticks):
+        sense()
+        step(n_sub)
+    return time.process_time() - c0, time.perf_counter() - w0
+
+
+# --- per part ---------------------------------------------------------------------
+
+PARTS: list[tuple[str, Any, str]] = [
+    ("mj_step (plant.step)", Plant, "step"),
+    ("sensor read", Plant, "sensed_force"),
+    ("apply_torque", Plant, "apply_torque"),
+    ("slow level (update_dynamics)", Servo, "update_dynamics"),
+    ("  RobotModel.update", RobotModel, "update"),
+    ("    B, C (_fill_B_C)", RobotModel, "_fill_B_C"),
+    ("Servo.tick", Servo, "tick"),
+    ("driver tick (Session's wrapper)", _SessionDriver, "tick"),
+    ("  Decoder.tick", Decoder, "tick"),
+    ("trace row (Trace.record)", Trace, "record"),
+    ("fast monitors", Simulation, "_fast_monitors"),
+    ("slow monitors", Simulation, "_slow_monitors"),
+    ("sensor watchdog", Simulation, "_watch_sensor"),
+    ("torque watchdog", Simulation, "_watch_torque"),
+]
+
+
+def instrumented() -> tuple[dict[str, tuple[int, float]], float, int]:
+    """One run with every part's calls timed: {part: (calls, CPU s)}, total CPU s, ticks."""
+    acc: dict[str, list[float]] = {name: [0, 0.0] for name, _, _ in PARTS}
+    saved = []
+    clock = time.process_time
+    for name, cls, attr in PARTS:
+        fn = getattr(cls, attr)
+        saved.append((cls, attr, fn))
+
+        def wrap(fn: Callable[..., Any] = fn, a: list[float] = acc[name]) -> Callable[..., Any]:
+            def timed(*args: Any, **kw: Any) -> Any:
+                t0 = clock()
+                try:
+                    return fn(*args, **kw)
+                finally:
+                    a[0] += 1
+                    a[1] += clock() - t0
+            return timed
+
+        setattr(cls, attr, wrap())
+    try:
+        cpu, _, ticks, _ = run_once()
+    finally:
+        for cls, attr, fn in saved:
+            setattr(cls, attr, fn)
+    return {k: (int(v[0]), v[1]) for k, v in acc.items()}, cpu, ticks
+
+
+def profiled(top: int) -> None:
+    pr = cProfile.Profile()
+    pr.enable()
+    run_once()
+    pr.disable()
+    buf = io.StringIO()
+    pstats.Stats(pr, stream=buf).sort_stats("tottime").print_stats(top)
+    lines = [ln for ln in buf.getvalue().splitlines() if ln.strip()]
+    start = next(i for i, ln in enumerate(lines) if "ncalls" in ln)
+    print(f"\n-- cProfile, figure5.cos at {SERVO_HZ:.0f} Hz: top {top} by own time --")
+    for ln in lines[start : start + top + 1]:
+        print("   " + re.sub(r"/\S*/(site-packages|wt/\w+|main)/", "", ln))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--reps", type=int, default=5, help="A/B pairs")
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--top", type=int, default=20)
+    args = ap.parse_args()
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    run_once()  # warm: imports, first-call caches
+    runs: list[tuple[float, float]] = []
+    bares: list[tuple[float, float]] = []
+    ticks = 0
+    for _ in range(args.reps):
+        cpu, wall, ticks, s = run_once()
+        runs.append((cpu, wall))
+        bares.append(bare_once(s.simulation, ticks))
+    sim_s = ticks / SERVO_HZ
+    n_sub = s.simulation.n_sub
+    print(f"figure5.cos at {SERVO_HZ:.0f}/{s.simulation.config.dynamics_rate_hz or 0:.0f} Hz:"
+          f" {ticks} ticks ({sim_s:.2f} s simulated), {n_sub} physics steps a tick")
+    for label, i in (("CPU", 0), ("wall", 1)):
+        rtf_run = [sim_s / r[i] for r in runs]
+        rtf_bare = [sim_s / b[i] for b in bares]
+        ratios = [a / b for a, b in zip(rtf_run, rtf_bare, strict=True)]
+        print(f"{label:4s} time  RTF run {statistics.median(rtf_run):6.1f}  "
+              f"RTF bare {statistics.median(rtf_bare):6.1f}  "
+              f"ratio {statistics.median(ratios):.3f}  (pairs: "
+              f"{', '.join(f'{r:.3f}' for r in ratios)})")
+    parts, cpu, ticks = instrumented()
+    print(f"\n== per part (one instrumented run, CPU {cpu * 1e3:.0f} ms, {ticks} ticks) ==")
+    print(f"{'part':32s} {'calls':>7s} {'µs/call':>8s} {'ms/run':>8s} {'µs/tick':>8s}")
+    top = 0.0
+    for name, _, _ in PARTS:
+        n, t = parts[name]
+        if not name.startswith(" "):
+            top += t
+        if n:
+            print(f"{name:32s} {n:7d} {t / n * 1e6:8.1f} {t * 1e3:8.1f} {t / ticks * 1e6:8.1f}")
+    rest = cpu - top
+    print(f"{'rest (the loop itself)':32s} {'':7s} {'':8s} {rest * 1e3:8.1f} "
+          f"{rest / ticks * 1e6:8.1f}")
+    if args.profile:
+        profiled(args.top)
+
+
+if __name__ == "__main__":
+    main()
