@@ -186,6 +186,7 @@ class RobotModel:
         self._N_flat = self._N.reshape(-1)
         self._B_tmp = np.zeros((n, P))
         self._JT_Lambda = np.zeros((n, 6))
+        self._A_inv = np.zeros((n, n))
         self._JD = np.zeros((6, n))
         # Flat indices into N (k, i, l) of C[i, k] = N[k, i, k] and of the two halves of
         # B[i, p] = N[k, i, l] + N[l, i, k], (k, l) = pair p: one gather each.
@@ -303,10 +304,12 @@ class RobotModel:
         return self._regularised_lambda_kernel(J, A)
 
     def _regularised_lambda_kernel(
-        self, J: np.ndarray, A: np.ndarray, out: np.ndarray | None = None
+        self, J: np.ndarray, A: np.ndarray, out: np.ndarray | None = None,
+        A_inv: np.ndarray | None = None,
     ) -> np.ndarray:
-        """``_regularised_lambda`` into ``out`` if given."""
-        Lambda_inv = J @ np.linalg.solve(A, J.T)  # eq. 3
+        """``_regularised_lambda`` into ``out`` if given; ``A_inv``: A⁻¹ if known."""
+        A_inv_JT = np.linalg.solve(A, J.T) if A_inv is None else A_inv @ J.T
+        Lambda_inv = J @ A_inv_JT  # eq. 3
         D_col, D_row = self._D_col, self._D_row
         Lambda_inv *= D_col
         Lambda_inv *= D_row
@@ -350,8 +353,8 @@ class RobotModel:
         Cq, Jd, N = self._Cq, self._Jd, self._N
         np.concatenate(Cs, out=self._Cq_rows)  # Cq[k] = C(q, e_k)
         np.concatenate(Jds, out=self._Jd_rows)  # Jd[k] = J̇(q, e_k)
-        # N[k] = C(e_k) − JᵀΛ J̇(e_k), (n, n) each.
-        np.einsum("ij,kjl->kil", JT_Lambda, Jd, out=N)
+        # N[k] = C(e_k) − JᵀΛ J̇(e_k), (n, n) each (a stacked matmul: BLAS, 4× einsum).
+        np.matmul(JT_Lambda, Jd, out=N)
         np.subtract(Cq, N, out=N)
         # C[:, k] = N[k, :, k]; B[:, p] = N[k, :, l] + N[l, :, k] (eq. 10's order).
         N_flat = self._N_flat
@@ -402,7 +405,11 @@ class RobotModel:
         np.copyto(A, M.T, where=self._lower_mask)
         out.g[:] = data.nle
         np.multiply(J, self._D_col, out=self._JD)
-        self._regularised_lambda_kernel(J, A, out=out.Lambda)
+        # A⁻¹ by pinocchio (ABA-based, upper triangle; a fifth of numpy's solve here).
+        A_inv, Minv = self._A_inv, pin.computeMinverse(model, data, q)
+        np.copyto(A_inv, Minv)
+        np.copyto(A_inv, Minv.T, where=self._lower_mask)
+        self._regularised_lambda_kernel(J, A, out=out.Lambda, A_inv=A_inv)
         out.sigma_min = float(np.linalg.svd(self._JD, compute_uv=False)[5])
         np.dot(out.J_T, out.Lambda, out=self._JT_Lambda)
         self._fill_B_C(q, self._JT_Lambda, out.B, out.C)
