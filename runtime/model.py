@@ -313,10 +313,23 @@ class RobotModel:
         D_col, D_row = self._D_col, self._D_row
         Lambda_inv *= D_col
         Lambda_inv *= D_row
-        s, V = np.linalg.eigh(Lambda_inv)
-        np.maximum(s, LAMBDA_INV_FLOOR_PER_KG, out=s)
-        W = V * (1.0 / s)
-        Lam = np.matmul(W, V.T, out=out)
+        Lam: np.ndarray | None = None
+        try:  # half an eigh's cost; a singular Λ⁻¹ raises or floods to inf/NaN below
+            Lam_inv = np.linalg.inv(Lambda_inv)
+        except np.linalg.LinAlgError:
+            pass
+        else:
+            # The floor is inactive when every eigenvalue of (DΛ⁻¹D)⁻¹ is below 1/s_min;
+            # their sum, the trace, bounds the largest. Then the plain inverse is Λ.
+            if float(np.trace(Lam_inv)) * LAMBDA_INV_FLOOR_PER_KG < 1.0:
+                Lam = Lam_inv if out is None else out
+                if out is not None:
+                    out[:] = Lam_inv
+        if Lam is None:
+            s, V = np.linalg.eigh(Lambda_inv)
+            np.maximum(s, LAMBDA_INV_FLOOR_PER_KG, out=s)
+            W = V * (1.0 / s)
+            Lam = np.matmul(W, V.T, out=out)
         Lam *= D_col
         Lam *= D_row
         return Lam  # Λ = D (D Λ⁻¹ D)⁻¹ D

@@ -438,3 +438,21 @@ def test_panda_singularity_measure_is_the_sixth_singular_value() -> None:
     L = m.characteristic_length_m
     sv = np.linalg.svd(np.diag([1, 1, 1, L, L, L]) @ J, compute_uv=False)
     assert sv.size == 6 and m.singularity(q) == pytest.approx(sv[5])
+
+
+def test_update_lambda_equals_the_eigen_floored_formula(finger: RobotModel) -> None:
+    """update() takes shortcuts (A⁻¹ by pinocchio, the plain inverse when the floor is
+    inactive): Λ equals D V diag(1/max(s, s_min)) Vᵀ D of D J A⁻¹ Jᵀ D to rounding,
+    away from singularities and next to one (where the floor acts)."""
+    rng = np.random.default_rng(7)
+    poses = [QN + rng.normal(0.0, 0.4, 6) for _ in range(40)]
+    poses += [np.array([0.3, 0.8, -2.5, 0.4, 1e-7, 0.2]), np.array([0.3, 0.8, -2.5, 0.4, 0.0, 0.2])]
+    D = np.array([1.0, 1.0, 1.0, L_CHAR, L_CHAR, L_CHAR])
+    c = finger.coefficients()
+    for q in poses:
+        finger.update(q, c)
+        J, A = finger.jacobian(q), finger.mass_matrix(q)
+        X = (D[:, None] * (J @ np.linalg.solve(A, J.T))) * D[None, :]
+        s, V = np.linalg.eigh(X)
+        ref = D[:, None] * ((V / np.maximum(s, LAMBDA_INV_FLOOR_PER_KG)) @ V.T) * D[None, :]
+        np.testing.assert_allclose(c.Lambda, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
