@@ -189,6 +189,14 @@ def main() -> None:
     rest = cpu - top
     print(f"{'rest (the loop itself)':32s} {'':7s} {'':8s} {rest * 1e3:8.1f} "
           f"{rest / ticks * 1e6:8.1f}")
+    # The budget: RTF(run) ≥ RTF(bare)/2 ⇔ run time per tick ≤ 2 × bare time per tick.
+    bare_us = statistics.median(b[0] for b in bares) / ticks * 1e6
+    phys_us = (parts["mj_step (plant.step)"][1] + parts["sensor read"][1]) / ticks * 1e6
+    other_us = cpu / ticks * 1e6 - phys_us
+    print(f"\nbudget (CPU): bare loop {bare_us:.1f} µs/tick; in the run the physics (step + "
+          f"sensor) {phys_us:.1f} µs/tick, everything else {other_us:.1f} µs/tick; for the "
+          f"ratio 0.5 everything else must fit in {2 * bare_us - phys_us:.1f} µs/tick "
+          "(instrumented: each timed call adds about 0.5 µs)")
     if args.profile:
         profiled(args.top)
 
