@@ -30,12 +30,13 @@ from runtime.rates import default_dynamics_rate  # noqa: E402
 RATES = (200.0, 500.0, 1000.0)
 
 
-def run(path: Path, sensor: Sensor, rate: float, inject: tuple[str, ...] = ()) -> tuple:
+def run(path: Path, sensor: Sensor, rate: float, inject: tuple[str, ...] = (),
+        robot: str | None = None) -> tuple:
     c = Compiler(str(path), sensor=sensor)
     c.compile(read_script(path))
     prog = c.program()
     s = Session(SessionOptions(sensor=sensor, servo_rate_hz=rate,
-                               dynamics_rate_hz=default_dynamics_rate(rate),
+                               dynamics_rate_hz=default_dynamics_rate(rate), robot=robot,
                                inject=tuple(parse_injection(i) for i in inject)),
                 file=str(path))
     s.compiler = c
@@ -43,13 +44,14 @@ def run(path: Path, sensor: Sensor, rate: float, inject: tuple[str, ...] = ()) -
     return s, res
 
 
-def margins(rates: tuple[float, ...] = RATES) -> int:
+def margins(rates: tuple[float, ...] = RATES, robot: str | None = None) -> int:
     bad = 0
-    print(f"{'example':<16} {'sensor':<7} {'rate':>5}  {'reading':>7} {'torque':>7}  outcome")
+    print(f"{'example':<16} {'sensor':<7} {'rate':>5}  {'reading':>7} {'torque':>7}  outcome"
+          + (f"  ({robot})" if robot else ""))
     for ex in sorted((ROOT / "examples").glob("*.cos")):
         for sensor in (Sensor.FINGER, Sensor.WRIST):
             for rate in rates:
-                s, res = run(ex, sensor, rate)
+                s, res = run(ex, sensor, rate, robot=robot)
                 pk = s.simulation.watch_peak
                 f = res.fault
                 watch = f is not None and f.kind in ("sensor_fault", "actuator_fault")
@@ -97,10 +99,11 @@ def main() -> None:
     ap.add_argument("--detect", action="store_true")
     ap.add_argument("--rates", default=",".join(f"{r:g}" for r in RATES),
                     help="servo rates of --margins, Hz (comma list)")
+    ap.add_argument("--robot", default=None, help="the arm of --margins (default: the PUMA)")
     a = ap.parse_args()
     both = not (a.margins or a.detect)
     if a.margins or both:
-        margins(tuple(float(r) for r in a.rates.split(",")))
+        margins(tuple(float(r) for r in a.rates.split(",")), a.robot)
     if a.detect or both:
         detect()
 

@@ -410,8 +410,9 @@ class Simulation:
         self._cause_ticks = round(cfg.impact_cause_window_s / T)
         self.warnings: list[str] = []
         self.watch_peak = {"reading": 0.0, "torque": 0.0}
-        """The largest ratio of each watchdog's measure to its bound so far (1 trips it):
-        the margin left, for benches and tests."""
+        """The largest ratio of each watchdog's measure to its bound so far (1 trips it;
+        for the torque, the least over the windows in a row the rule needs): the margin
+        left, for benches and tests."""
         self._watch_on = bool(cfg.watchdogs)
         self._watching = self._watch_on
         # reading: the per-tick bound's constants
@@ -453,6 +454,7 @@ class Simulation:
         self._tq_n = 0
         self._qd0 = np.zeros(n)
         self._tq_bad = [0] * n
+        self._tq_ratios: list[list[float]] = [[] for _ in range(n)]
 
     @property
     def n_joints(self) -> int:
@@ -714,6 +716,8 @@ class Simulation:
         self._F_sum[:] = self.F_s
         self._tq_sat = False
         self._tq_bad[:] = [0] * len(self._tq_bad)
+        for r in self._tq_ratios:
+            r.clear()
         self._touching = False
         self._onset_src = None
 
@@ -835,11 +839,16 @@ class Simulation:
                 # chattering between its limits has a meaningless mean (the saturation
                 # monitor owns that case).
                 bad_n[i] = 0
+                self._tq_ratios[i].clear()
                 continue
             miss = abs(c - r)
             allow = a0 + vis * abs(v) + rel * abs(c)
-            if miss > peak * allow:
-                peak = miss / allow
+            # the margin of the rule itself: the least ratio of the last `need` windows
+            recent = self._tq_ratios[i]
+            recent.append(miss / allow)
+            del recent[:-need]
+            if len(recent) == need and min(recent) > peak:
+                peak = min(recent)
             if miss > allow:
                 bad_n[i] += 1
                 if bad_n[i] >= need and miss - allow > worst:

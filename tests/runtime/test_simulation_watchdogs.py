@@ -53,7 +53,7 @@ def test_no_watchdog_fires_on_a_clean_contact_run(sensor: Sensor, rate: float) -
     assert res.ok, res.fault
     assert res.warnings == ()
     # margins left (1 trips). Measured: reading 0.61 (the wrist payload rings after this
-    # driver's abrupt 4 in/s start; 0.09 on the examples' smooth profiles), torque 0.70.
+    # driver's abrupt 4 in/s start; 0.08 on the examples' smooth profiles), torque 0.69.
     assert sim.watch_peak["reading"] < 0.8 and sim.watch_peak["torque"] < 0.85
 
 
