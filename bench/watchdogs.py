@@ -4,6 +4,7 @@ detection times on injected faults. Prints figures (never a timed test).
     python3 bench/watchdogs.py              # both tables (about 2 minutes)
     python3 bench/watchdogs.py --margins    # only: every example × sensor × rate
     python3 bench/watchdogs.py --detect     # only: detection times
+    python3 bench/watchdogs.py --cost       # only: CPU µs per tick, watchdogs on/off
 
 Margins: for each example, sensor (finger, wrist) and servo rate (200/500/1000 Hz),
 the largest ratio of each watchdog's measure to its bound (1 trips it), and any
@@ -93,14 +94,48 @@ def detect() -> None:
             print(f"{spec:<22} {sensor.value:<7} {rate:>5.0f} {at:>11} {delay:>8}  {by}")
 
 
+def cost(rates: tuple[float, ...] = RATES, blocks: int = 20, ticks: int = 300) -> None:
+    """CPU µs per servo tick in a contact hold with the watchdogs on and off: the same
+    Simulation, alternating blocks (process time: the machine's load matters less)."""
+    import statistics
+    import time
+
+    from runtime.instructions import AxisMode, Phase, Spec
+    from runtime.simulation import ScriptedDriver, Segment, SimConfig, Simulation
+
+    fz = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    print(f"\n{'rate':>5} {'on µs':>7} {'off µs':>7} {'cost µs':>7} {'cost %':>6}  (contact hold)")
+    for rate in rates:
+        sim = Simulation(SimConfig(servo_rate_hz=rate))
+        drv = ScriptedDriver([
+            Segment(0.5, velocity_m_s=(0.0, 0.0, -0.1016), contact_N=0.5, line=1),
+            Segment(0.1, fz, Phase.IMPACT, line=2),
+            Segment(1e6, fz, Phase.FORCE, F_d=(0.0, 0.0, -5.56, 0.0, 0.0, 0.0), line=3)])
+        sim.run(drv, max_time_s=0.6)  # pressing now; keep ticking the hold
+        res: dict[bool, list[float]] = {True: [], False: []}
+        for _ in range(blocks):
+            for on in (True, False):
+                sim._watching = on
+                t0 = time.process_time()
+                for _ in range(ticks):
+                    sim._tick(drv)
+                res[on].append((time.process_time() - t0) / ticks * 1e6)
+        a, b = statistics.median(res[True]), statistics.median(res[False])
+        print(f"{rate:>5.0f} {a:>7.1f} {b:>7.1f} {a - b:>7.1f} {(a - b) / b * 100:>6.1f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--margins", action="store_true")
     ap.add_argument("--detect", action="store_true")
+    ap.add_argument("--cost", action="store_true", help="only: the watchdogs' cost per tick")
     ap.add_argument("--rates", default=",".join(f"{r:g}" for r in RATES),
                     help="servo rates of --margins, Hz (comma list)")
     ap.add_argument("--robot", default=None, help="the arm of --margins (default: the PUMA)")
     a = ap.parse_args()
+    if a.cost:
+        cost()
+        return
     both = not (a.margins or a.detect)
     if a.margins or both:
         margins(tuple(float(r) for r in a.rates.split(",")), a.robot)
