@@ -513,13 +513,15 @@ def claims_table(rows: list[Row], imp: list[ImpactRun], db: list[tuple[str, floa
     landed = [r.law for r in others]
     partly6 = ok6b or (f6 is not None and not f6.fault and f6.error_max_oz <= 3.2)
     verdict6 = "reproduced" if ok6 else "partly" if partly6 else "not"
-    why6 = ("after each step the force waits while the joints stick (stiction: the wrist's "
-            "stiff k_e keeps k_f at 1.6 at 200 Hz, so (1 + k_f) ΔF_d = 14 N does not beat "
-            "the 20 N friction band until the integral winds up); the error is met")
-    if "pi_fc" in FORCE_LAWS:
-        why6 += "; the forceloop branch's friction feed-forward law (pi_fc) is on main: " \
-                f"best law {best.law if best else '—'}"
-    else:
+    why6 = ("with the default law, after each step the force waits while the joints stick "
+            "(the wrist's stiff k_e keeps k_f at 1.6 at 200 Hz, so (1 + k_f) ΔF_d = 14 N does "
+            "not beat the 20 N friction band until the integral winds up); its error is met")
+    if best is not None and best.law != FORCE_LAWS[0] and ok6b:
+        verdict6 = f"reproduced with `{best.law}`; not with the default law"
+        why6 += (f"; `{best.law}` (the forceloop branch's friction feed-forward, a documented "
+                 "extension: docs/servo.md) pushes through the stiction and meets both "
+                 "figures")
+    elif "pi_fc" not in FORCE_LAWS:
         why6 += ("; the forceloop branch's fix (a friction feed-forward law, issue 11.2) "
                  "had not landed on main when this ran")
     w(f"| 2 | wrist: rise 20 ms, error 3.2 oz (§8, Fig. 6) | `examples/figure6.cos` at "
@@ -558,8 +560,8 @@ def claims_table(rows: list[Row], imp: list[ImpactRun], db: list[tuple[str, floa
       "fewer), but it has no force term: with little friction the contact spring pushes "
       "the tool back until the force is about zero — the finger with friction off loses "
       "the contact at every speed at 200 Hz. A holding force along the approach (2 N), "
-      "ramped in over 30 ms, keeps it (an extension; `gains impact hold 0` is the paper's "
-      "form) |")
+      "ramped in over 30 ms and back to 0.5 N over the last 30, keeps it (an extension; "
+      "`gains impact hold 0` is the paper's form) |")
     # 4. decoupling
     base = next((r for r in dec if not r.friction and r.law.startswith("Λ(q)")), None)
     const = next((r for r in dec if not r.friction and r.law.startswith("Λ(home)")), None)
