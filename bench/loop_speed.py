@@ -11,8 +11,8 @@ In one process, alternating A/B/A/B (the machine is shared and noisy):
     (servo 500 Hz, dynamics 100 Hz: what ``cosmos run --servo-rate 500`` does).
 
 Prints the median real-time factor of each (CPU time, ``time.process_time``, and
-wall time) and RTF(run)/RTF(bare); the target is at least 0.5. Then one instrumented
-run (every part's calls timed, so a little slower than (b)): µs per call and ms per
+wall time) and RTF(run)/RTF(bare); the target is at least 0.5. Then instrumented runs
+(every part's calls timed, so a little slower than (b); medians): µs per call and ms per
 run of mj_step, the sensor read, the slow level (Servo.update_dynamics ⊃
 RobotModel.update ⊃ B, C), Servo.tick, the decoder's tick, the trace row and the
 monitors/watchdogs; "rest" is the loop's own code.
@@ -152,6 +152,7 @@ def profiled(top: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--reps", type=int, default=5, help="A/B pairs")
+    ap.add_argument("--parts-runs", type=int, default=5, help="instrumented runs")
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--top", type=int, default=20)
     args = ap.parse_args()
@@ -176,8 +177,15 @@ def main() -> None:
               f"RTF bare {statistics.median(rtf_bare):6.1f}  "
               f"ratio {statistics.median(ratios):.3f}  (pairs: "
               f"{', '.join(f'{r:.3f}' for r in ratios)})")
-    parts, cpu, ticks = instrumented()
-    print(f"\n== per part (one instrumented run, CPU {cpu * 1e3:.0f} ms, {ticks} ticks) ==")
+    # Per part: the median over several instrumented runs (one is often hit by a spike).
+    samples = [instrumented() for _ in range(args.parts_runs)]
+    ticks = samples[0][2]
+    cpu = statistics.median(smp[1] for smp in samples)
+    parts = {name: (samples[0][0][name][0],
+                    statistics.median(smp[0][name][1] for smp in samples))
+             for name, _, _ in PARTS}
+    print(f"\n== per part (median of {args.parts_runs} instrumented runs, CPU {cpu * 1e3:.0f} ms, "
+          f"{ticks} ticks) ==")
     print(f"{'part':32s} {'calls':>7s} {'µs/call':>8s} {'ms/run':>8s} {'µs/tick':>8s}")
     top = 0.0
     for name, _, _ in PARTS:
