@@ -226,6 +226,30 @@ def _markdown(s: dict[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _cell(r: Result) -> str:
+    c = r.cls.replace("fault:", "F:").replace("ok_force_off", "off")
+    c += f"@{r.line}" if r.line and r.cls != "ok" else ""
+    return c + (" w" if "rates_warned" in r.flags else "")
+
+
+def _probes(repros: bool, matrix: bool) -> int:
+    from tests.campaign import repros as probes
+
+    if repros:
+        for name, r in probes.run_repros().items():
+            print(f"{name:28s} {r.cls:24s} {r.line or '':>3} {r.detail[:100]} "
+                  f"{' '.join(r.flags)}", flush=True)
+    if matrix:
+        print("(w: check warned at the rates line)")
+        print("rate  sensor " + " ".join(f"{k:18s}" for k in probes.PROBES))
+        for rate in probes.RATES:
+            for sensor in ("finger", "wrist"):
+                row = probes.matrix_row(rate, sensor)
+                print(f"{rate:5d} {sensor:6s} " + " ".join(f"{_cell(r):18s}"
+                                                          for r in row.values()), flush=True)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--n", type=int, default=200)
@@ -239,7 +263,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wall-cap", type=float, default=60.0, help="wall seconds per run")
     p.add_argument("--shrink", action="store_true", help="shrink the reproducers")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--repros", action="store_true",
+                   help="run FINDINGS.md's shrunk reproducers once each and print a table")
+    p.add_argument("--matrix", action="store_true",
+                   help="run the rate-probe matrix (every documented rate × both sensors)")
     a = p.parse_args(argv)
+    if a.repros or a.matrix:
+        return _probes(a.repros, a.matrix)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     arm_names = arms(a.robots)

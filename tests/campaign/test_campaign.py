@@ -143,3 +143,14 @@ def test_home_tips_match_the_model(name: str) -> None:
         sim = Simulation(SimConfig(plant=PlantConfig(robot=name, sensor=sensor)))
         p, _ = sim.model.pose(sim.plant.q)
         assert np.allclose(p, tip, atol=1e-3), (name, sensor, p)
+
+
+def test_findings_reproducers_are_valid_scripts() -> None:
+    from tests.campaign.repros import PRESS, PROBES, REPROS, _script
+
+    texts = list(REPROS.values()) + [
+        f"sensor {s}\nrates servo 200Hz\n" + body.format(f=PRESS[s][0], f2=PRESS[s][1])
+        for body in PROBES.values() for s in PRESS]
+    for text in texts:
+        ok, diags = check(_script(text))
+        assert ok, (text, [d.message for d in diags])

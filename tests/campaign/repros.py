@@ -1,0 +1,70 @@
+"""The campaign's shrunk reproducers (FINDINGS.md D1–D9) and the rate-probe matrix, as
+data, so that each can be re-run on any tree (``bench/campaign.py --repros`` and
+``--matrix``)."""
+
+from __future__ import annotations
+
+from tests.campaign.classify import Result, run_script
+from tests.campaign.generator import DOCUMENTED_SERVO_RATES_HZ, Script
+
+REPROS: dict[str, str] = {
+    "D1 wrist free": "sensor wrist\ncontact z at -1.969in/s\nfree x y\n",
+    "D1 finger free chatter": "rates servo 400Hz\ncontact z\nfree x for 0.8s\n",
+    "D1 finger free limit": "rates servo 400Hz\nlimit force 10N\ncontact z\nfree x for 0.8s\n",
+    "D2 40Hz move": "rates servo 40Hz\nmove y 0.5in\n",
+    "D2 200Hz slide preload": ("rates servo 200Hz\ncontact z at -2in/s with damping for 0.2s\n"
+                               "move y -1in at 0.5in/s\n"),
+    "D3 50Hz force": "rates servo 50Hz\ncontact z with damping\nforce z -10N\n",
+    "D3 125Hz press": ("rates servo 125Hz\ncontact z at -1in/s with damping\n"
+                       "force z -20oz for 1s\n"),
+    "D3 250Hz wrist free preload": ("sensor wrist\nrates servo 250Hz\ncontact z with damping\n"
+                                    "free x y for 400ms\n"),
+    "D4 torque": "contact z at -3in/s with damping\ntorque rz 3oz*in for 0.2s\n",
+    "D5 limit impact": "limit force 10N\ncontact z at -3in/s with damping\nforce z -5N for 0.5s\n",
+    "D6 docs gains": "gains motion kp 400 kv 40\nmove joints (5, 45, -180, 0, -45, 0) deg\n",
+    "D8 wrist free-space": ("sensor wrist\nrates servo 200Hz\n"
+                            "move joints (5, 45, -180, 0, -45, 0) deg\n"),
+    "D8 wrist lift 2000": ("sensor wrist\nrates servo 2000Hz\ncontact z at -1in/s with damping\n"
+                           "force z -5lb for 1s\nmove z 1in\n"),
+    "D9 panda": "robot panda\nmove z 1in\n",
+}
+"""Name → script text (a user's file: the script says its sensor, rates and arm)."""
+
+PROBES: dict[str, str] = {
+    "move z 1in": "move z 1in\n",
+    "move joints J1+5°": "move joints (5, 45, -180, 0, -45, 0) deg\n",
+    "press 1s": "contact z at -1in/s with damping\nforce z -{f} for 1s\nmove z 1in\n",
+    "step down": ("contact z at -1in/s with damping\nforce z -{f2} for 1s\nforce z -{f} for 2s\n"
+                  "move z 1in\n"),
+    "free x y 1s": ("contact z at -1in/s with damping\nforce z -{f} for 0.5s\nfree x y for 1s\n"
+                    "force z -{f} for 0.5s\nmove z 1in\n"),
+    "slide": ("contact z at -1in/s with damping\nforce z -{f} for 0.5s\n"
+              "move x 1in at 0.5in/s\nmove z 1in\n"),
+}
+"""The rate matrix's probes: {f}, {f2} = the sensor's light and firm press."""
+PRESS = {"finger": ("20oz", "40oz"), "wrist": ("5lb", "10lb")}
+
+
+def _script(text: str) -> Script:
+    sensor = "wrist" if "sensor wrist" in text else "finger"
+    robot = next((ln.split()[1] for ln in text.splitlines() if ln.startswith("robot ")),
+                 "puma560")
+    return Script(0, 0, text, sensor, None, None, robot)
+
+
+def run_repros() -> dict[str, Result]:
+    """Each reproducer, run once."""
+    return {name: run_script(_script(text)) for name, text in REPROS.items()}
+
+
+def matrix_row(rate: int, sensor: str) -> dict[str, Result]:
+    """The probes at one servo rate with one sensor."""
+    f, f2 = PRESS[sensor]
+    out = {}
+    for name, body in PROBES.items():
+        text = f"sensor {sensor}\nrates servo {rate}Hz\n" + body.format(f=f, f2=f2)
+        out[name] = run_script(_script(text))
+    return out
+
+
+RATES = DOCUMENTED_SERVO_RATES_HZ
