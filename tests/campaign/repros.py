@@ -27,6 +27,12 @@ REPROS: dict[str, str] = {
     "D8 wrist lift 2000": ("sensor wrist\nrates servo 2000Hz\ncontact z at -1in/s with damping\n"
                            "force z -5lb for 1s\nmove z 1in\n"),
     "D9 panda": "robot panda\nmove z 1in\n",
+    "D10 panda wrist press": ("robot panda\nsensor wrist\nrates servo 250Hz\n"
+                              "contact z with damping for 100ms within 1.969in\nfree x y\n"
+                              "repeat 3 { force z -50N for 0.5s; force z -5N for 0.5s }\n"),
+    "D10 ur5 wrist freeze": ("robot ur5\nsensor wrist\nrates servo 2000Hz\n"
+                             "gains motion kp 400 kv 40\ncontact z at -50mm/s with damping\n"
+                             "force z -10lb\nmove z 1.27cm\ncontact z at -1.27cm/s\n"),
 }
 """Name → script text (a user's file: the script says its sensor, rates and arm)."""
 
