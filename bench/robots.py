@@ -18,9 +18,15 @@ paper's (the script's own 200 / 100 Hz). Figures, from the run summary
 
 ``--write`` replaces the generated part of docs/robots.md (between its
 ``<!-- bench/robots.py -->`` markers); ``--frames`` renders one frame of each arm pressing
-(docs/robots_NAME.png; headless: MUJOCO_GL=egl). Not run in CI; about a minute.
+(docs/robots_NAME.png; headless: MUJOCO_GL=egl). ``--costs`` adds µs per servo tick (fast
+level), per slow update and per servo period of physics, medians while pressing −20 oz.
+``--arms``, ``--rates SERVO/DYN``, ``--sensor`` and ``--script`` narrow or change the
+experiment (then the table is not the docs' and ``--write`` is refused). Not run in CI;
+about a minute.
 
-    python3 bench/robots.py [--repeat 3] [--write] [--frames]
+    python3 bench/robots.py [--repeat 3] [--write] [--frames] [--costs]
+    python3 bench/robots.py --arms panda,ur5 --rates 500/100 --sensor wrist \
+        --script examples/figure6.cos
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import os
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +48,7 @@ from cosmos_lang.session import Session, SessionOptions  # noqa: E402
 from cosmos_lang.summary import RunSummary, summarize  # noqa: E402
 from cosmos_lang.units import OZ_N  # noqa: E402
 from runtime import robots  # noqa: E402
+from runtime.instructions import Sensor  # noqa: E402
 from runtime.rates import (  # noqa: E402
     DEFAULT_SERVO_RATE_HZ,
     PAPER_DYNAMICS_RATE_HZ,
@@ -78,14 +86,16 @@ class Row:
     fault: str | None
 
 
-def run_once(robot: str, servo_hz: float, dyn_hz: float) -> tuple[RunSummary, float, float]:
-    """One whole Figure 5 run on ``robot``; (its summary, its wall and CPU time in s)."""
-    text = FIG5.read_text(encoding="utf-8")
-    compiler = Compiler(str(FIG5), robot=robot)
+def run_once(robot: str, servo_hz: float, dyn_hz: float, script: Path = FIG5,
+             sensor: Sensor | None = None) -> tuple[RunSummary, float, float]:
+    """One whole run of ``script`` (Figure 5) on ``robot``; (its summary, its wall and CPU
+    time in s). ``sensor``: overrides the script's."""
+    text = script.read_text(encoding="utf-8")
+    compiler = Compiler(str(script), robot=robot)
     compiler.compile(text)
     program = compiler.program()
     session = Session(SessionOptions(robot=robot, servo_rate_hz=servo_hz,
-                                     dynamics_rate_hz=dyn_hz), file=str(FIG5))
+                                     dynamics_rate_hz=dyn_hz, sensor=sensor), file=str(script))
     session.compiler = compiler
     _ = session.simulation  # built outside the timed part, as `cosmos run` does
     t0, c0 = time.perf_counter(), time.process_time()
@@ -94,11 +104,13 @@ def run_once(robot: str, servo_hz: float, dyn_hz: float) -> tuple[RunSummary, fl
     return summarize(session, result), wall, cpu
 
 
-def measure(robot: str, rates: str, repeat: int) -> Row:
-    servo, dyn = RATES[rates]
+def measure(robot: str, rates: str, repeat: int, script: Path = FIG5,
+            sensor: Sensor | None = None) -> Row:
+    """``rates``: a key of ``RATES`` or "SERVO/DYN" in Hz."""
+    servo, dyn = RATES[rates] if rates in RATES else (float(v) for v in rates.split("/"))
     walls, cpus, s = [], [], None
     for _ in range(repeat):
-        s, wall, cpu = run_once(robot, servo, dyn)
+        s, wall, cpu = run_once(robot, servo, dyn, script, sensor)
         walls.append(wall)
         cpus.append(cpu)
     assert s is not None
@@ -147,7 +159,7 @@ def tables(rows: list[Row], repeat: int, load: str) -> str:
         "|---|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in rows:
-        missed = ", ".join(verdicts(r)) or "none" if r.rates == "default" else "(not a target)"
+        missed = (", ".join(verdicts(r)) or "none") if r.rates == "default" else "(not a target)"
         out.append(
             f"| {r.robot} | {r.rates} ({r.servo_hz:g} / {r.dynamics_hz:g}) "
             f"| {_f(r.rise_ms, '.1f')} | {r.error_oz:.2f} | {_f(r.overshoot_pct, '.1f')} "
@@ -207,16 +219,72 @@ def frames(size: tuple[int, int] = (480, 360)) -> list[Path]:
     return paths
 
 
+def costs(arm: str, servo_hz: float, dyn_hz: float) -> tuple[float, float, float]:
+    """µs per servo tick (fast level), per slow update and per servo period of physics,
+    medians in a contact state (pressing −20 oz with the finger)."""
+    import numpy as np
+
+    from runtime.instructions import AxisMode, Phase, Spec
+    from runtime.plant import PlantConfig
+    from runtime.simulation import ScriptedDriver, Segment, SimConfig, Simulation
+
+    fz = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    sim = Simulation(SimConfig(servo_rate_hz=servo_hz, dynamics_rate_hz=dyn_hz,
+                               plant=PlantConfig(robot=arm)))
+    sim.run(ScriptedDriver([
+        Segment(0.5, velocity_m_s=(0.0, 0.0, -0.1), contact_N=0.5),
+        Segment(0.1, fz, Phase.IMPACT),
+        Segment(0.2, fz, Phase.FORCE, F_d=(0.0, 0.0, -20.0 * OZ_N, 0.0, 0.0, 0.0))]))
+    s, q, qd = sim.servo, np.array(sim.plant.q), np.array(sim.plant.qd)
+    F_s, sp = sim.F_s.copy(), sim.setpoint
+
+    def med(fn: Callable[[], object], n: int) -> float:
+        for _ in range(min(n, 200)):
+            fn()
+        ts = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+        return 1e6 * statistics.median(ts)
+
+    return (med(lambda: s.tick(q, qd, F_s, sp), 5000), med(lambda: s.update_dynamics(q), 500),
+            med(lambda: sim.plant.step(sim.n_sub), 500))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs per figure (median wall time)")
     ap.add_argument("--write", action="store_true", help="update docs/robots.md")
     ap.add_argument("--frames", action="store_true", help="render docs/robots_NAME.png")
+    ap.add_argument("--costs", action="store_true", help="µs per tick / slow update / physics")
+    ap.add_argument("--arms", default=",".join(robots.names()), help="comma-separated arms")
+    ap.add_argument("--rates", default=",".join(RATES),
+                    help="comma-separated: default, paper or SERVO/DYN in Hz")
+    ap.add_argument("--sensor", choices=[v.value for v in Sensor], default=None,
+                    help="override the script's sensor")
+    ap.add_argument("--script", default=str(FIG5.relative_to(ROOT)))
     args = ap.parse_args()
+    arms, rate_keys = args.arms.split(","), args.rates.split(",")
+    script = ROOT / args.script
+    sensor = None if args.sensor is None else Sensor(args.sensor)
+    custom = (arms != list(robots.names()) or rate_keys != list(RATES) or sensor is not None
+              or script != FIG5)
+    if args.write and custom:
+        raise SystemExit("--write regenerates docs/robots.md: only with the default experiment")
     load = f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
-    rows = [measure(name, rates, args.repeat) for name in robots.names() for rates in RATES]
+    rows = [measure(name, rates, args.repeat, script, sensor)
+            for name in arms for rates in rate_keys]
     text = tables(rows, args.repeat, load)
     print(text)
+    if args.costs:
+        servo, dyn = RATES["default"]
+        print(f"per-step costs at {servo:g}/{dyn:g} Hz, µs (medians)\n")
+        print("| arm | servo tick | slow update | physics per servo period |")
+        print("|---|---:|---:|---:|")
+        for arm in arms:
+            tick, slow, phys = costs(arm, servo, dyn)
+            print(f"| {arm} | {tick:.1f} | {slow:.1f} | {phys:.1f} |", flush=True)
     if args.write:
         write_doc(text)
         print(f"wrote {DOC}")

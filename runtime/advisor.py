@@ -127,7 +127,7 @@ def force_loop_advice(
         nan = float("nan")
         return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, nan, nan, nan,
                       nan, None, force_law)
-    g = default_gains(T, k_e, m, latency_periods)
+    g = default_gains(T, k_e, m, latency_periods, friction_at_tool_N=robot.friction_at_tool_N)
     ki = 0.0 if force_law == "paper" else g.ki_force
     friction_N = robot.friction_at_tool_N * (
         1.0 - FRICTION_FRACTION if force_law == "pi_fc" else 1.0)

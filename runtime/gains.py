@@ -52,7 +52,17 @@ KF_FREE_MAX = 1.0
 """Ceiling on the free axes' force gain: the sampled part, k_f times the surface's friction,
 must stay below the friction itself (the physical part, which sticks the tool)."""
 INTEGRAL_FRACTION = 0.12
-"""The integral's zero sits at this fraction of ω_f: k_i = (1 + k_f) · fraction · ω_f."""
+"""The integral's zero sits at this fraction of ω_f: k_i = (1 + k_f) · fraction · ω_f, on an
+arm whose joint friction leaves the proportional law at least ``INTEGRAL_FRICTION_ERROR_N``
+off (see ``integral_fraction``)."""
+INTEGRAL_FRICTION_ERROR_N = 0.5
+"""The friction-limited error F_fric/(1 + k_f) (N) at and above which the integral takes its
+full ``INTEGRAL_FRACTION`` (the PUMA: 0.67 N with the finger at 500 Hz, 3.1 N at 200 Hz);
+below it the integral's zero moves down in proportion (docs/servo.md, "The integral's
+size")."""
+INTEGRAL_FRACTION_MIN = 0.04
+"""The floor of the integral's zero (a fraction of ω_f): with no friction at all the integral
+still removes a model-error offset, within about 1/(0.04 ω_f) ≈ 55 ms at 450 rad/s."""
 MOTION_HZ_MAX = 10.0
 MOTION_RATE_RATIO = 40.0
 MOTION_RATE_RATIO_SLOW = 25.0
@@ -111,6 +121,19 @@ class ResolvedGains:
         if merged.force_law == "paper":
             merged = replace(merged, ki_force=0.0)
         return merged
+
+
+def integral_fraction(friction_limited_error_N: float | None) -> float:
+    """Where the integral's zero sits, as a fraction of ω_f, for an arm whose joint friction
+    (seen at the tool) leaves the proportional law ``friction_limited_error_N`` = F_fric/(1+k_f)
+    off: the integral is there to remove that error, and its phase lag costs overshoot that
+    only the friction absorbs. ``INTEGRAL_FRACTION`` at or above
+    ``INTEGRAL_FRICTION_ERROR_N``; below, in proportion, down to ``INTEGRAL_FRACTION_MIN``.
+    None (friction unknown): ``INTEGRAL_FRACTION``."""
+    if friction_limited_error_N is None:
+        return INTEGRAL_FRACTION
+    share = max(friction_limited_error_N, 0.0) / INTEGRAL_FRICTION_ERROR_N
+    return min(INTEGRAL_FRACTION, max(INTEGRAL_FRACTION_MIN, INTEGRAL_FRACTION * share))
 
 
 def closed_force_loop(T: float, k_e: float, m: float, kf: float, kv: float, ki: float,
@@ -198,6 +221,7 @@ def default_gains(
     damper_factor: float | None = None,
     k_tangential_N_m: float | None = None,
     m_free_kg: float | None = None,
+    friction_at_tool_N: float | None = None,
     overrides: Gains | None = None,
 ) -> ResolvedGains:
     """The default gains for servo period T, contact stiffness k_e (N/m), effective
@@ -207,8 +231,10 @@ def default_gains(
     sampled damper over the force/free subspace (defaults to m_z/m_eff, the force
     axis' own; see Simulation.resolve_gains). ``k_tangential_N_m``: the stiffness a
     free axis meets on the surface, sticking (defaults to k_e); ``m_free_kg``: the
-    effective mass along the free axis (defaults to m_eff). ``overrides``: user gains
-    that take precedence.
+    effective mass along the free axis (defaults to m_eff). ``friction_at_tool_N``: the
+    arm's joint Coulomb friction seen at the tool (``RobotDescription.friction_at_tool_N``),
+    which sizes the integral (``integral_fraction``; None: the full ``INTEGRAL_FRACTION``).
+    ``overrides``: user gains that take precedence.
     """
     if servo_period_s <= 0 or k_e_N_m <= 0 or m_eff_kg <= 0 or latency_periods < 0:
         raise ValueError("default_gains needs T > 0, k_e > 0, m_eff > 0, latency >= 0")
@@ -224,7 +250,8 @@ def default_gains(
     factor = m_z / m_eff_kg if damper_factor is None else max(damper_factor, m_z / m_eff_kg)
     kv_cap = DAMPING_KVT / (factor * T_eff)
     kv_force = min(2.0 * FORCE_ZETA * omega_f * m_eff_kg / m_z, kv_cap)
-    ki_force = (1.0 + kf) * INTEGRAL_FRACTION * omega_f
+    fric_err = None if friction_at_tool_N is None else friction_at_tool_N / (1.0 + kf)
+    ki_force = (1.0 + kf) * integral_fraction(fric_err) * omega_f
     # Free axes: what they touch is the surface's tangential stick spring (k_t, the
     # table's own for the wrist, whose sensor complies along its axis only) and, once
     # sliding, its friction, a relay on the velocity's sign that a sampled gain k_f

@@ -525,6 +525,7 @@ class Simulation:
             damper_factor=damper,
             k_tangential_N_m=float(self.plant.contact_stiffness_N_m),
             m_free_kg=m_free,
+            friction_at_tool_N=self.robot.friction_at_tool_N,
             overrides=gains,
         )
 

@@ -235,8 +235,8 @@ def test_every_arm_presses_figure5_with_its_own_default_gains(name: str) -> None
     """The default gains (from each arm's Λ along the force axis, its contact and the
     rates) hold on every arm: 4 in/s into the table, impact, −20/−40/−20 oz at 500/100 Hz,
     friction on, finger sensor. Issue 10's targets: rise < 6 ms, error < 0.3 oz, no
-    bounce; overshoot here < 30 % (the target, 25 %, is missed by the Panda: 25.9 %,
-    bench/arms.py)."""
+    bounce; overshoot here < 30 % (the target, 25 %: 17 % on the Panda and the UR5 since the
+    integral is sized to the arm's friction, bench/robots.py)."""
     from runtime import metrics
     from runtime.instructions import AxisMode, Phase, Spec
     from runtime.plant import PlantConfig
