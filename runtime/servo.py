@@ -391,9 +391,12 @@ class Servo:
         self._kf = 0.0 if phase is Phase.IMPACT else gains.kf
         # --- end claims ---
         # pi_fc: the desired force through a first-order pre-filter (restarted at F_d on a
-        # new phase or spec, so the decoder's takeover stays continuous).
+        # new phase or spec, so the decoder's takeover stays continuous). FORCE phase only:
+        # it shapes steps for the closed force loop; the impact's holding force has no
+        # loop to shape, and lagging its ramp let the UR5's wrist bounce (tuning).
         self._kf1 = 1.0 + self._kf
-        tau_p = gains.force_prefilter_s if gains.force_law == "pi_fc" else 0.0
+        tau_p = (gains.force_prefilter_s
+                 if gains.force_law == "pi_fc" and phase is Phase.FORCE else 0.0)
         self._alpha = 1.0 - math.exp(-self.period_s / tau_p) if tau_p > 0.0 else 0.0
         if new_phase or self._alpha == 0.0:
             self._Fd_f[:] = self.F_d
@@ -496,7 +499,7 @@ class Servo:
         tau = self.tau
         _dot(self.W, z, out=tau)
         if self._compensate:
-            self._friction_feedforward(qd, z, tau)
+            self._friction_feedforward(qd, F_s, tau)
         tmp = self._tmp_n
         _abs(tau, out=tmp)
         _greater(tmp, self.torque_limits_Nm, out=self._sat)
@@ -508,13 +511,20 @@ class Servo:
             _minimum(tau, lim6, out=tau)
         return tau
 
-    def _friction_feedforward(self, qd: np.ndarray, z: np.ndarray, tau: np.ndarray) -> None:
-        """Force law pi_fc: τ += c F_c ∘ s, s = clip(q̇/v_s + τ_task/(b F_c), −1, 1), with
-        τ_task = Jᵀ[ΛΩF*_m + Ω̃F*_a] the law's own torque (no gravity, no b̃): a moving
-        joint is helped along its velocity, a joint at rest in the direction the law
-        pushes it, fully once the push reaches b F_c (b = friction_torque_band)."""
+    def _friction_feedforward(self, qd: np.ndarray, F_s: np.ndarray, tau: np.ndarray) -> None:
+        """Force law pi_fc: τ += c F_c ∘ s, s = clip(q̇/v_s + τ_push/(b F_c), −1, 1), with
+        τ_push = Jᵀ[ΛΩF*_m + Ω̃(F*_a − F_s)] the law's own torque (no gravity, no b̃) less
+        what holds the sensed force: a moving joint is helped along its velocity, a joint
+        at rest in the direction the law pushes it past the contact it already holds,
+        fully once that push reaches b F_c (b = friction_torque_band). (With F*_a whole, a
+        hold at rest was pushed on by c F_c into the surface and crept past its set-point:
+        Figure 6 at 200 Hz, −40 → −43.4 oz in 0.3 s; tuning.)"""
         tt = self._tau_task
+        z_fa, keep = self._z_fa, self._tmp6
+        keep[:] = z_fa
+        z_fa -= F_s
         _dot(self._W_task, self._z_task, out=tt)
+        z_fa[:] = keep
         s = self._fc_s
         _multiply(tt, self._inv_fc, out=s)
         _multiply(qd, self._inv_vs, out=tt)

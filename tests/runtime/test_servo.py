@@ -414,8 +414,9 @@ def test_free_right_after_contact_does_not_chatter(sensor: str) -> None:
 def test_friction_feedforward_follows_the_law_and_stays_below_the_friction(
     model: RobotModel,
 ) -> None:
-    """pi_fc adds c F_c ∘ clip(q̇/v_s + τ_task/(b F_c), −1, 1): at rest in the direction
-    the law pushes, never more than c F_c (< F_c) per joint; off in the impact phase."""
+    """pi_fc adds c F_c ∘ clip(q̇/v_s + τ_push/(b F_c), −1, 1), τ_push the law's torque less
+    Jᵀ Ω̃ F_s: at rest in the direction the law pushes past the sensed contact, never more
+    than c F_c (< F_c) per joint; off in the impact phase."""
     q = Q_HOME_RAD.copy()
     st = ServoSettings()
     s = Servo(model, BIG, st, servo_period_s=1e-3)
@@ -430,7 +431,8 @@ def test_friction_feedforward_follows_the_law_and_stays_below_the_friction(
     s.set_task(spec, Phase.FORCE, F_d, gains(force_law="pi_fc"))
     fc = s.tick(q, np.zeros(6), F_s, sp).copy()
     coulomb = np.asarray(model.model.friction, dtype=float)
-    task = plain - model.gravity(q)  # at rest b̃ = 0
+    J = model.jacobian(q)
+    task = plain - model.gravity(q) - J.T @ F_s  # at rest b̃ = 0; F_s is along z only
     expected = st.friction_fraction * coulomb * np.clip(
         task / (st.friction_torque_band * coulomb), -1.0, 1.0)
     np.testing.assert_allclose(fc - plain, expected, atol=1e-9)
@@ -439,6 +441,25 @@ def test_friction_feedforward_follows_the_law_and_stays_below_the_friction(
     a = s.tick(q, np.zeros(6), F_s, sp).copy()
     s.set_task(spec, Phase.IMPACT, F_d, gains())
     np.testing.assert_allclose(a, s.tick(q, np.zeros(6), F_s, sp), atol=1e-12)
+
+
+def test_friction_feedforward_leaves_a_hold_on_its_setpoint_alone(model: RobotModel) -> None:
+    """At rest with the sensed force on the set-point the stuck joints already hold the
+    contact: pi_fc must not push on (it used to add c F_c per joint along Jᵀ F_d, and a
+    Figure 6 hold crept from −40 to −43.4 oz in 0.3 s at 200 Hz)."""
+    q = Q_HOME_RAD.copy()
+    s = Servo(model, BIG, ServoSettings(), servo_period_s=1e-3)
+    s.update_dynamics(q)
+    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
+    F_d = np.array([0, 0, -11.0, 0, 0, 0])
+    x, R = model.pose(q)
+    sp = Setpoint(x, R)
+    s.set_task(spec, Phase.FORCE, F_d, gains())
+    plain = s.tick(q, np.zeros(6), F_d, sp).copy()
+    s.set_task(spec, Phase.FORCE, F_d, gains(force_law="pi_fc"))
+    fc = s.tick(q, np.zeros(6), F_d, sp).copy()
+    coulomb = np.asarray(model.model.friction, dtype=float)
+    assert np.all(np.abs(fc - plain) < 1e-3 * coulomb)
 
 
 def _figure(name: str, rate: float, law: str) -> list[Any]:
