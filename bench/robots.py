@@ -152,14 +152,17 @@ def verdicts(r: Row) -> list[str]:
     return miss
 
 
-def tables(rows: list[Row], repeat: int, load: str) -> str:
+def tables(rows: list[Row], repeat: int, load: str, judged: bool = True) -> str:
+    """The Markdown tables; ``judged``: the rows are Figure 5 with its own sensor (issue
+    10's targets apply), else every row reads "(not a target)"."""
     out = [
         "| arm | rates (servo / dynamics Hz) | rise ms | error oz | overshoot % | bounces "
         "| impact peak oz | real-time factor wall / CPU | targets missed |",
         "|---|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in rows:
-        missed = (", ".join(verdicts(r)) or "none") if r.rates == "default" else "(not a target)"
+        missed = ((", ".join(verdicts(r)) or "none") if judged and r.rates == "default"
+                  else "(not a target)")
         out.append(
             f"| {r.robot} | {r.rates} ({r.servo_hz:g} / {r.dynamics_hz:g}) "
             f"| {_f(r.rise_ms, '.1f')} | {r.error_oz:.2f} | {_f(r.overshoot_pct, '.1f')} "
@@ -275,7 +278,7 @@ def main() -> None:
     load = f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     rows = [measure(name, rates, args.repeat, script, sensor)
             for name in arms for rates in rate_keys]
-    text = tables(rows, args.repeat, load)
+    text = tables(rows, args.repeat, load, judged=script == FIG5 and sensor is None)
     print(text)
     if args.costs:
         servo, dyn = RATES["default"]
