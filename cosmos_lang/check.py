@@ -812,6 +812,10 @@ class Checker:
         if i in s.contact and (d == 0 or math.copysign(1.0, d) != s.contact[i]):
             del s.contact[i]  # moving away from the surface (or holding): no longer pressing
         self._out.append(C.MoveAxis(self._ctx(st.span), i, d, speed, duration, end))
+        if isinstance(end, C.EndUntil) and end.contact:
+            # a guarded move that ends on contact makes contact along its direction, as
+            # 'contact' does (if it completes instead, a force after it is the user's risk)
+            s.contact[i] = math.copysign(1.0, d)
 
     def _vector(self, v: S.Vector, n: int, unit: str, unit_span: Span, dim: U.Dim, env: _Env,
                 what: str) -> tuple[float, ...]:  # fmt: skip

@@ -336,3 +336,15 @@ def test_the_advice_at_the_default_rates_points_at_the_first_force_statement() -
             else:
                 (w,) = got
                 assert w.span.line == 4 and w.message.startswith("at the default rates")
+
+
+def test_a_move_until_contact_makes_contact_along_its_direction() -> None:
+    """D7: the docs' guarded move, then a force along it: no "no contact" warning."""
+    guarded = "move z -20mm at 0.5in/s until contact\n"
+    assert _warnings(guarded + "force z -10N for 1s\n") == []
+    # against its direction, or along another axis, it still warns
+    (w,) = _warnings("move z 20mm at 0.5in/s until contact\nforce x -10N for 1s\n")
+    assert "no contact was made" in w.message
+    # moving off the surface ends the contact, as after 'contact'
+    (w,) = _warnings(guarded + "move z 1in\nforce z -10N for 1s\n")
+    assert "no contact was made" in w.message and w.span.line == 3

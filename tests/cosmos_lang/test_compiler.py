@@ -395,3 +395,13 @@ def test_the_listing_gives_the_duration_that_runs() -> None:
     rows = to_json(prog)
     assert [(r["duration_s"], r["duration_written_s"], r["duration_ticks"]) for r in rows] == [
         (0.005, 0.001, 1), (0.01, 0.012, 2), (0.5, 0.5, 100)]
+
+
+def test_a_move_until_contact_puts_the_next_free_axes_in_the_force_phase() -> None:
+    """D7: the codegen's contact bookkeeping agrees with the checker's: a free axis after a
+    guarded move is a compliant one on the surface (the force phase), as after 'contact'."""
+    for head in ("contact z\n", "move z -20mm at 0.5in/s until contact\n"):
+        prog = compile_source(head + "free x y for 0.5s\n")
+        assert prog.instructions[-1].phase is Phase.FORCE, head
+    prog = compile_source("move z -20mm at 0.5in/s\nfree x y for 0.5s\n")
+    assert prog.instructions[-1].phase is Phase.FREE
