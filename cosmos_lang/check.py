@@ -899,6 +899,8 @@ class Checker:
         v = self._need(st.value, U.TORQUE if rot else U.FORCE, env, f"the {st.kind}")
         if rot:
             self._check_torque(v, st.value.span)
+            if v != 0:
+                self._diags.append(self._torque_warning(st))
         else:
             self._check_force(v, st.value.span)
             if v != 0 and i not in self._s.contact:
@@ -910,6 +912,19 @@ class Checker:
         end = self._ending(st.ending, env, directed=not rot and v != 0)
         self._uses_force(st.span)
         self._out.append(C.SetForce(self._ctx(st.span), i, v, end))
+
+    def _torque_warning(self, st: S.ForceStmt) -> Diagnostic:
+        """D4: nothing can push back on a commanded torque. The tool touches the table at a
+        point (the plant's contact has no torsional friction, condim 3), which carries no
+        moment; without a contact nothing touches at all. The sensed torque stays 0 and the
+        statement only turns the tool about the axis for its duration."""
+        why = ("the tool touches the surface at a point, which carries no moment" if
+               self._s.contact else "no contact was made, so nothing touches the tool")
+        return warning(
+            f"torque about {st.axis} with nothing to push back: {why}; the sensed torque "
+            f"stays 0 and the statement only turns the tool about {st.axis}",
+            st.span, f"to turn the tool, use 'move {st.axis} ANGLE'; a torque needs a contact "
+            "that resists a moment (docs/language.md, Force)")
 
     def _FreeStmt(self, st: S.FreeStmt, env: _Env, frame: _Frame) -> None:
         if len(set(st.axes)) != len(st.axes):

@@ -348,3 +348,14 @@ def test_a_move_until_contact_makes_contact_along_its_direction() -> None:
     # moving off the surface ends the contact, as after 'contact'
     (w,) = _warnings(guarded + "move z 1in\nforce z -10N for 1s\n")
     assert "no contact was made" in w.message and w.span.line == 3
+
+
+@pytest.mark.parametrize("head", ["", "contact z at -3in/s with damping\n"])
+def test_a_torque_with_nothing_to_push_back_is_a_warning(head: str) -> None:
+    """D4: a point contact carries no moment, and no contact carries nothing: the sensed
+    torque stays 0, the statement only turns the tool. Warned at the torque line."""
+    (w,) = _warnings(head + "torque rz 3oz*in for 0.2s\n")
+    assert not w.is_error and w.span.line == head.count("\n") + 1
+    assert "nothing to push back" in w.message
+    assert ("point" in w.message) == bool(head)
+    assert _warnings(head + "torque rz 0oz*in for 0.2s\n") == []  # zero torque: nothing asked
