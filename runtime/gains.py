@@ -93,6 +93,10 @@ class ResolvedGains:
     kf_free: float = 0.0
     """The force gain on free axes (dimensionless): a free axis is regulated to zero
     force through it, against the tangential stick spring and the surface's friction."""
+    kv_free: float | None = None
+    """The damping on free axes (1/s, like kv_force; None = kv_force): designed on the free
+    subspace's own sampled-damper factor, so a free axis with an anisotropic Λ (the PUMA's
+    x at home: uᵀΛu/m_eff ≈ 7) does not cap the force axes' damping (issue 9.1)."""
     force_prefilter_s: float = 0.0
     """``pi_fc``: the time constant of the desired force's first-order pre-filter (s);
     the default is FORCE_PREFILTER/ω_f, about the force loop's own time scale."""
@@ -198,6 +202,7 @@ def default_gains(
     damper_factor: float | None = None,
     k_tangential_N_m: float | None = None,
     m_free_kg: float | None = None,
+    free_damper_factor: float | None = None,
     overrides: Gains | None = None,
 ) -> ResolvedGains:
     """The default gains for servo period T, contact stiffness k_e (N/m), effective
@@ -207,7 +212,9 @@ def default_gains(
     sampled damper over the force/free subspace (defaults to m_z/m_eff, the force
     axis' own; see Simulation.resolve_gains). ``k_tangential_N_m``: the stiffness a
     free axis meets on the surface, sticking (defaults to k_e); ``m_free_kg``: the
-    effective mass along the free axis (defaults to m_eff). ``overrides``: user gains
+    effective mass along the free axis (defaults to m_eff). ``free_damper_factor``: the
+    sampled damper's factor over the free axes (None: the free axes share kv_force, capped
+    by ``damper_factor``). ``overrides``: user gains
     that take precedence.
     """
     if servo_period_s <= 0 or k_e_N_m <= 0 or m_eff_kg <= 0 or latency_periods < 0:
@@ -247,6 +254,8 @@ def default_gains(
         if r < 1.0 - 1e-6 and frac == 1.0:
             break  # stable as designed (every rate from 100 Hz up without latency)
     kv_force, ki_force = best * kv_force, best * ki_force
+    kv_free = kv_force if free_damper_factor is None else min(
+        kv_force, DAMPING_KVT / (max(free_damper_factor, 1e-9) * T_eff))
     kv_impact = impact_kv(T_eff, k_e_N_m, m_eff_kg, m_z, kv_cap)
 
     ratio = MOTION_RATE_RATIO_SLOW if 1.0 / T < MOTION_SLOW_BELOW_HZ - 1e-9 else MOTION_RATE_RATIO
@@ -264,6 +273,7 @@ def default_gains(
         ki_force=ki_force,
         kv_impact=kv_impact,
         kf_free=kf_free,
+        kv_free=kv_free,
         force_prefilter_s=FORCE_PREFILTER / omega_f,
     )
     return g if overrides is None else g.merged(overrides)

@@ -221,6 +221,7 @@ class Servo:
         self._Omt_ki_T = np.zeros((6, 6))  # k_i T diag(S_f, S_τ) Ω̃: the error, task frame
         self._task_T = np.eye(6)  # diag(S_f, S_τ)ᵀ: task → base
         self._kv6 = np.zeros(6)
+        self._Sd = np.eye(6)  # R6ᵀ diag(√(k_v,free / k_v)) R6 on free axes, 1 elsewhere
         self._kp6 = np.zeros(6)
         self._neg_kp6 = np.zeros(6)
         self._has_force_axes = False
@@ -323,9 +324,14 @@ class Servo:
             kv_a = g.kv_impact if self.phase is Phase.IMPACT else g.kv_force
             # D: eq. 22's −m_z k_v ż, m_z = uᵀΛu ("projected"), or eq. 23/24's −K_v Λ ẋ.
             if self.settings.damping == "projected":
-                np.dot(Omt, Lam, out=s1)
+                # Free axes take their own k_v,free (S Ω̃ΛΩ̃ S, S = diag(√(k_v,free/k_v)) on
+                # them): the force axes' damping is then not capped by a free axis' factor.
+                Sd = self._Sd
+                np.dot(Sd, Omt, out=s2)
+                np.dot(s2, Lam, out=s1)
                 np.dot(s1, Omt, out=s2)
-                np.dot(M2, s2, out=t2)
+                np.dot(s2, Sd, out=s1)
+                np.dot(M2, s1, out=t2)
             else:
                 np.dot(M2, Lam, out=t2)
             t2 *= kv_a  # JᵀΩ̃ D
@@ -415,6 +421,11 @@ class Servo:
         np.negative(self._kp6, out=self._neg_kp6)
         self._has_force_axes = spec.has_force_axes
         self._kv6[:3], self._kv6[3:] = gains.kv_pos, gains.kv_ori
+        kv_a = gains.kv_impact if phase is Phase.IMPACT else gains.kv_force
+        kv_free = kv_a if gains.kv_free is None else min(gains.kv_free, kv_a)
+        ratio = math.sqrt(kv_free / kv_a) if kv_a > 0.0 else 1.0
+        sd6 = np.where(is_free > 0.0, ratio, 1.0)
+        self._Sd[:] = R6.T @ (sd6[:, None] * R6)
         if new_phase or not self._integrate:
             self.integral_N[:] = 0.0  # anti-windup: no integral carried across phases
         # --- claims: the force compensator hook (runtime/compensator.py) ---

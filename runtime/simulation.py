@@ -510,8 +510,16 @@ class Simulation:
                 u[:3] = np.asarray(spec.S_f)[i]
         m_eff, m_z = self.effective_mass(u)
         damper = m_z / m_eff
+        free_damper = None
         if spec is not None and spec.has_force_axes:
-            damper = max(damper, self.servo.damper_factor(spec.Omega_tilde))
+            # kv_force is capped over the force axes, kv_free over the free ones (9.1).
+            R6 = np.asarray(spec.task_rotation)
+            is_free = np.array([m.value == "free" for m in spec.modes], dtype=float)
+            P_free = R6.T @ (is_free[:, None] * R6)
+            damper = max(damper, self.servo.damper_factor(
+                np.asarray(spec.Omega_tilde) - P_free))
+            if is_free.any():
+                free_damper = self.servo.damper_factor(P_free)
         # A free axis meets the surface's tangential stick spring (forceloop: gains.py).
         m_free = m_eff
         if spec is not None and "free" in (modes := [m.value for m in spec.modes[:3]]):
@@ -527,6 +535,7 @@ class Simulation:
             damper_factor=damper,
             k_tangential_N_m=float(self.plant.contact_stiffness_N_m),
             m_free_kg=m_free,
+            free_damper_factor=free_damper,
             overrides=gains,
         )
 

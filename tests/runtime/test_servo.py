@@ -479,3 +479,33 @@ def test_figure6_at_the_default_rates_with_friction_compensation() -> None:
     assert max(st.rise_time_s for st in steps[1:] if st.rise_time_s) <= 0.006
     assert max(st.steady_state_error_N for st in steps) <= 0.5 * OZ_N
     assert max(st.overshoot_pct for st in steps[1:]) <= 25.0
+
+
+@pytest.mark.parametrize("script", [
+    "sensor wrist\ncontact z at -1.969in/s\nfree x y",
+    "sensor wrist\ncontact z with damping\nfree x y",
+    "sensor wrist\ncontact z at -1.969in/s\nfree x for 0.4s\nforce z -20oz for 0.3s",
+])
+def test_free_axes_at_the_preload_do_not_cap_the_force_axis_damping(script: str) -> None:
+    """Issue 9.1 (D1): with the wrist at the default rates, 'free x' at the 1 N preload
+    right after the contact faulted on saturation: one k_v served force and free axes,
+    capped by the free x axis' sampled-damper factor uᵀΛu·uᵀΛ⁻¹u ≈ 7, which cut z's
+    damping 3× and let the force loop ring. Free axes now have their own k_v,free."""
+    from cosmos_lang.session import Session, SessionOptions
+
+    s = Session(SessionOptions())
+    r = s.execute(script, handle_sigint=False)
+    assert r.ok, r.fault
+    assert s.simulation.trace.column("saturated").sum() <= 2
+
+
+def test_free_axes_damping_is_capped_on_their_own_factor() -> None:
+    """kv_free: at most kv_force, within the sampled damper's bound over the free axes."""
+    T = 1.0 / 500.0
+    g = default_gains(T, 1.7e5, 9.8, m_z_kg=15.3, damper_factor=1.6, free_damper_factor=7.3)
+    assert g.kv_free is not None
+    assert g.kv_free <= g.kv_force
+    assert g.kv_free * T * 7.3 <= DAMPING_KVT + 1e-9
+    assert g.kv_force * T * 1.6 <= DAMPING_KVT + 1e-9
+    g0 = default_gains(T, 1.7e5, 9.8)
+    assert g0.kv_free == g0.kv_force
