@@ -88,7 +88,7 @@ class Watchdogs:
     reading's largest axis, the surface normal) since it last changed.
 
     Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque
-    each joint received (A q̈ + g + Jᵀ F_s, the model's) against the mean commanded
+    each joint received (A q̈ + g + b(q, q̇) + Jᵀ F_s, the model's) against the mean commanded
     one; a difference over the joint's friction (Coulomb + viscous · |q̇|) plus
     ``torque_margin_Nm`` and ``torque_rel`` · |τ| on ``torque_windows`` windows in a
     row is a joint that does not follow its torque.
@@ -830,6 +830,13 @@ class Simulation:
         dqd *= inv_n / self.servo_period_s  # q̈ over the window
         received = coef.A @ dqd
         received += coef.g
+        # b(q, q̇), the joints' Coriolis and centrifugal torques (the mean of the window's
+        # ends; the full b, not eq. 10's b̃ = b − JᵀΛJ̇q̇): a fast move's (15 N·m on the
+        # Panda's joint 2 in 0.3 s) is torque the joint received too.
+        bias = getattr(self.model, "bias", None)
+        if bias is not None:
+            q_now = self.plant.q
+            received += 0.5 * (bias(q_now, self._qd0) + bias(q_now, qd))
         # the reading's mean over the window: the trapezoid of its ends (one numpy call
         # a window instead of one a tick)
         F0 = self._F_sum  # the reading at the window's start

@@ -382,14 +382,15 @@ def test_gains_are_designed_on_the_force_axis_not_a_free_one() -> None:
 
 
 def test_a_free_rotation_axis_is_damped_stably_at_500hz() -> None:
-    # One k_v multiplies Ω̃ΛΩ̃: along a free ry the sampled damper's factor
-    # (uᵀΛu)(uᵀΛ⁻¹u) is about 3× z's, so k_v is capped over the whole subspace.
+    # Along a free ry the sampled damper's factor (uᵀΛu)(uᵀΛ⁻¹u) is about 3× z's: the
+    # free axes' own k_v,free is capped over them (issue 9.1: no longer kv_force).
     P, FR = AxisMode.POSITION, AxisMode.FREE
     spec = Spec(modes=(P, P, P, P, FR, P))
     sim = Simulation(SimConfig(servo_rate_hz=500.0, plant=PlantConfig(friction=False)))
     sim.servo.update_dynamics(np.asarray(sim.plant.q))
     g = sim.resolve_gains(spec=spec)
-    assert g.kv_force * sim.servo_period_s * sim.servo.damper_factor(spec.Omega_tilde) <= 1.0 + 1e-9
+    assert g.kv_free is not None
+    assert g.kv_free * sim.servo_period_s * sim.servo.damper_factor(spec.Omega_tilde) <= 1.0 + 1e-9
     sim.plant.data.qvel[4] = 0.05  # a kick about the wrist
     res = sim.run(ScriptedDriver([Segment(0.5, spec, Phase.FREE)]))
     assert res.status == "done", res.fault

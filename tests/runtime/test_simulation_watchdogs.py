@@ -168,3 +168,15 @@ def test_fault_text_without_a_cause_is_unchanged() -> None:
     assert str(f) == "<script>:3:1: fault: over (t = 0.500 s)\n    force z -1N"
     f.cause = Source(line=3, text="force z -1N")
     assert not f.cause_differs and str(f).startswith("<script>:3:1: fault: over")
+
+
+def test_a_fast_legitimate_move_is_not_a_lost_motor() -> None:
+    """Issue 9.6 false positive: on the Panda, a joint move in 0.3 s stopped with "joint 2
+    does not follow its torque": the received torque left out the Coriolis and
+    centrifugal torques b(q, q̇) (15 N·m on joint 2 at 4.8 rad/s)."""
+    from cosmos_lang.session import Session, SessionOptions
+
+    s = Session(SessionOptions(robot="panda"))
+    r = s.execute("move joints (0, 0, 0, -90, 0, 90, 30) deg in 0.3s", handle_sigint=False)
+    assert r.fault is None or r.fault.kind != "actuator_fault", r.fault
+    assert s.simulation.watch_peak["torque"] < 0.7
