@@ -85,7 +85,8 @@ class Watchdogs:
     Frozen: in contact (|F| over the contact threshold and the payload's possible m·a,
     below the range), a reading that does not change by a single bit while the tool
     moves ``freeze_counts`` resolutions' worth (k_eff · displacement along the
-    reading's largest axis, the surface normal) since it last changed.
+    reading's largest axis without its free-axis part, the surface normal) since it
+    last changed.
 
     Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque
     each joint received (A q̈ + g + b(q, q̇) + Jᵀ F_s, the model's) against the mean commanded
@@ -436,7 +437,7 @@ class Simulation:
         self._n_rejected = 0
         self._k_eff = float(plant.k_effective_N_m)
         self._freeze_N = w.freeze_counts * self._sensor_res_N + w.noise_sigmas * noise
-        self._freeze_ref: tuple[int, float, float] | None = None
+        self._freeze_ref: tuple[np.ndarray | None, float, float] | None = None
         # torque: friction allowance per joint (the plant's own joint friction)
         n = self.n_joints
         pm = getattr(plant, "model", None)
@@ -787,16 +788,23 @@ class Simulation:
                 f = math.sqrt(fx * fx + fy * fy + fz * fz)
                 if (f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < self._sensor_sat_N
                         and f > self._payload_inertia_N()):
-                    # Along the reading's largest axis (the surface's normal; friction is
-                    # smaller): a tool sliding along the surface may read a constant force.
-                    ax = 0 if abs(fx) >= max(abs(fy), abs(fz)) else (
-                        1 if abs(fy) >= abs(fz) else 2)
-                    self._freeze_ref = (ax, float(self.servo.x[ax]), f)
+                    # Along the largest axis of the reading with its free-axis part
+                    # removed (the surface's normal; friction is smaller): a tool sliding
+                    # along the surface, or pushed along a free axis, may read a constant
+                    # force there (issue 9.6: a steady push larger than the normal force).
+                    n = self._free_projector() @ np.array(F[:3])
+                    ax = int(np.argmax(np.abs(n)))
+                    if abs(float(n[ax])) > self._touch_N:
+                        u = np.zeros(3)
+                        u[ax] = 1.0
+                        self._freeze_ref = (u, float(self.servo.x[ax]), f)
+                    else:
+                        self._freeze_ref = (None, 0.0, 0.0)
                 else:
-                    self._freeze_ref = (-1, 0.0, 0.0)  # no contact: nothing to watch
-            elif ref[0] >= 0:
-                ax, x0, f = ref
-                d = float(self.servo.x[ax]) - x0
+                    self._freeze_ref = (None, 0.0, 0.0)  # no contact: nothing to watch
+            elif ref[0] is not None:
+                u, x0, f = ref
+                d = float(u @ self.servo.x) - x0
                 if abs(d) * self._k_eff > self._freeze_N:
                     raise self._fault(
                         "sensor_fault",
@@ -807,6 +815,14 @@ class Simulation:
         else:
             self._freeze_ref = None
             self._good_l = F
+
+    def _free_projector(self) -> np.ndarray:
+        """(3, 3) base frame: I minus the projection onto the current spec's free
+        translational axes (their force is whatever pushes the tool; no spring sets it)."""
+        spec = self.servo.spec
+        S_f = np.asarray(spec.S_f, dtype=float)
+        is_free = np.array([m.value == "free" for m in spec.modes[:3]], dtype=float)
+        return np.eye(3) - S_f.T @ (is_free[:, None] * S_f)
 
     def _payload_inertia_N(self) -> float:
         """What the payload past the sensor may read from the tool's acceleration alone

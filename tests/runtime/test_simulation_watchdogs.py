@@ -180,3 +180,28 @@ def test_a_fast_legitimate_move_is_not_a_lost_motor() -> None:
     r = s.execute("move joints (0, 0, 0, -90, 0, 90, 30) deg in 0.3s", handle_sigint=False)
     assert r.fault is None or r.fault.kind != "actuator_fault", r.fault
     assert s.simulation.watch_peak["torque"] < 0.7
+
+
+@pytest.mark.parametrize("rate, sensor, ramp_s", [(500.0, "wrist", 0.1), (1000.0, "wrist", 0.8),
+                                                   (500.0, "finger", 0.3)])
+def test_a_steady_push_along_a_free_axis_is_not_a_frozen_sensor(
+        rate: float, sensor: str, ramp_s: float) -> None:
+    """Issue 9.6 false positive: a push along a free axis larger than the normal force
+    (15 N against 5.6 N) made x the reading's largest axis; the tool then slid along x
+    under a constant reading ("stays at 15.58 N while the tool moved 0.02 mm along it").
+    The frozen-sensor rule now watches the reading without its free-axis part."""
+    from cosmos_lang.session import Session, SessionOptions
+
+    s = Session(SessionOptions(servo_rate_hz=rate, sensor=Sensor(sensor)))
+    r = s.execute("contact z at -1in/s with damping for 0.1s\nforce z -20oz for 0.2s",
+                  handle_sigint=False)
+    assert r.ok, r.fault
+    sim = s.simulation
+    t0, x0 = sim.t_s, float(sim.servo.x[0])
+
+    def hand(sim_: Simulation) -> None:
+        sim_.plant.push((15.0 * min(1.0, (sim_.t_s - t0) / ramp_s), 0.0, 0.0))
+
+    r = s.execute("free x y for 1s", on_tick=hand, handle_sigint=False)
+    assert r.ok, r.fault
+    assert float(sim.servo.x[0]) - x0 > 1e-3  # it did slide
