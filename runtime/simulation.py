@@ -437,7 +437,7 @@ class Simulation:
         self._n_rejected = 0
         self._k_eff = float(plant.k_effective_N_m)
         self._freeze_N = w.freeze_counts * self._sensor_res_N + w.noise_sigmas * noise
-        self._freeze_ref: tuple[np.ndarray | None, float, float] | None = None
+        self._freeze_ref: tuple[int, float, float] | None = None
         # torque: friction allowance per joint (the plant's own joint friction)
         n = self.n_joints
         pm = getattr(plant, "model", None)
@@ -537,6 +537,7 @@ class Simulation:
             k_tangential_N_m=float(self.plant.contact_stiffness_N_m),
             m_free_kg=m_free,
             free_damper_factor=free_damper,
+            friction_at_tool_N=self.robot.friction_at_tool_N,
             overrides=gains,
         )
 
@@ -795,16 +796,14 @@ class Simulation:
                     n = self._free_projector() @ np.array(F[:3])
                     ax = int(np.argmax(np.abs(n)))
                     if abs(float(n[ax])) > self._touch_N:
-                        u = np.zeros(3)
-                        u[ax] = 1.0
-                        self._freeze_ref = (u, float(self.servo.x[ax]), f)
+                        self._freeze_ref = (ax, float(self.servo.x[ax]), f)
                     else:
-                        self._freeze_ref = (None, 0.0, 0.0)
+                        self._freeze_ref = (-1, 0.0, 0.0)
                 else:
-                    self._freeze_ref = (None, 0.0, 0.0)  # no contact: nothing to watch
-            elif ref[0] is not None:
-                u, x0, f = ref
-                d = float(u @ self.servo.x) - x0
+                    self._freeze_ref = (-1, 0.0, 0.0)  # no contact: nothing to watch
+            elif ref[0] >= 0:
+                ax, x0, f = ref
+                d = float(self.servo.x[ax]) - x0
                 if abs(d) * self._k_eff > self._freeze_N:
                     raise self._fault(
                         "sensor_fault",
