@@ -509,6 +509,9 @@ class Decoder:
         self._gains = gains
         self._set_posture(sim, instr)
         self._compensator(sim, instr, gains, frc)
+        reset_mi = getattr(sim.servo, "reset_motion_integral", None)
+        if reset_mi is not None:  # the motion integral starts afresh at each instruction
+            reset_mi()
         sim.servo.set_task(instr.spec, instr.phase, a.F_d.copy(), gains)
         self._active = a
         return a

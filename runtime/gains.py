@@ -70,6 +70,9 @@ MOTION_RATE_RATIO_SLOW = 25.0
 joints' friction (11 mm off at 100 Hz, over the decoder's 10 mm reach tolerance): there
 ω_m T = 2π/25 ≈ 0.25 (k_v T = 0.5, still well inside the sampled damper's bound)."""
 MOTION_SLOW_BELOW_HZ = 200.0
+MOTION_INTEGRAL_ALPHA = 1.5
+"""Below ``MOTION_SLOW_BELOW_HZ``: the motion integral k_i = α ω_m³ (the continuous PID
+s³ + 2ω s² + ω² s + αω³ is stable for α < 2); 0 above (the figures unchanged)."""
 MOTION_ZETA = 1.0
 FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
@@ -103,6 +106,10 @@ class ResolvedGains:
     kf_free: float = 0.0
     """The force gain on free axes (dimensionless): a free axis is regulated to zero
     force through it, against the tangential stick spring and the surface's friction."""
+    ki_pos: float = 0.0
+    """The motion integral's gain on position axes (1/s³, decoupled unit mass; 0 = none,
+    the paper's PD): below ``MOTION_SLOW_BELOW_HZ`` only (docs/servo.md, issue 9.2)."""
+    ki_ori: float = 0.0
     kv_free: float | None = None
     """The damping on free axes (1/s, like kv_force; None = kv_force): designed on the free
     subspace's own sampled-damper factor, so a free axis with an anisotropic Λ (the PUMA's
@@ -290,6 +297,9 @@ def default_gains(
     omega_m /= 1 + latency_periods
     kp = omega_m**2
     kv = 2.0 * MOTION_ZETA * omega_m
+    # Slow rates: a bounded integral on the position error, so a small move beats the
+    # joints' friction the soft P gain cannot (s³ + 2ω s² + ω² s + α ω³: stable for α < 2).
+    ki_m = MOTION_INTEGRAL_ALPHA * omega_m**3 if ratio == MOTION_RATE_RATIO_SLOW else 0.0
     g = ResolvedGains(
         kp_pos=kp,
         kv_pos=kv,
@@ -301,6 +311,8 @@ def default_gains(
         kv_impact=kv_impact,
         kf_free=kf_free,
         kv_free=kv_free,
+        ki_pos=ki_m,
+        ki_ori=ki_m,
         force_prefilter_s=FORCE_PREFILTER / omega_f,
     )
     return g if overrides is None else g.merged(overrides)

@@ -102,6 +102,10 @@ class ServoSettings:
     damping: Damping = "projected"
     integral_limit_N: float = 30.0
     integral_limit_Nm: float = 1.0
+    motion_integral_limit_m_s2: float = 4.0
+    """The clamp on the motion integral k_i,pos ∫e (an acceleration of the decoupled unit
+    mass, m/s²; × Λ ≈ 10 kg: about twice the PUMA's 20 N of joint friction at the tool)."""
+    motion_integral_limit_rad_s2: float = 20.0
     """The clamp on the torque axes' integral (N·m)."""
     friction_fraction: float = FRICTION_FRACTION
     """The force law ``pi_fc`` (runtime.gains.FORCE_LAWS): the fraction of the model's
@@ -209,6 +213,7 @@ class Servo:
         self.have_dynamics = False
         # The task (set_task).
         self.spec = Spec.position_everywhere()
+        self.spec_mi = self.spec  # the spec the motion integral was accumulated under
         self.phase = Phase.FREE
         self.gains: ResolvedGains | None = None
         self.F_d = np.zeros(6)
@@ -243,6 +248,7 @@ class Servo:
         self._W_task, self._z_task = W[:, :_B], self.z[:_B]  # Jᵀ[ΛΩF*_m + Ω̃F*_a] (pi_fc)
         self._z_ad = self.z[_AD:_E]
         self._z_epos = self.z[_E : _E + 3]
+        self._z_e = self.z[_E : _E + 6]
         self._z_qd = self.z[_QD:_FA]
         self._z_fa = self.z[_FA:_B]
         self._z_vel = self.z[_B:_DQ]
@@ -264,6 +270,15 @@ class Servo:
         """∫k_i(F_d − F_s) on the force axes, task frame (N, then N·m)."""
         st = self.settings
         self._int_hi = np.array([st.integral_limit_N] * 3 + [st.integral_limit_Nm] * 3)
+        self.motion_integral = np.zeros(6)
+        """k_i ∫e on the position-controlled axes (m/s², rad/s²; base frame; the slow-rate
+        extension, docs/servo.md): reset at every instruction (``reset_motion_integral``)."""
+        self._ki_m6 = np.zeros(6)  # T · (k_i,pos, k_i,ori)
+        self._mi_hi = np.array([st.motion_integral_limit_m_s2] * 3
+                               + [st.motion_integral_limit_rad_s2] * 3)
+        self._mi_lo = -self._mi_hi
+        self._mi_on = False
+        self._tmp6m = np.zeros(6)
         self._int_lo = -self._int_hi
         self._tmp6 = np.zeros(6)
         self._tmp_n = np.zeros(n)
@@ -421,6 +436,12 @@ class Servo:
         np.negative(self._kp6, out=self._neg_kp6)
         self._has_force_axes = spec.has_force_axes
         self._kv6[:3], self._kv6[3:] = gains.kv_pos, gains.kv_ori
+        self._ki_m6[:3] = gains.ki_pos * self.period_s
+        self._ki_m6[3:] = gains.ki_ori * self.period_s
+        self._mi_on = gains.ki_pos > 0.0 or gains.ki_ori > 0.0
+        if not self._mi_on or spec != self.spec_mi:
+            self.motion_integral[:] = 0.0
+        self.spec_mi = spec
         kv_a = gains.kv_impact if phase is Phase.IMPACT else gains.kv_force
         kv_free = kv_a if gains.kv_free is None else min(gains.kv_free, kv_a)
         ratio = math.sqrt(kv_free / kv_a) if kv_a > 0.0 else 1.0
@@ -438,6 +459,10 @@ class Servo:
         # --- end claims ---
         if not same_W:
             self._rebuild()
+
+    def reset_motion_integral(self) -> None:
+        """Zero the motion integral (the decoder calls it at every instruction)."""
+        self.motion_integral[:] = 0.0
 
     # --- fast level ---------------------------------------------------------------
 
@@ -471,6 +496,14 @@ class Servo:
         z_ad = self._z_ad
         _multiply(self._kv6, sp.v_d, out=z_ad)
         z_ad += sp.a_d
+        if self._mi_on:  # the motion integral: −k_i ∫e, held while saturated (anti-windup)
+            mi = self.motion_integral
+            if not self.saturated:
+                _multiply(self._ki_m6, self._z_e, out=self._tmp6m)
+                mi += self._tmp6m
+                _maximum(mi, self._mi_lo, out=mi)
+                _minimum(mi, self._mi_hi, out=mi)
+            z_ad -= mi
         self._z_qd[:] = qd
         # F_cmd = (1 + k_f) F_d − K_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
         z_fa = self._z_fa

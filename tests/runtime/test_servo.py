@@ -509,3 +509,36 @@ def test_free_axes_damping_is_capped_on_their_own_factor() -> None:
     assert g.kv_force * T * 1.6 <= DAMPING_KVT + 1e-9
     g0 = default_gains(T, 1.7e5, 9.8)
     assert g0.kv_free == g0.kv_force
+
+
+@pytest.mark.parametrize("script, rate", [
+    ("move y 0.5in", 40.0),
+    ("move z 1in", 50.0),
+    ("move joints (5, 45, -180, 0, -45, 0) deg", 40.0),
+])
+def test_small_moves_reach_their_target_at_slow_rates(script: str, rate: float) -> None:
+    """Issue 9.2 (D2): at 40 Hz 'move y 0.5in' did not move at all and J1+5° stopped
+    short — the soft P gain a slow loop affords cannot beat the joints' ~20 N of friction
+    at the tool. The bounded motion integral (below 200 Hz) gets there."""
+    from cosmos_lang.session import Session, SessionOptions
+
+    s = Session(SessionOptions(servo_rate_hz=rate))
+    r = s.execute(script, handle_sigint=False)
+    assert r.ok, r.fault
+
+
+def test_motion_integral_only_at_slow_rates_clamped_and_reset(model: RobotModel) -> None:
+    assert default_gains(1 / 500, K_E, M_EFF).ki_pos == 0.0  # the figures unchanged
+    g = default_gains(1 / 100, K_E, M_EFF)
+    assert g.ki_pos > 0.0 and g.ki_ori == g.ki_pos
+    servo = Servo(model, BIG, servo_period_s=1 / 100)
+    servo.update_dynamics(Q_HOME_RAD)
+    servo.set_task(Spec.position_everywhere(), Phase.FREE, np.zeros(6), g)
+    sp = Setpoint()
+    sp.hold(servo.x_slow + np.array([0.0, 0.5, 0.0]), servo.R_slow)  # far: winds up
+    for _ in range(2000):
+        servo.tick(Q_HOME_RAD, np.zeros(6), np.zeros(6), sp)
+    lim = servo.settings.motion_integral_limit_m_s2
+    assert abs(servo.motion_integral[1]) == pytest.approx(lim)
+    servo.reset_motion_integral()
+    assert not servo.motion_integral.any()
