@@ -70,6 +70,9 @@ MOTION_RATE_RATIO_SLOW = 25.0
 joints' friction (11 mm off at 100 Hz, over the decoder's 10 mm reach tolerance): there
 ω_m T = 2π/25 ≈ 0.25 (k_v T = 0.5, still well inside the sampled damper's bound)."""
 MOTION_SLOW_BELOW_HZ = 200.0
+MOTION_INTEGRAL_ALPHA = 1.5
+"""Below ``MOTION_SLOW_BELOW_HZ``: the motion integral k_i = α ω_m³ (the continuous PID
+s³ + 2ω s² + ω² s + αω³ is stable for α < 2); 0 above (the figures unchanged)."""
 MOTION_ZETA = 1.0
 FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
@@ -103,6 +106,14 @@ class ResolvedGains:
     kf_free: float = 0.0
     """The force gain on free axes (dimensionless): a free axis is regulated to zero
     force through it, against the tangential stick spring and the surface's friction."""
+    ki_pos: float = 0.0
+    """The motion integral's gain on position axes (1/s³, decoupled unit mass; 0 = none,
+    the paper's PD): below ``MOTION_SLOW_BELOW_HZ`` only (docs/servo.md, issue 9.2)."""
+    ki_ori: float = 0.0
+    kv_free: float | None = None
+    """The damping on free axes (1/s, like kv_force; None = kv_force): designed on the free
+    subspace's own sampled-damper factor, so a free axis with an anisotropic Λ (the PUMA's
+    x at home: uᵀΛu/m_eff ≈ 7) does not cap the force axes' damping (issue 9.1)."""
     force_prefilter_s: float = 0.0
     """``pi_fc``: the time constant of the desired force's first-order pre-filter (s);
     the default is FORCE_PREFILTER/ω_f, about the force loop's own time scale."""
@@ -221,6 +232,7 @@ def default_gains(
     damper_factor: float | None = None,
     k_tangential_N_m: float | None = None,
     m_free_kg: float | None = None,
+    free_damper_factor: float | None = None,
     friction_at_tool_N: float | None = None,
     overrides: Gains | None = None,
 ) -> ResolvedGains:
@@ -231,7 +243,9 @@ def default_gains(
     sampled damper over the force/free subspace (defaults to m_z/m_eff, the force
     axis' own; see Simulation.resolve_gains). ``k_tangential_N_m``: the stiffness a
     free axis meets on the surface, sticking (defaults to k_e); ``m_free_kg``: the
-    effective mass along the free axis (defaults to m_eff). ``friction_at_tool_N``: the
+    effective mass along the free axis (defaults to m_eff). ``free_damper_factor``: the
+    sampled damper's factor over the free axes (None: the free axes share kv_force, capped
+    by ``damper_factor``). ``friction_at_tool_N``: the
     arm's joint Coulomb friction seen at the tool (``RobotDescription.friction_at_tool_N``),
     which sizes the integral (``integral_fraction``; None: the full ``INTEGRAL_FRACTION``).
     ``overrides``: user gains that take precedence.
@@ -274,6 +288,8 @@ def default_gains(
         if r < 1.0 - 1e-6 and frac == 1.0:
             break  # stable as designed (every rate from 100 Hz up without latency)
     kv_force, ki_force = best * kv_force, best * ki_force
+    kv_free = kv_force if free_damper_factor is None else min(
+        kv_force, DAMPING_KVT / (max(free_damper_factor, 1e-9) * T_eff))
     kv_impact = impact_kv(T_eff, k_e_N_m, m_eff_kg, m_z, kv_cap)
 
     ratio = MOTION_RATE_RATIO_SLOW if 1.0 / T < MOTION_SLOW_BELOW_HZ - 1e-9 else MOTION_RATE_RATIO
@@ -281,6 +297,9 @@ def default_gains(
     omega_m /= 1 + latency_periods
     kp = omega_m**2
     kv = 2.0 * MOTION_ZETA * omega_m
+    # Slow rates: a bounded integral on the position error, so a small move beats the
+    # joints' friction the soft P gain cannot (s³ + 2ω s² + ω² s + α ω³: stable for α < 2).
+    ki_m = MOTION_INTEGRAL_ALPHA * omega_m**3 if ratio == MOTION_RATE_RATIO_SLOW else 0.0
     g = ResolvedGains(
         kp_pos=kp,
         kv_pos=kv,
@@ -291,6 +310,9 @@ def default_gains(
         ki_force=ki_force,
         kv_impact=kv_impact,
         kf_free=kf_free,
+        kv_free=kv_free,
+        ki_pos=ki_m,
+        ki_ori=ki_m,
         force_prefilter_s=FORCE_PREFILTER / omega_f,
     )
     return g if overrides is None else g.merged(overrides)
