@@ -102,6 +102,10 @@ class ServoSettings:
     damping: Damping = "projected"
     integral_limit_N: float = 30.0
     integral_limit_Nm: float = 1.0
+    motion_integral_limit_m_s2: float = 4.0
+    """The clamp on the motion integral k_i,pos ∫e (an acceleration of the decoupled unit
+    mass, m/s²; × Λ ≈ 10 kg: about twice the PUMA's 20 N of joint friction at the tool)."""
+    motion_integral_limit_rad_s2: float = 20.0
     """The clamp on the torque axes' integral (N·m)."""
     friction_fraction: float = FRICTION_FRACTION
     """The force law ``pi_fc`` (runtime.gains.FORCE_LAWS): the fraction of the model's
@@ -209,6 +213,7 @@ class Servo:
         self.have_dynamics = False
         # The task (set_task).
         self.spec = Spec.position_everywhere()
+        self.spec_mi = self.spec  # the spec the motion integral was accumulated under
         self.phase = Phase.FREE
         self.gains: ResolvedGains | None = None
         self.F_d = np.zeros(6)
@@ -221,6 +226,7 @@ class Servo:
         self._Omt_ki_T = np.zeros((6, 6))  # k_i T diag(S_f, S_τ) Ω̃: the error, task frame
         self._task_T = np.eye(6)  # diag(S_f, S_τ)ᵀ: task → base
         self._kv6 = np.zeros(6)
+        self._Sd = np.eye(6)  # R6ᵀ diag(√(k_v,free / k_v)) R6 on free axes, 1 elsewhere
         self._kp6 = np.zeros(6)
         self._neg_kp6 = np.zeros(6)
         self._has_force_axes = False
@@ -242,6 +248,7 @@ class Servo:
         self._W_task, self._z_task = W[:, :_B], self.z[:_B]  # Jᵀ[ΛΩF*_m + Ω̃F*_a] (pi_fc)
         self._z_ad = self.z[_AD:_E]
         self._z_epos = self.z[_E : _E + 3]
+        self._z_e = self.z[_E : _E + 6]
         self._z_qd = self.z[_QD:_FA]
         self._z_fa = self.z[_FA:_B]
         self._z_vel = self.z[_B:_DQ]
@@ -263,6 +270,15 @@ class Servo:
         """∫k_i(F_d − F_s) on the force axes, task frame (N, then N·m)."""
         st = self.settings
         self._int_hi = np.array([st.integral_limit_N] * 3 + [st.integral_limit_Nm] * 3)
+        self.motion_integral = np.zeros(6)
+        """k_i ∫e on the position-controlled axes (m/s², rad/s²; base frame; the slow-rate
+        extension, docs/servo.md): reset at every instruction (``reset_motion_integral``)."""
+        self._ki_m6 = np.zeros(6)  # T · (k_i,pos, k_i,ori)
+        self._mi_hi = np.array([st.motion_integral_limit_m_s2] * 3
+                               + [st.motion_integral_limit_rad_s2] * 3)
+        self._mi_lo = -self._mi_hi
+        self._mi_on = False
+        self._tmp6m = np.zeros(6)
         self._int_lo = -self._int_hi
         self._tmp6 = np.zeros(6)
         self._tmp_n = np.zeros(n)
@@ -323,9 +339,14 @@ class Servo:
             kv_a = g.kv_impact if self.phase is Phase.IMPACT else g.kv_force
             # D: eq. 22's −m_z k_v ż, m_z = uᵀΛu ("projected"), or eq. 23/24's −K_v Λ ẋ.
             if self.settings.damping == "projected":
-                np.dot(Omt, Lam, out=s1)
+                # Free axes take their own k_v,free (S Ω̃ΛΩ̃ S, S = diag(√(k_v,free/k_v)) on
+                # them): the force axes' damping is then not capped by a free axis' factor.
+                Sd = self._Sd
+                np.dot(Sd, Omt, out=s2)
+                np.dot(s2, Lam, out=s1)
                 np.dot(s1, Omt, out=s2)
-                np.dot(M2, s2, out=t2)
+                np.dot(s2, Sd, out=s1)
+                np.dot(M2, s1, out=t2)
             else:
                 np.dot(M2, Lam, out=t2)
             t2 *= kv_a  # JᵀΩ̃ D
@@ -391,9 +412,12 @@ class Servo:
         self._kf = 0.0 if phase is Phase.IMPACT else gains.kf
         # --- end claims ---
         # pi_fc: the desired force through a first-order pre-filter (restarted at F_d on a
-        # new phase or spec, so the decoder's takeover stays continuous).
+        # new phase or spec, so the decoder's takeover stays continuous). FORCE phase only:
+        # it shapes steps for the closed force loop; the impact's holding force has no
+        # loop to shape, and lagging its ramp let the UR5's wrist bounce (tuning).
         self._kf1 = 1.0 + self._kf
-        tau_p = gains.force_prefilter_s if gains.force_law == "pi_fc" else 0.0
+        tau_p = (gains.force_prefilter_s
+                 if gains.force_law == "pi_fc" and phase is Phase.FORCE else 0.0)
         self._alpha = 1.0 - math.exp(-self.period_s / tau_p) if tau_p > 0.0 else 0.0
         if new_phase or self._alpha == 0.0:
             self._Fd_f[:] = self.F_d
@@ -415,6 +439,17 @@ class Servo:
         np.negative(self._kp6, out=self._neg_kp6)
         self._has_force_axes = spec.has_force_axes
         self._kv6[:3], self._kv6[3:] = gains.kv_pos, gains.kv_ori
+        self._ki_m6[:3] = gains.ki_pos * self.period_s
+        self._ki_m6[3:] = gains.ki_ori * self.period_s
+        self._mi_on = gains.ki_pos > 0.0 or gains.ki_ori > 0.0
+        if not self._mi_on or spec != self.spec_mi:
+            self.motion_integral[:] = 0.0
+        self.spec_mi = spec
+        kv_a = gains.kv_impact if phase is Phase.IMPACT else gains.kv_force
+        kv_free = kv_a if gains.kv_free is None else min(gains.kv_free, kv_a)
+        ratio = math.sqrt(kv_free / kv_a) if kv_a > 0.0 else 1.0
+        sd6 = np.where(is_free > 0.0, ratio, 1.0)
+        self._Sd[:] = R6.T @ (sd6[:, None] * R6)
         if new_phase or not self._integrate:
             self.integral_N[:] = 0.0  # anti-windup: no integral carried across phases
         # --- claims: the force compensator hook (runtime/compensator.py) ---
@@ -427,6 +462,10 @@ class Servo:
         # --- end claims ---
         if not same_W:
             self._rebuild()
+
+    def reset_motion_integral(self) -> None:
+        """Zero the motion integral (the decoder calls it at every instruction)."""
+        self.motion_integral[:] = 0.0
 
     # --- fast level ---------------------------------------------------------------
 
@@ -460,6 +499,14 @@ class Servo:
         z_ad = self._z_ad
         _multiply(self._kv6, sp.v_d, out=z_ad)
         z_ad += sp.a_d
+        if self._mi_on:  # the motion integral: −k_i ∫e, held while saturated (anti-windup)
+            mi = self.motion_integral
+            if not self.saturated:
+                _multiply(self._ki_m6, self._z_e, out=self._tmp6m)
+                mi += self._tmp6m
+                _maximum(mi, self._mi_lo, out=mi)
+                _minimum(mi, self._mi_hi, out=mi)
+            z_ad -= mi
         self._z_qd[:] = qd
         # F_cmd = (1 + k_f) F_d − K_f F_s + k_i ∫(F_d − F_s)  (eq. 22/23; Ω̃ is in W).
         z_fa = self._z_fa
@@ -496,7 +543,7 @@ class Servo:
         tau = self.tau
         _dot(self.W, z, out=tau)
         if self._compensate:
-            self._friction_feedforward(qd, z, tau)
+            self._friction_feedforward(qd, F_s, tau)
         tmp = self._tmp_n
         _abs(tau, out=tmp)
         _greater(tmp, self.torque_limits_Nm, out=self._sat)
@@ -508,13 +555,20 @@ class Servo:
             _minimum(tau, lim6, out=tau)
         return tau
 
-    def _friction_feedforward(self, qd: np.ndarray, z: np.ndarray, tau: np.ndarray) -> None:
-        """Force law pi_fc: τ += c F_c ∘ s, s = clip(q̇/v_s + τ_task/(b F_c), −1, 1), with
-        τ_task = Jᵀ[ΛΩF*_m + Ω̃F*_a] the law's own torque (no gravity, no b̃): a moving
-        joint is helped along its velocity, a joint at rest in the direction the law
-        pushes it, fully once the push reaches b F_c (b = friction_torque_band)."""
+    def _friction_feedforward(self, qd: np.ndarray, F_s: np.ndarray, tau: np.ndarray) -> None:
+        """Force law pi_fc: τ += c F_c ∘ s, s = clip(q̇/v_s + τ_push/(b F_c), −1, 1), with
+        τ_push = Jᵀ[ΛΩF*_m + Ω̃(F*_a − F_s)] the law's own torque (no gravity, no b̃) less
+        what holds the sensed force: a moving joint is helped along its velocity, a joint
+        at rest in the direction the law pushes it past the contact it already holds,
+        fully once that push reaches b F_c (b = friction_torque_band). (With F*_a whole, a
+        hold at rest was pushed on by c F_c into the surface and crept past its set-point:
+        Figure 6 at 200 Hz, −40 → −43.4 oz in 0.3 s; tuning.)"""
         tt = self._tau_task
+        z_fa, keep = self._z_fa, self._tmp6
+        keep[:] = z_fa
+        z_fa -= F_s
         _dot(self._W_task, self._z_task, out=tt)
+        z_fa[:] = keep
         s = self._fc_s
         _multiply(tt, self._inv_fc, out=s)
         _multiply(qd, self._inv_vs, out=tt)

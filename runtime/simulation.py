@@ -85,10 +85,11 @@ class Watchdogs:
     Frozen: in contact (|F| over the contact threshold and the payload's possible m·a,
     below the range), a reading that does not change by a single bit while the tool
     moves ``freeze_counts`` resolutions' worth (k_eff · displacement along the
-    reading's largest axis, the surface normal) since it last changed.
+    reading's largest axis without its free-axis part, the surface normal) since it
+    last changed.
 
     Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque
-    each joint received (A q̈ + g + Jᵀ F_s, the model's) against the mean commanded
+    each joint received (A q̈ + g + b(q, q̇) + Jᵀ F_s, the model's) against the mean commanded
     one; a difference over the joint's friction (Coulomb + viscous · |q̇|) plus
     ``torque_margin_Nm`` and ``torque_rel`` · |τ| on ``torque_windows`` windows in a
     row is a joint that does not follow its torque.
@@ -510,8 +511,16 @@ class Simulation:
                 u[:3] = np.asarray(spec.S_f)[i]
         m_eff, m_z = self.effective_mass(u)
         damper = m_z / m_eff
+        free_damper = None
         if spec is not None and spec.has_force_axes:
-            damper = max(damper, self.servo.damper_factor(spec.Omega_tilde))
+            # kv_force is capped over the force axes, kv_free over the free ones (9.1).
+            R6 = np.asarray(spec.task_rotation)
+            is_free = np.array([m.value == "free" for m in spec.modes], dtype=float)
+            P_free = R6.T @ (is_free[:, None] * R6)
+            damper = max(damper, self.servo.damper_factor(
+                np.asarray(spec.Omega_tilde) - P_free))
+            if is_free.any():
+                free_damper = self.servo.damper_factor(P_free)
         # A free axis meets the surface's tangential stick spring (forceloop: gains.py).
         m_free = m_eff
         if spec is not None and "free" in (modes := [m.value for m in spec.modes[:3]]):
@@ -527,6 +536,7 @@ class Simulation:
             damper_factor=damper,
             k_tangential_N_m=float(self.plant.contact_stiffness_N_m),
             m_free_kg=m_free,
+            free_damper_factor=free_damper,
             friction_at_tool_N=self.robot.friction_at_tool_N,
             overrides=gains,
         )
@@ -779,11 +789,16 @@ class Simulation:
                 f = math.sqrt(fx * fx + fy * fy + fz * fz)
                 if (f > self._touch_N and max(abs(fx), abs(fy), abs(fz)) < self._sensor_sat_N
                         and f > self._payload_inertia_N()):
-                    # Along the reading's largest axis (the surface's normal; friction is
-                    # smaller): a tool sliding along the surface may read a constant force.
-                    ax = 0 if abs(fx) >= max(abs(fy), abs(fz)) else (
-                        1 if abs(fy) >= abs(fz) else 2)
-                    self._freeze_ref = (ax, float(self.servo.x[ax]), f)
+                    # Along the largest axis of the reading with its free-axis part
+                    # removed (the surface's normal; friction is smaller): a tool sliding
+                    # along the surface, or pushed along a free axis, may read a constant
+                    # force there (issue 9.6: a steady push larger than the normal force).
+                    n = self._free_projector() @ np.array(F[:3])
+                    ax = int(np.argmax(np.abs(n)))
+                    if abs(float(n[ax])) > self._touch_N:
+                        self._freeze_ref = (ax, float(self.servo.x[ax]), f)
+                    else:
+                        self._freeze_ref = (-1, 0.0, 0.0)
                 else:
                     self._freeze_ref = (-1, 0.0, 0.0)  # no contact: nothing to watch
             elif ref[0] >= 0:
@@ -799,6 +814,14 @@ class Simulation:
         else:
             self._freeze_ref = None
             self._good_l = F
+
+    def _free_projector(self) -> np.ndarray:
+        """(3, 3) base frame: I minus the projection onto the current spec's free
+        translational axes (their force is whatever pushes the tool; no spring sets it)."""
+        spec = self.servo.spec
+        S_f = np.asarray(spec.S_f, dtype=float)
+        is_free = np.array([m.value == "free" for m in spec.modes[:3]], dtype=float)
+        return np.eye(3) - S_f.T @ (is_free[:, None] * S_f)
 
     def _payload_inertia_N(self) -> float:
         """What the payload past the sensor may read from the tool's acceleration alone
@@ -822,6 +845,13 @@ class Simulation:
         dqd *= inv_n / self.servo_period_s  # q̈ over the window
         received = coef.A @ dqd
         received += coef.g
+        # b(q, q̇), the joints' Coriolis and centrifugal torques (the mean of the window's
+        # ends; the full b, not eq. 10's b̃ = b − JᵀΛJ̇q̇): a fast move's (15 N·m on the
+        # Panda's joint 2 in 0.3 s) is torque the joint received too.
+        bias = getattr(self.model, "bias", None)
+        if bias is not None:
+            q_now = self.plant.q
+            received += 0.5 * (bias(q_now, self._qd0) + bias(q_now, qd))
         # the reading's mean over the window: the trapezoid of its ends (one numpy call
         # a window instead of one a tick)
         F0 = self._F_sum  # the reading at the window's start
