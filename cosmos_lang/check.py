@@ -26,7 +26,12 @@ from cosmos_lang import syntax as S  # noqa: N812 - short, like the paper's symb
 from cosmos_lang import units as U  # noqa: N812
 from cosmos_lang.errors import Diagnostic, Span, error, warning
 from runtime import robots
-from runtime.advisor import force_loop_advice
+from runtime.advisor import (
+    MotionAdvice,
+    force_loop_advice,
+    impact_peak_bound_N,
+    motion_advice,
+)
 from runtime.gains import FORCE_LAWS
 from runtime.instructions import (
     Gains,
@@ -130,6 +135,8 @@ class CheckState:
     """The ``rates`` statement (where the rate advice is given)."""
     advised: bool = False
     """The force loop's advice was given (once per script or session)."""
+    motion_advised: bool = False
+    """The position loop's advice at the rates was given (once per script or session)."""
 
     def copy(self) -> CheckState:
         return replace(self, contact=dict(self.contact), bindings=dict(self.bindings),
@@ -222,9 +229,11 @@ class Checker:
         self._frame = _Frame()
         self._unresolved = set(script.unresolved)
         self._force_at: tuple[Span, str] | None = None
+        self._motion_at: Span | None = None
         env = _Env(self._s.bindings)
         self._block(script.statements, env, _Frame())
         self._advise()
+        self._advise_motion()
         for setting, found in self._of.items():
             if not self._failed(setting):
                 self._diags += found
@@ -445,6 +454,25 @@ class Checker:
                 span, f"raise 'limit force' to {threshold_N:g}N or more",
             )
 
+    def _check_impact(self, v_m_s: float, span: Span) -> None:
+        """D5: ``limit force`` bounds the sensed force, the impact included: a warning at
+        the ``contact`` when the predicted impact peak (runtime.advisor.impact_peak_bound_N,
+        |v| √(k_e m), an upper estimate) is over the limit."""
+        lim = self._s.limits.force_N
+        if lim is None:
+            return
+        peak = impact_peak_bound_N(v_m_s, self._sensor, self._arm)
+        if not peak > lim:
+            return
+        v_ok = v_m_s * lim / peak
+        self._of["robot"].append(warning(
+            f"the impact at {U.fmt(v_m_s, 'in/s')} may reach about {U.fmt(peak, 'N')} "
+            f"(|v| √(k_e m), an upper estimate), over the force limit of {U.fmt(lim, 'N')}: "
+            "the limit bounds the sensed force, the impact included, so the run may fault "
+            "at the contact",
+            span, f"approach more slowly (about {U.fmt(v_ok, 'in/s')} or less) or raise "
+            "'limit force'"))
+
     def _check_force(self, f_N: float, span: Span) -> None:
         s = self._s
         sensor = self._sensor
@@ -607,6 +635,36 @@ class Checker:
         self._diags.append(warning(
             message, where, "docs/servo.md lists the advice for every rate and sensor"))
 
+    def _uses_motion(self, span: Span) -> None:
+        """A move with the derived motion gains: the rates will be advised on (once)."""
+        if self._motion_at is None and self._s.gains.kp_pos is None:
+            self._motion_at = self._frame.site or span
+
+    def _advise_motion(self) -> None:
+        """runtime.advisor's word on the position loop at the script's servo rate: a
+        warning at the ``rates`` line when the derived motion gain leaves the arm stopped
+        by its joints' friction further off than a move may end (``not_reached``)."""
+        s = self._s
+        if self._motion_at is None or s.motion_advised:
+            return
+        if self._failed("sensor") or self._failed("robot") or "rates" in self._unresolved:
+            return
+        servo = s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ
+        if servo_rate_problem(servo):
+            return
+        s.motion_advised = True
+        advice = motion_advice(servo, self._sensor, self._arm)
+        if advice.problem is None:
+            return
+        where, message = self._motion_at, advice.problem
+        if s.rates_span is not None:
+            where = s.rates_span
+        else:
+            message = f"at the default rates: {message}"
+        self._diags.append(warning(
+            message, where, "use a faster servo rate (docs/servo.md lists the advice for "
+            "every rate), or give stiffer 'gains motion kp N kv N'"))
+
     # --- settings ----------------------------------------------------------------------
 
     def _setup_first(self, what: str, span: Span) -> None:
@@ -727,6 +785,14 @@ class Checker:
                 raise _fail(f"the gain {name} must be zero or positive", e.span)
             values[group[name]] = q.si
         self._s.gains = replace(self._s.gains, **values)  # type: ignore[arg-type]
+        kp = values.get("kp_pos")
+        if isinstance(kp, float):
+            advice = motion_advice(self._s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ,
+                                   self._sensor, self._arm, kp_pos=kp)
+            if advice.problem is not None:
+                self._of["robot"].append(warning(
+                    advice.problem, st.span, f"a kp of {_stiff_kp(advice):g} or more reaches "
+                    "(docs/language.md, Gains)"))
 
     def _FrameStmt(self, st: S.FrameStmt, env: _Env, frame: _Frame) -> None:
         if st.which not in ("force", "torque"):
@@ -811,6 +877,7 @@ class Checker:
         end = self._ending(st.ending, env, directed=d != 0 and not rot, timeout=None)
         if i in s.contact and (d == 0 or math.copysign(1.0, d) != s.contact[i]):
             del s.contact[i]  # moving away from the surface (or holding): no longer pressing
+        self._uses_motion(st.span)
         self._out.append(C.MoveAxis(self._ctx(st.span), i, d, speed, duration, end))
         if isinstance(end, C.EndUntil) and end.contact:
             # a guarded move that ends on contact makes contact along its direction, as
@@ -843,17 +910,20 @@ class Checker:
                                "an orientation")  # fmt: skip
         speed, duration = self._pace(st.pace, env)
         self._s.contact.clear()
+        self._uses_motion(st.span)
         self._out.append(C.MoveTo(self._ctx(st.span), pos, rpy, speed, duration))  # type: ignore[arg-type]
 
     def _MoveJointsStmt(self, st: S.MoveJointsStmt, env: _Env, frame: _Frame) -> None:
         q = self._joints(st.angles, st.unit, st.unit_span, env, "the joint angles")
         _, duration = self._pace(st.pace, env, joints=True)
         self._s.contact.clear()
+        self._uses_motion(st.span)
         self._out.append(C.MoveJointsTo(self._ctx(st.span), Kind.MOVE_JOINTS, q, duration))
 
     def _HomeStmt(self, st: S.HomeStmt, env: _Env, frame: _Frame) -> None:
         _, duration = self._pace(st.pace, env, joints=True)
         self._s.contact.clear()
+        self._uses_motion(st.span)
         home = self._arm.home_rad
         self._out.append(C.MoveJointsTo(self._ctx(st.span), Kind.HOME, home, duration))
 
@@ -882,6 +952,7 @@ class Checker:
             if st.damping_time is not None:
                 t_damp = self._positive(st.damping_time, U.TIME, env, "the damping time")
         self._check_preload(PRELOAD_N, "the contact's preload", st.span)
+        self._check_impact(abs(v), st.span)
         self._uses_force(st.span)
         ctx = self._ctx(st.span, 2 if st.damping else 1)
         self._s.contact[i] = math.copysign(1.0, v)
@@ -1054,6 +1125,11 @@ class Checker:
         inner = _Frame(calls=(*frame.calls, (st.name, st.span)), in_block=True,
                        site=frame.site or st.span)  # fmt: skip
         self._block(proc.body, local, inner)
+
+
+def _stiff_kp(advice: MotionAdvice) -> float:
+    """The smallest round kp (1/s²) whose friction error is within the reach fault."""
+    return float(math.ceil(advice.kp_reaching / 100.0) * 100.0)
 
 
 def _statement_text(span: Span) -> str:

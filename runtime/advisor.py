@@ -169,24 +169,112 @@ def force_loop_advice(
                   g.kf, problem, force_law)
 
 
+IMPACT_PEAK_MEASURED = (0.36, 0.68)
+"""The measured impact peaks as fractions of ``impact_peak_bound_N`` (the PUMA, default
+rates, ``contact z at -V with damping``, V = 0.5–4 in/s, both sensors; docs/language.md)."""
+
+
+def impact_peak_bound_N(approach_speed_m_s: float, sensor: Sensor,
+                        robot: RobotDescription) -> float:
+    """The sensed impact peak of a contact at this approach speed, bounded by the
+    undamped collision of the arm's effective mass at the tool m (along base z at home)
+    with the contact's stiffness k_e (the sensor's in series with the table's):
+    F_peak ≈ |v| √(k_e m), N. The servo's reaction within the first quarter period
+    (π/2 √(m/k_e), 2–4 ms) and the joints' friction lower it: measured peaks are
+    ``IMPACT_PEAK_MEASURED`` of it. NaN when the description has no mass for the tool."""
+    spec = sensor_spec(Sensor(sensor))
+    k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+    m = robot.effective_mass_home_kg.get(Sensor(sensor).value)
+    if m is None or not m > 0:
+        return float("nan")
+    return abs(approach_speed_m_s) * math.sqrt(k_e * m)
+
+
+MOTION_FRICTION_MARGIN = 1.5
+"""Measured stop error / ``motion_friction_error_m`` (the docs' old ``gains motion kp 400
+kv 40`` and ``move joints (5, 45, -180, 0, -45, 0) deg``: 10.8 mm against 7.1 mm): the
+friction and the mass at the tool vary with the pose and direction, the estimate takes
+them at home along z."""
+
+
+@dataclass(frozen=True)
+class MotionAdvice:
+    """The position loop against the joints' friction at one servo rate (or gains)."""
+
+    kp_pos: float
+    """1/s² (decoupled unit mass)."""
+    friction_error_m: float
+    """F_fric / (m k_p) × ``MOTION_FRICTION_MARGIN``: where the friction stops the arm."""
+    reach_fault_m: float
+    problem: str | None
+    kp_reaching: float = float("nan")
+    """The smallest k_p (1/s²) whose friction error is half ``reach_fault_m`` (a margin
+    for the poses and directions the estimate does not see)."""
+
+
+def motion_friction_error_m(kp_pos: float, sensor: Sensor, robot: RobotDescription) -> float:
+    """Where the joints' Coulomb friction stops a position loop of stiffness k_p on the
+    decoupled unit mass: the restoring force m k_p e equals the friction at the tool,
+    e = F_fric / (m k_p), times ``MOTION_FRICTION_MARGIN`` (m).  NaN without a mass."""
+    m = robot.effective_mass_home_kg.get(Sensor(sensor).value)
+    if m is None or not m > 0:
+        return float("nan")
+    if not kp_pos > 0:
+        return math.inf
+    return MOTION_FRICTION_MARGIN * robot.friction_at_tool_N / (m * kp_pos)
+
+
+def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
+                  latency_periods: int = 0, *, kp_pos: float | None = None) -> MotionAdvice:
+    """Whether the position loop reaches its targets against the friction: the default
+    motion gain at this rate (``runtime.gains.default_gains``, the run's own rule), or an
+    explicit ``kp_pos``, against ``runtime.decoder.DecoderSettings.reach_fault_m`` (a
+    move still that far off 0.25 s after its trajectory faults ``not_reached``).
+    ``problem`` is None when it reaches."""
+    from runtime.decoder import DecoderSettings  # numpy-only; lazily, to stay light
+
+    sensor = Sensor(sensor)
+    fault_m = DecoderSettings().reach_fault_m
+    explicit = kp_pos is not None
+    if kp_pos is None:
+        spec = sensor_spec(sensor)
+        k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+        m = robot.effective_mass_home_kg.get(sensor.value) or 1.0
+        kp_pos = default_gains(1.0 / servo_rate_hz, k_e, m, latency_periods).kp_pos
+    err = motion_friction_error_m(kp_pos, sensor, robot)
+    problem = None
+    if err > fault_m:
+        what = (f"the motion gain kp {kp_pos:g}" if explicit else
+                f"at {servo_rate_hz:g} Hz the derived motion gain (kp {kp_pos:.4g})")
+        problem = (f"{what} is too soft for the joints' {robot.friction_at_tool_N:.3g} N "
+                   f"friction at the tool of the {robot.title}: moves may stop about "
+                   f"{err * 1000:.0f} mm short, over the {fault_m * 1000:g} mm at which a "
+                   "move faults as not reached")
+    unit_err = motion_friction_error_m(1.0, sensor, robot)  # the error at k_p = 1
+    return MotionAdvice(kp_pos, err, fault_m, problem, 2.0 * unit_err / fault_m)
+
+
 def advice_table(robot: RobotDescription, latency_periods: int = 0) -> str:
     """The advice for every documented servo rate (its default dynamics rate) and both
     sensors, as a Markdown table (docs/servo.md)."""
     from runtime.rates import default_dynamics_rate, servo_rate_choices
 
     lines = ["| servo Hz | sensor | k_f | bandwidth Hz | damping | friction-limited error N "
-             "(pi) | pi serves | pi_fc serves |",
-             "|---|---|---|---|---|---|---|---|"]
+             "(pi) | pi serves | pi_fc serves | motion kp 1/s² | motion friction error mm | "
+             "moves reach |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for rate in servo_rate_choices():
         for sensor in (Sensor.FINGER, Sensor.WRIST):
             dyn = default_dynamics_rate(rate)
             a = force_loop_advice(rate, dyn, sensor, robot, latency_periods, force_law="pi")
             b = force_loop_advice(rate, dyn, sensor, robot, latency_periods, force_law="pi_fc")
+            mo = motion_advice(rate, sensor, robot, latency_periods)
             lines.append(
                 f"| {rate:g} | {a.sensor} | {a.kf:.2f} | {a.bandwidth_hz:.1f} | "
                 f"{round(a.damping_ratio, 2) + 0.0:.2f} | {a.friction_limited_error_N:.1f} | "
                 f"{'yes' if a.problem is None else 'no'} | "
-                f"{'yes' if b.problem is None else 'no'} |")
+                f"{'yes' if b.problem is None else 'no'} | {mo.kp_pos:.4g} | "
+                f"{mo.friction_error_m * 1000:.1f} | {'yes' if mo.problem is None else 'no'} |")
     return "\n".join(lines) + "\n"
 
 

@@ -359,3 +359,43 @@ def test_a_torque_with_nothing_to_push_back_is_a_warning(head: str) -> None:
     assert "nothing to push back" in w.message
     assert ("point" in w.message) == bool(head)
     assert _warnings(head + "torque rz 0oz*in for 0.2s\n") == []  # zero torque: nothing asked
+
+
+def test_an_impact_over_the_force_limit_is_a_warning_at_the_contact() -> None:
+    """D5: 'limit force' bounds the sensed force, the impact included (the run faults at
+    the contact with 'limit force 10N; contact z at -3in/s with damping')."""
+    from runtime import robots
+    from runtime.advisor import impact_peak_bound_N
+    from runtime.instructions import Sensor
+
+    (w,) = _warnings("limit force 10N\ncontact z at -3in/s with damping\nforce z -5N for 0.5s\n")
+    assert not w.is_error and w.span.line == 2 and "impact" in w.message
+    peak = impact_peak_bound_N(3 * 0.0254, Sensor.FINGER, robots.get("puma560"))
+    assert f"{peak:.4g} N" in w.message
+    assert _warnings("limit force 10N\ncontact z at -0.5in/s\n") == []  # slow enough
+    assert _warnings("contact z at -3in/s with damping\n") == []  # no limit written
+
+
+def test_soft_explicit_motion_gains_are_a_warning_at_the_gains_line() -> None:
+    """D6: the docs' old example, kp 400, leaves the arm ~1 cm short against friction."""
+    (w,) = _warnings("gains motion kp 400 kv 40\nmove joints (5, 45, -180, 0, -45, 0) deg\n")
+    assert not w.is_error and w.span.line == 1 and "not reached" in w.message
+    assert _warnings("gains motion kp 900 kv 60\nmove x 1in\n") == []  # the docs' example now
+
+
+def test_a_servo_rate_whose_motion_gains_cannot_reach_is_a_warning_at_the_rates_line() -> None:
+    """D2: 'rates servo 40Hz; move y 0.5in' faulted not_reached without a warning. The
+    warning is runtime.advisor.motion_advice's, derived from the run's own gain rule."""
+    from runtime import robots
+    from runtime.advisor import motion_advice
+    from runtime.instructions import Sensor
+    from runtime.rates import servo_rate_choices
+
+    (w,) = _warnings("rates servo 40Hz\nmove y 0.5in\n")
+    assert not w.is_error and (w.span.line, w.span.column) == (1, 1)
+    assert w.message == motion_advice(40, Sensor.FINGER, robots.get("puma560")).problem
+    for rate in servo_rate_choices():  # derived, so it follows the gains rule
+        warned = motion_advice(rate, Sensor.FINGER, robots.get("puma560")).problem
+        got = _warnings(f"rates servo {rate}Hz\nmove y 0.5in\n")
+        assert len(got) == (warned is not None), rate
+    assert _warnings("rates servo 40Hz\ngains motion kp 2000 kv 80\nmove y 0.5in\n") == []

@@ -163,3 +163,47 @@ def test_docs_list_the_advice() -> None:
 
     doc = (Path(__file__).resolve().parents[2] / "docs" / "servo.md").read_text()
     assert advice_table(ROBOT) in doc, "regenerate the table: python -m runtime.advisor"
+
+
+def test_motion_advice_follows_the_gain_rule_and_the_reach_fault() -> None:
+    """D2/D6: the position loop's friction error, from the run's own k_p rule."""
+    import math
+
+    from runtime.advisor import MOTION_FRICTION_MARGIN, motion_advice
+    from runtime.decoder import DecoderSettings
+    from runtime.sensors import sensor_spec
+
+    fault = DecoderSettings().reach_fault_m
+    for rate in servo_rate_choices():
+        for sensor in Sensor:
+            m = ROBOT.effective_mass_home_kg[sensor.value]
+            k_s = sensor_spec(sensor).k_sensor_N_m
+            k_e = 1.0 / (1.0 / k_s + 1.0 / TABLE_STIFFNESS_N_M)
+            kp = default_gains(1.0 / rate, k_e, m).kp_pos
+            a = motion_advice(rate, sensor, ROBOT)
+            assert a.kp_pos == pytest.approx(kp)
+            err = MOTION_FRICTION_MARGIN * ROBOT.friction_at_tool_N / (m * kp)
+            assert a.friction_error_m == pytest.approx(err)
+            assert (a.problem is None) == (err <= fault)
+            assert math.isfinite(a.kp_reaching) and a.kp_reaching > 0
+    assert motion_advice(500, Sensor.FINGER, ROBOT).problem is None
+    assert motion_advice(40, Sensor.FINGER, ROBOT).problem is not None
+    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=400).problem is not None
+    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=900).problem is None
+    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=0).problem is not None
+
+
+def test_the_impact_peak_bound_is_the_undamped_collision() -> None:
+    """D5: |v| √(k_e m) (k_e the sensor's in series with the table's)."""
+    import math
+
+    from runtime.advisor import impact_peak_bound_N
+    from runtime.sensors import sensor_spec
+
+    for sensor in Sensor:
+        k_e = 1.0 / (1.0 / sensor_spec(sensor).k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+        m = ROBOT.effective_mass_home_kg[sensor.value]
+        assert impact_peak_bound_N(-0.0762, sensor, ROBOT) == pytest.approx(
+            0.0762 * math.sqrt(k_e * m))
+    # the finger at 3 in/s: measured 15.9 N (damped), 5.9 N (undamped) — under the bound
+    assert impact_peak_bound_N(0.0762, Sensor.FINGER, ROBOT) == pytest.approx(44.1, abs=0.1)
