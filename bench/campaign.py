@@ -124,6 +124,7 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
     flags = collections.Counter(f for r in results for f in r.flags)
     # issue 9.2: a rate may fault if `check` said so in advance (a warning at `rates`)
     unwarned = collections.Counter(r.cls for r in results if "rates_warned" not in r.flags)
+    silent = collections.Counter(r.cls for r in results if "check_warned" not in r.flags)
     warns = collections.Counter(w.split(": ", 1)[-1][:90] for r in results for w in r.warnings)
     for r in results:
         by_rate[str(r.servo_hz or "default")][r.cls] += 1
@@ -164,6 +165,7 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
         "command": command, "n": len(results), "seeds": sorted(seeds), "robots": arm_names,
         "counts": dict(by_cls.most_common()), "flags": dict(flags.most_common()),
         "counts_unwarned": dict(unwarned.most_common()),
+        "counts_silent": dict(silent.most_common()),
         "by_servo_rate": {k: dict(v) for k, v in by_rate.items()},
         "by_sensor": {k: dict(v) for k, v in by_sensor.items()},
         "by_robot": {k: dict(v) for k, v in by_robot.items()},
@@ -184,11 +186,12 @@ def _markdown(s: dict[str, Any]) -> str:
            f"Simulated {s['sim_s']:.0f} s in {s['wall_s']:.0f} s of wall time.", "",
            "## Counts by class", "",
            "(unwarned: no warning at the script's `rates` line, i.e. `check` did not say in "
-           "advance that the rate cannot serve)", "",
-           "| class | n | % | unwarned |", "|---|---:|---:|---:|"]
+           "advance that the rate cannot serve; silent: no warning at all)", "",
+           "| class | n | % | unwarned | silent |", "|---|---:|---:|---:|---:|"]
     for k, v in s["counts"].items():
         out.append(f"| {k} | {v} | {100 * v / max(s['n'], 1):.1f} | "
-                   f"{s.get('counts_unwarned', {}).get(k, 0)} |")
+                   f"{s.get('counts_unwarned', {}).get(k, 0)} | "
+                   f"{s.get('counts_silent', {}).get(k, 0)} |")
     out += ["", "Flags: " + (", ".join(f"{k} {v}" for k, v in s["flags"].items()) or "none"),
             "", "## By servo rate (Hz)", ""]
     classes = list(s["counts"])

@@ -22,7 +22,7 @@ Secondary flags (``Result.flags``) say more: ``free_off`` (a free axis carrying 
 force beyond the tolerance), ``free_chatter`` (a free axis whose velocity flips sign
 more than 10 times a second), ``sensor_clipped`` (the sensor read its full range on
 some tick), ``summary_hides_clip`` (… and the run's summary does not say so),
-``rates_warned`` (the checker warned at the `rates`
+``check_warned`` (the checker gave any warning), ``rates_warned`` (it warned at the `rates`
 line), ``before_first_tick`` (the fault came before anything moved).
 """
 
@@ -193,6 +193,8 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
         res.detail = _diag_words(errs[0]) if errs else "rejected"
         res.line = errs[0].span.line if errs and errs[0].span is not None else None
         return res
+    if res.warnings:
+        res.flags.append("check_warned")
     rates_lines = _rates_lines(script.text)
     if any(d.span is not None and d.span.line in rates_lines for d in diags
            if not getattr(d, "is_error", True)):
