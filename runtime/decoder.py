@@ -621,7 +621,9 @@ class Decoder:
         self, sim: Any, q0: np.ndarray, q1: np.ndarray, duration_s: float | None,
         cap_m_s: float | None,
     ) -> JointTrajectory:
-        traj = JointTrajectory(q0, q1, duration_s=duration_s)
+        # The arm's own joint speed limits lengthen a move given 'in T' too short for them.
+        limits = getattr(getattr(sim, "robot", None), "velocity_limit_rad_s", None)
+        traj = JointTrajectory(q0, q1, duration_s=duration_s, joint_speed_limits_rad_s=limits)
         if cap_m_s is None or traj.duration_s <= 0.0:
             return traj
         # Lengthen the move until the tool's speed, sampled along it, is within the cap.
@@ -630,7 +632,8 @@ class Decoder:
             q, qd, _, _ = traj.sample(float(t))
             peak = max(peak, float(np.linalg.norm((sim.model.jacobian(q) @ qd)[:3])))
         if peak > cap_m_s:
-            traj = JointTrajectory(q0, q1, duration_s=traj.duration_s * peak / cap_m_s)
+            traj = JointTrajectory(q0, q1, duration_s=traj.duration_s * peak / cap_m_s,
+                                   joint_speed_limits_rad_s=limits)
         return traj
 
     # --- per tick -----------------------------------------------------------------------

@@ -312,7 +312,9 @@ class JointTrajectory:
     """q_d(t) = q0 + (q1 − q0) σ(t/T) with the quintic σ(τ) = 10τ³ − 15τ⁴ + 6τ⁵.
 
     Without a duration, T is the shortest time keeping every joint within the
-    peak speed and acceleration limits.
+    peak speed and acceleration limits. ``joint_speed_limits_rad_s`` (one per joint, the
+    arm's own) lengthens any duration, given or not, until no joint's peak speed
+    (15/8 |Δq| / T for the quintic) exceeds its limit.
     """
 
     def __init__(
@@ -323,6 +325,7 @@ class JointTrajectory:
         duration_s: float | None = None,
         joint_speed_rad_s: float = DEFAULT_JOINT_SPEED_RAD_S,
         joint_accel_rad_s2: float = DEFAULT_JOINT_ACCEL_RAD_S2,
+        joint_speed_limits_rad_s: tuple[float, ...] | np.ndarray | None = None,
     ) -> None:
         self.q0 = np.array(q0, dtype=float).reshape(-1)
         self.q1 = np.array(q1, dtype=float).reshape(-1)
@@ -339,6 +342,12 @@ class JointTrajectory:
             self.duration_s = float(duration_s)
         else:
             self.duration_s = t_min
+        if joint_speed_limits_rad_s is not None:
+            lim = np.asarray(joint_speed_limits_rad_s, dtype=float).reshape(-1)
+            if lim.shape != self.dq.shape or not np.all(lim > 0.0):
+                raise TrajectoryError("joint speed limits must be positive, one per joint")
+            t_lim = float(np.max(_QUINTIC_PEAK_VEL * np.abs(self.dq) / lim)) if lim.size else 0.0
+            self.duration_s = max(self.duration_s, t_lim)
 
     def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
         """(q_d, q̇_d, q̈_d, done) at time t."""

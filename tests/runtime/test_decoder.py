@@ -788,3 +788,19 @@ def test_impact_hold_keeps_the_contact_that_pure_damping_loses(sensor: Sensor) -
         else:
             assert during.min() > res_N
             assert 0.3 < during[-1] < 2.0  # on its way down to 25 % of 2 N (it lags)
+
+
+def test_a_joint_move_too_fast_for_the_arm_is_lengthened_to_its_speed_limits() -> None:
+    """A Panda joint move 'in 0.3s' needs 4.9 rad/s on joints 2 and 4 (the limit is
+    2.175 rad/s): it saturated the torques. The planner lengthens it to the arm's joint
+    speed limits (the outcome says it was stretched) and it reaches its target."""
+    from cosmos_lang.session import Session, SessionOptions
+
+    s = Session(SessionOptions(robot="panda"))
+    r = s.execute("move joints (0, 0, 0, -90, 0, 90, 30) deg in 0.3s", handle_sigint=False)
+    assert r.ok, r.fault
+    out = r.statements[0].outcome
+    assert out is not None and out.ended.value == "reached" and out.stretched
+    qd = s.trace.array(r.trace_start)[:, [s.trace.names.index(f"q{i}") for i in range(1, 8)]]
+    speed = np.abs(np.diff(qd, axis=0)) / s.simulation.servo_period_s
+    assert np.all(speed.max(axis=0) < 1.15 * np.array(s.simulation.robot.velocity_limit_rad_s))

@@ -248,3 +248,21 @@ def test_force_ramp() -> None:
         vals.append(out[2])
     assert np.all(np.diff(vals) <= 1e-12)
     assert r.sample(0.02, out) and out[2] == -5.0
+
+
+def test_joint_trajectory_respects_the_arms_joint_speed_limits() -> None:
+    q0 = np.zeros(7)
+    q1 = np.radians([0, 45, 0, -45, 0, 0, 30])
+    limits = (2.175,) * 4 + (2.61,) * 3  # the Panda's (runtime.robots.PANDA)
+    free = JointTrajectory(q0, q1, duration_s=0.3)
+    assert free.duration_s == 0.3  # without limits the given time stands
+    traj = JointTrajectory(q0, q1, duration_s=0.3, joint_speed_limits_rad_s=limits)
+    assert traj.duration_s > 0.3
+    peak = np.max(np.abs([traj.sample(t)[1] for t in np.linspace(0, traj.duration_s, 401)]),
+                  axis=0)
+    assert np.all(peak <= np.asarray(limits) * (1 + 1e-6))
+    assert np.max(peak / np.asarray(limits)) > 0.99  # lengthened just enough
+    slow = JointTrajectory(q0, q1, duration_s=5.0, joint_speed_limits_rad_s=limits)
+    assert slow.duration_s == 5.0  # a move slow enough is not touched
+    with pytest.raises(TrajectoryError):
+        JointTrajectory(q0, q1, joint_speed_limits_rad_s=(1.0,) * 6)
