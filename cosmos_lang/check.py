@@ -787,8 +787,9 @@ class Checker:
         self._s.gains = replace(self._s.gains, **values)  # type: ignore[arg-type]
         kp = values.get("kp_pos")
         if isinstance(kp, float):
+            kv = self._s.gains.kv_pos
             advice = motion_advice(self._s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ,
-                                   self._sensor, self._arm, kp_pos=kp)
+                                   self._sensor, self._arm, kp_pos=kp, kv_pos=kv)
             if advice.problem is not None:
                 self._of["robot"].append(warning(
                     advice.problem, st.span, f"a kp of {_stiff_kp(advice):g} or more reaches "

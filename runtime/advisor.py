@@ -191,10 +191,17 @@ def impact_peak_bound_N(approach_speed_m_s: float, sensor: Sensor,
 
 
 MOTION_FRICTION_MARGIN = 1.5
-"""Measured stop error / ``motion_friction_error_m`` (the docs' old ``gains motion kp 400
-kv 40`` and ``move joints (5, 45, -180, 0, -45, 0) deg``: 10.8 mm against 7.1 mm): the
-friction and the mass at the tool vary with the pose and direction, the estimate takes
+"""The friction the motion advice assumes, × the description's ``friction_at_tool_N``:
+the measured stop error over the static estimate F_fric / (m k_p) (the docs' old ``gains
+motion kp 400 kv 40`` and ``move joints (5, 45, -180, 0, -45, 0) deg``: 10.8 mm against
+7.1 mm); the friction and the mass at the tool vary with the pose, the description gives
 them at home along z."""
+MOTION_PROBE_M = 0.0127
+"""The move the motion advice simulates: ½ in, the campaign's small move (the hardest for
+an integral, which has the least time to build)."""
+MOTION_INTEGRAL_LIMIT_M_S2 = 4.0
+"""The servo's clamp on the motion integral (``runtime.servo.ServoSettings.
+motion_integral_limit_m_s2``; a test checks they agree: runtime.servo loads pinocchio)."""
 
 
 @dataclass(frozen=True)
@@ -203,55 +210,103 @@ class MotionAdvice:
 
     kp_pos: float
     """1/s² (decoupled unit mass)."""
+    ki_pos: float
+    """1/s³, the motion integral (0: none)."""
     friction_error_m: float
-    """F_fric / (m k_p) × ``MOTION_FRICTION_MARGIN``: where the friction stops the arm."""
+    """The probe move's error when the decoder judges it (m): 0.25 s after its
+    trajectory, or when it settles within the reach tolerance."""
     reach_fault_m: float
     problem: str | None
     kp_reaching: float = float("nan")
-    """The smallest k_p (1/s²) whose friction error is half ``reach_fault_m`` (a margin
-    for the poses and directions the estimate does not see)."""
+    """The smallest k_p (1/s²) whose static friction error is half ``reach_fault_m``."""
 
 
-def motion_friction_error_m(kp_pos: float, sensor: Sensor, robot: RobotDescription) -> float:
-    """Where the joints' Coulomb friction stops a position loop of stiffness k_p on the
-    decoupled unit mass: the restoring force m k_p e equals the friction at the tool,
-    e = F_fric / (m k_p), times ``MOTION_FRICTION_MARGIN`` (m).  NaN without a mass."""
-    m = robot.effective_mass_home_kg.get(Sensor(sensor).value)
-    if m is None or not m > 0:
-        return float("nan")
-    if not kp_pos > 0:
-        return math.inf
-    return MOTION_FRICTION_MARGIN * robot.friction_at_tool_N / (m * kp_pos)
+def _probe_error_m(kp: float, kv: float, ki: float, T: float, m: float, F: float,
+                   d: float, v_max: float, a_max: float, tol_m: float, settle_s: float,
+                   settle_max_s: float, limit_m_s2: float) -> float:
+    """A 1-D unit-mass position loop (eq. 7 with the motion integral, sampled and held every
+    T) driving mass m against Coulomb friction F along a trapezoid of length d: the error
+    when the decoder ends the move (settled within ``tol_m`` for ``settle_s``, or
+    ``settle_max_s`` after the trajectory)."""
+    from runtime.trajectory import TrapezoidProfile
+
+    prof = TrapezoidProfile.plan(d, v_max, a_max)
+    n_sub = max(1, math.ceil(T / 2.0e-4))
+    dt = T / n_sub
+    x = v = integral = 0.0
+    t_end = prof.duration_s + settle_max_s
+    settled_since: float | None = None
+    k = 0
+    while True:
+        t = k * T
+        xd, vd, ad = prof.sample(t)
+        e = x - xd
+        if t >= prof.duration_s:
+            if abs(e) <= tol_m:
+                settled_since = t if settled_since is None else settled_since
+                if t - settled_since >= settle_s:
+                    return abs(e)
+            else:
+                settled_since = None
+            if t >= t_end:
+                return abs(e)
+        integral = min(max(integral + ki * T * e, -limit_m_s2), limit_m_s2)
+        u = m * (ad - kp * e - kv * (v - vd) - integral)
+        for _ in range(n_sub):
+            if v == 0.0 and abs(u) <= F:
+                continue  # stuck
+            sgn = math.copysign(1.0, v if v != 0.0 else u)
+            vn = v + (u - F * sgn) / m * dt
+            if v != 0.0 and vn * v < 0.0:
+                vn = 0.0  # friction stops the mass, it does not reverse it
+            x += 0.5 * (v + vn) * dt
+            v = vn
+        k += 1
 
 
 def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
-                  latency_periods: int = 0, *, kp_pos: float | None = None) -> MotionAdvice:
-    """Whether the position loop reaches its targets against the friction: the default
-    motion gain at this rate (``runtime.gains.default_gains``, the run's own rule), or an
-    explicit ``kp_pos``, against ``runtime.decoder.DecoderSettings.reach_fault_m`` (a
-    move still that far off 0.25 s after its trajectory faults ``not_reached``).
-    ``problem`` is None when it reaches."""
+                  latency_periods: int = 0, *, kp_pos: float | None = None,
+                  kv_pos: float | None = None) -> MotionAdvice:
+    """Whether the position loop brings a small move (``MOTION_PROBE_M``) to its target
+    against the joints' friction (× ``MOTION_FRICTION_MARGIN``) at this rate: the motion
+    gains of ``runtime.gains.default_gains`` (the run's own rule, its motion integral
+    included), or explicit ``kp_pos``/``kv_pos`` over them, simulated in 1-D on the
+    effective mass at the tool and judged as the decoder does
+    (``runtime.decoder.DecoderSettings``: reach tolerance, settle time and allowance;
+    a move still more than ``reach_fault_m`` off faults ``not_reached``). ``problem`` is
+    None when it reaches."""
     from runtime.decoder import DecoderSettings  # numpy-only; lazily, to stay light
+    from runtime.instructions import Gains
+    from runtime.trajectory import DEFAULT_SPEED_M_S
 
     sensor = Sensor(sensor)
-    fault_m = DecoderSettings().reach_fault_m
-    explicit = kp_pos is not None
-    if kp_pos is None:
-        spec = sensor_spec(sensor)
-        k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
-        m = robot.effective_mass_home_kg.get(sensor.value) or 1.0
-        kp_pos = default_gains(1.0 / servo_rate_hz, k_e, m, latency_periods).kp_pos
-    err = motion_friction_error_m(kp_pos, sensor, robot)
+    ds = DecoderSettings()
+    fault_m = ds.reach_fault_m
+    spec = sensor_spec(sensor)
+    k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+    m = robot.effective_mass_home_kg.get(sensor.value)
+    if m is None or not m > 0:
+        return MotionAdvice(float("nan"), 0.0, float("nan"), fault_m, None)
+    g = default_gains(1.0 / servo_rate_hz, k_e, m, latency_periods,
+                      overrides=Gains(kp_pos=kp_pos, kv_pos=kv_pos))
+    friction = MOTION_FRICTION_MARGIN * robot.friction_at_tool_N
+    ki = getattr(g, "ki_pos", 0.0)
+    err = _probe_error_m(g.kp_pos, g.kv_pos, ki, 1.0 / servo_rate_hz, m, friction,
+                         MOTION_PROBE_M, DEFAULT_SPEED_M_S, ds.accel_m_s2, ds.reach_tol_m,
+                         ds.reach_settle_s, ds.reach_settle_max_s,
+                         MOTION_INTEGRAL_LIMIT_M_S2)
     problem = None
     if err > fault_m:
-        what = (f"the motion gain kp {kp_pos:g}" if explicit else
-                f"at {servo_rate_hz:g} Hz the derived motion gain (kp {kp_pos:.4g})")
-        problem = (f"{what} is too soft for the joints' {robot.friction_at_tool_N:.3g} N "
-                   f"friction at the tool of the {robot.title}: moves may stop about "
-                   f"{err * 1000:.0f} mm short, over the {fault_m * 1000:g} mm at which a "
-                   "move faults as not reached")
-    unit_err = motion_friction_error_m(1.0, sensor, robot)  # the error at k_p = 1
-    return MotionAdvice(kp_pos, err, fault_m, problem, 2.0 * unit_err / fault_m)
+        what = (f"the motion gain kp {g.kp_pos:g}" if kp_pos is not None else
+                f"at {servo_rate_hz:g} Hz the derived motion gains (kp {g.kp_pos:.4g}"
+                + (f", ki {ki:.4g}" if ki else "") + ")")
+        problem = (f"{what} cannot bring a small move to its target against the joints' "
+                   f"{robot.friction_at_tool_N:.3g} N friction at the tool of the "
+                   f"{robot.title} in the decoder's {ds.reach_settle_max_s:g} s: a "
+                   f"{MOTION_PROBE_M * 1000:.1f} mm move may end {err * 1000:.1f} mm off, "
+                   f"over the {fault_m * 1000:g} mm at which a move faults as not reached")
+    kp_reaching = 2.0 * friction / (m * fault_m)
+    return MotionAdvice(g.kp_pos, ki, err, fault_m, problem, kp_reaching)
 
 
 def advice_table(robot: RobotDescription, latency_periods: int = 0) -> str:

@@ -391,11 +391,11 @@ def test_a_servo_rate_whose_motion_gains_cannot_reach_is_a_warning_at_the_rates_
     from runtime.instructions import Sensor
     from runtime.rates import servo_rate_choices
 
-    (w,) = _warnings("rates servo 40Hz\nmove y 0.5in\n")
+    (w,) = _warnings("rates servo 25Hz\nmove y 0.5in\n")
     assert not w.is_error and (w.span.line, w.span.column) == (1, 1)
-    assert w.message == motion_advice(40, Sensor.FINGER, robots.get("puma560")).problem
+    assert w.message == motion_advice(25, Sensor.FINGER, robots.get("puma560")).problem
     for rate in servo_rate_choices():  # derived, so it follows the gains rule
         warned = motion_advice(rate, Sensor.FINGER, robots.get("puma560")).problem
         got = _warnings(f"rates servo {rate}Hz\nmove y 0.5in\n")
         assert len(got) == (warned is not None), rate
-    assert _warnings("rates servo 40Hz\ngains motion kp 2000 kv 80\nmove y 0.5in\n") == []
+    assert _warnings("rates servo 40Hz\nmove y 0.5in\n") == []  # the motion integral reaches

@@ -166,10 +166,8 @@ def test_docs_list_the_advice() -> None:
 
 
 def test_motion_advice_follows_the_gain_rule_and_the_reach_fault() -> None:
-    """D2/D6: the position loop's friction error, from the run's own k_p rule."""
-    import math
-
-    from runtime.advisor import MOTION_FRICTION_MARGIN, motion_advice
+    """D2/D6: the probe move against the friction, with the run's own motion gains."""
+    from runtime.advisor import motion_advice
     from runtime.decoder import DecoderSettings
     from runtime.sensors import sensor_spec
 
@@ -179,18 +177,25 @@ def test_motion_advice_follows_the_gain_rule_and_the_reach_fault() -> None:
             m = ROBOT.effective_mass_home_kg[sensor.value]
             k_s = sensor_spec(sensor).k_sensor_N_m
             k_e = 1.0 / (1.0 / k_s + 1.0 / TABLE_STIFFNESS_N_M)
-            kp = default_gains(1.0 / rate, k_e, m).kp_pos
+            g = default_gains(1.0 / rate, k_e, m)
             a = motion_advice(rate, sensor, ROBOT)
-            assert a.kp_pos == pytest.approx(kp)
-            err = MOTION_FRICTION_MARGIN * ROBOT.friction_at_tool_N / (m * kp)
-            assert a.friction_error_m == pytest.approx(err)
-            assert (a.problem is None) == (err <= fault)
-            assert math.isfinite(a.kp_reaching) and a.kp_reaching > 0
+            assert a.kp_pos == pytest.approx(g.kp_pos)
+            assert a.ki_pos == pytest.approx(getattr(g, "ki_pos", 0.0))
+            assert (a.problem is None) == (a.friction_error_m <= fault)
+    # fast rates reach; with the motion integral 40 Hz does; 10-25 Hz settle too slowly
     assert motion_advice(500, Sensor.FINGER, ROBOT).problem is None
-    assert motion_advice(40, Sensor.FINGER, ROBOT).problem is not None
-    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=400).problem is not None
-    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=900).problem is None
-    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=0).problem is not None
+    assert motion_advice(40, Sensor.FINGER, ROBOT).problem is None
+    assert motion_advice(25, Sensor.FINGER, ROBOT).problem is not None
+    # the docs' old example gains stop 1 cm short (measured 10.8 mm); the new ones reach
+    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=400, kv_pos=40).problem is not None
+    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=900, kv_pos=60).problem is None
+
+
+def test_the_motion_integral_clamp_is_the_servos() -> None:
+    from runtime.advisor import MOTION_INTEGRAL_LIMIT_M_S2
+    from runtime.servo import ServoSettings
+
+    assert ServoSettings().motion_integral_limit_m_s2 == MOTION_INTEGRAL_LIMIT_M_S2
 
 
 def test_the_impact_peak_bound_is_the_undamped_collision() -> None:
