@@ -28,6 +28,11 @@ force gain below ``MIN_KF``, a loop slower than ``MIN_BANDWIDTH_HZ``, or a
 friction-limited error above ``MAX_FRICTION_ERROR_N``. docs/servo.md lists the
 advice for every documented rate (``advice_table``; ``python -m runtime.advisor``
 prints it; a test keeps the docs in step).
+
+Two more pieces of advice for the checker: ``motion_advice`` (whether the position loop,
+with the run's own motion gains, brings a small move to its target against the joints'
+friction before the decoder faults it ``not_reached``; the table's motion columns) and
+``impact_peak_bound_N`` (a contact's impact peak, against ``limit force``).
 """
 
 from __future__ import annotations
