@@ -51,7 +51,7 @@ from runtime.rates import (
     servo_rate_problem,
 )
 from runtime.sensors import sensor_spec  # pure data (no simulator): light to import
-from runtime.trajectory import DEFAULT_ACCEL_M_S2, TrapezoidProfile
+from runtime.trajectory import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S, TrapezoidProfile
 
 # --- documented defaults (docs/language.md) ----------------------------------------
 DEFAULT_APPROACH_M_S = -2.0 * U.IN_M
@@ -881,6 +881,8 @@ class Checker:
         self._uses_motion(st.span)
         self._out.append(C.MoveAxis(self._ctx(st.span), i, d, speed, duration, end))
         if isinstance(end, C.EndUntil) and end.contact:
+            if duration is None:  # the speed it touches at (a timed move's is its profile's)
+                self._check_impact(speed or DEFAULT_SPEED_M_S, st.span)
             # a guarded move that ends on contact makes contact along its direction, as
             # 'contact' does (if it completes instead, a force after it is the user's risk)
             s.contact[i] = math.copysign(1.0, d)

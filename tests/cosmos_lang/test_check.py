@@ -399,3 +399,10 @@ def test_a_servo_rate_whose_motion_gains_cannot_reach_is_a_warning_at_the_rates_
         got = _warnings(f"rates servo {rate}Hz\nmove y 0.5in\n")
         assert len(got) == (warned is not None), rate
     assert _warnings("rates servo 40Hz\nmove y 0.5in\n") == []  # the motion integral reaches
+
+
+def test_a_guarded_move_s_impact_is_checked_against_the_force_limit_too() -> None:
+    """D5: 'move … until contact' touches at its speed (the default 0.1 m/s when none)."""
+    (w,) = _warnings("limit force 10N\nmove z -20mm at 3in/s until contact\n")
+    assert w.span.line == 2 and "impact" in w.message
+    assert _warnings("limit force 10N\nmove z -20mm at 0.5in/s until contact\n") == []
