@@ -51,7 +51,7 @@ from runtime.rates import (
     servo_rate_problem,
 )
 from runtime.sensors import sensor_spec  # pure data (no simulator): light to import
-from runtime.trajectory import DEFAULT_ACCEL_M_S2, TrapezoidProfile
+from runtime.trajectory import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S, TrapezoidProfile
 
 # --- documented defaults (docs/language.md) ----------------------------------------
 DEFAULT_APPROACH_M_S = -2.0 * U.IN_M
@@ -787,8 +787,9 @@ class Checker:
         self._s.gains = replace(self._s.gains, **values)  # type: ignore[arg-type]
         kp = values.get("kp_pos")
         if isinstance(kp, float):
+            kv = self._s.gains.kv_pos
             advice = motion_advice(self._s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ,
-                                   self._sensor, self._arm, kp_pos=kp)
+                                   self._sensor, self._arm, kp_pos=kp, kv_pos=kv)
             if advice.problem is not None:
                 self._of["robot"].append(warning(
                     advice.problem, st.span, f"a kp of {_stiff_kp(advice):g} or more reaches "
@@ -880,6 +881,8 @@ class Checker:
         self._uses_motion(st.span)
         self._out.append(C.MoveAxis(self._ctx(st.span), i, d, speed, duration, end))
         if isinstance(end, C.EndUntil) and end.contact:
+            if duration is None:  # the speed it touches at (a timed move's is its profile's)
+                self._check_impact(speed or DEFAULT_SPEED_M_S, st.span)
             # a guarded move that ends on contact makes contact along its direction, as
             # 'contact' does (if it completes instead, a force after it is the user's risk)
             s.contact[i] = math.copysign(1.0, d)
