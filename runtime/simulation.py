@@ -89,8 +89,9 @@ class Watchdogs:
     last changed.
 
     Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque
-    each joint received (A q̈ + g + b(q, q̇) + Jᵀ F_s, the model's) against the mean commanded
-    one; a difference over the joint's friction (Coulomb + viscous · |q̇|) plus
+    each joint received (A q̈ + g + b(q, q̇) + Jᵀ F_s, the model's; F_s the trapezoid mean of
+    the window's readings) against the mean commanded one; a difference over the joint's
+    friction (Coulomb + viscous · |q̇|) plus
     ``torque_margin_Nm`` and ``torque_rel`` · |τ| on ``torque_windows`` windows in a
     row is a joint that does not follow its torque.
     """
@@ -452,6 +453,7 @@ class Simulation:
         self._tq_every = max(w.torque_window_min_ticks, round(w.torque_window_s / T))
         self._tau_sum = np.zeros(n)  # the window's commanded torques, summed
         self._F_sum = np.zeros(6)  # the reading at the window's start
+        self._F_acc = np.zeros(6)  # the window's readings after its start, summed
         self._tq_n = 0
         self._qd0 = np.zeros(n)
         self._tq_bad = [0] * n
@@ -564,6 +566,10 @@ class Simulation:
         watching = self._watching
         if watching:
             self._watch_sensor(F_s, driver)
+            if self._tq_n:  # the torque window's readings after its start, summed
+                np.add(self._F_acc, F_s, out=self._F_acc)
+            else:  # its first tick (after a restart): the reading at its start
+                self._F_sum[:] = F_s
         if k % self.dyn_every == 0:
             servo.update_dynamics(q)
             if not self._in_safe_stop:
@@ -725,6 +731,7 @@ class Simulation:
         self._qd0[:] = self.plant.qd
         self._tau_sum[:] = 0.0
         self._F_sum[:] = self.F_s
+        self._F_acc[:] = 0.0
         self._tq_sat = False
         self._tq_bad[:] = [0] * len(self._tq_bad)
         for r in self._tq_ratios:
@@ -852,11 +859,14 @@ class Simulation:
         if bias is not None:
             q_now = self.plant.q
             received += 0.5 * (bias(q_now, self._qd0) + bias(q_now, qd))
-        # the reading's mean over the window: the trapezoid of its ends (one numpy call
-        # a window instead of one a tick)
+        # the reading's mean over the window: the trapezoid rule over all its readings
+        # (its ends alone miss a contact force that rose and fell within the window: at
+        # 80 Hz the Panda's wrist read 0.7 N at both ends of a window averaging 17 N).
         F0 = self._F_sum  # the reading at the window's start
-        F0 += self.F_s
+        F0 -= self.F_s
         F0 *= 0.5
+        F0 += self._F_acc  # the readings after the start, the window's end included
+        F0 *= inv_n
         received += coef.J_T @ F0
         rel, need, bad_n = w.torque_rel, w.torque_windows, self._tq_bad
         peak, worst, j = self.watch_peak["torque"], -math.inf, -1
@@ -890,6 +900,7 @@ class Simulation:
         self._qd0[:] = qd
         self._tau_sum[:] = 0.0
         self._F_sum[:] = self.F_s
+        self._F_acc[:] = 0.0
         self._tq_n = 0
         self._tq_sat = False
         if j >= 0:

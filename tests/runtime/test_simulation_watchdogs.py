@@ -205,3 +205,40 @@ def test_a_steady_push_along_a_free_axis_is_not_a_frozen_sensor(
     r = s.execute("free x y for 1s", on_tick=hand, handle_sigint=False)
     assert r.ok, r.fault
     assert float(sim.servo.x[0]) - x0 > 1e-3  # it did slide
+
+
+# Issue 9.6 false positive (campaign seed 1 script 337, the Panda's wrist at 80 Hz): the
+# contact force rose and fell within a 50 ms window while both its ends read under 1 N.
+SCRIPT_337 = """sensor wrist
+rates servo 80Hz
+frame force rotate z 30deg
+move z 0.5in in 3s
+contact z with damping for 0.15s
+force z -15lb
+force z -20N for 0.3s
+move z 0.5in
+"""
+
+
+def test_a_force_step_at_a_low_rate_is_not_a_lost_motor() -> None:
+    """The received torque took the reading's mean over the window from its two ends: on
+    the Panda at 80 Hz "joint 2 does not follow its torque: commanded -0.3 N·m, received
+    -9.6 N·m" after the -15 lb → -20 N step. The mean is now the trapezoid over every
+    reading of the window."""
+    from cosmos_lang.session import Session, SessionOptions
+
+    s = Session(SessionOptions(robot="panda"))
+    r = s.execute(SCRIPT_337, handle_sigint=False)
+    assert r.ok, r.fault
+    assert s.simulation.servo_period_s == pytest.approx(1 / 80)
+    assert s.simulation.watch_peak["torque"] < 0.8  # measured 0.60 (1.04 before)
+
+
+def test_a_lost_motor_is_still_detected_on_the_panda_at_a_low_rate() -> None:
+    """The same run with joint 4's motor lost in the -15 lb hold still stops on it."""
+    from cosmos_lang.session import Session, SessionOptions
+
+    s = Session(SessionOptions(robot="panda", inject=(parse_injection("torque-loss@4.5=4"),)))
+    r = s.execute(SCRIPT_337, handle_sigint=False)
+    assert r.fault is not None and r.fault.kind == "actuator_fault", r.fault
+    assert "joint 4" in str(r.fault)
