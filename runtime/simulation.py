@@ -86,7 +86,7 @@ class Watchdogs:
     below the range), a reading that does not change by a single bit while the tool
     moves ``freeze_counts`` resolutions' worth (k_eff · displacement along the
     reading's largest axis without its free-axis part, the surface normal) since it
-    last changed.
+    last changed, and (a payload on the sensor's spring, the wrist's) for at least 2/ω.
 
     Torque: over ``torque_window_s`` (at least ``torque_window_min_ticks``), the torque
     each joint received (A q̈ + g + b(q, q̇) + Jᵀ F_s, the model's; F_s the trapezoid mean of
@@ -438,7 +438,12 @@ class Simulation:
         self._n_rejected = 0
         self._k_eff = float(plant.k_effective_N_m)
         self._freeze_N = w.freeze_counts * self._sensor_res_N + w.noise_sigmas * noise
-        self._freeze_ref: tuple[int, float, float] | None = None
+        self._freeze_ref: tuple[int, float, float, int] | None = None
+        # The wrist's payload swinging on the sensor spring reads still (within a bit) for
+        # a moment at each peak of its swing, in the air: under 2/ω for any swing over
+        # two resolutions. A frozen reading must outlast that.
+        self._freeze_min_ticks = (math.ceil(2.0 / (math.sqrt(k_s / m_past) * T))
+                                  if m_past >= 0.1 else 0)
         # torque: friction allowance per joint (the plant's own joint friction)
         n = self.n_joints
         pm = getattr(plant, "model", None)
@@ -803,15 +808,16 @@ class Simulation:
                     n = self._free_projector() @ np.array(F[:3])
                     ax = int(np.argmax(np.abs(n)))
                     if abs(float(n[ax])) > self._touch_N:
-                        self._freeze_ref = (ax, float(self.servo.x[ax]), f)
+                        self._freeze_ref = (ax, float(self.servo.x[ax]), f, self.tick_count)
                     else:
-                        self._freeze_ref = (-1, 0.0, 0.0)
+                        self._freeze_ref = (-1, 0.0, 0.0, 0)
                 else:
-                    self._freeze_ref = (-1, 0.0, 0.0)  # no contact: nothing to watch
+                    self._freeze_ref = (-1, 0.0, 0.0, 0)  # no contact: nothing to watch
             elif ref[0] >= 0:
-                ax, x0, f = ref
+                ax, x0, f, k0 = ref
                 d = float(self.servo.x[ax]) - x0
-                if abs(d) * self._k_eff > self._freeze_N:
+                if (abs(d) * self._k_eff > self._freeze_N
+                        and self.tick_count - k0 >= self._freeze_min_ticks):
                     raise self._fault(
                         "sensor_fault",
                         f"the {self._sensor_name} force sensor's reading stays at "

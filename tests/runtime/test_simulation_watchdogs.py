@@ -242,3 +242,32 @@ def test_a_lost_motor_is_still_detected_on_the_panda_at_a_low_rate() -> None:
     r = s.execute(SCRIPT_337, handle_sigint=False)
     assert r.fault is not None and r.fault.kind == "actuator_fault", r.fault
     assert "joint 4" in str(r.fault)
+
+
+# Issue 9.6 false positive (campaign seed 1 script 161, the UR5's wrist at 2000 Hz): after
+# the lift-off the payload swings on the sensor spring; at a peak of its swing the reading
+# stayed within a bit for two ticks while the tool rose 0.03 mm.
+SCRIPT_161 = """robot ur5
+sensor wrist
+rates servo 2000Hz
+gains motion kp 400 kv 40
+limit force 101N
+move rz 15deg in 1.5s
+move z 1in at 3.81cm/s
+home
+contact z at -50mm/s with damping
+force z -10lb
+move z 1.27cm
+move x 6.35mm
+"""
+
+
+def test_the_wrist_payload_swinging_in_the_air_is_not_a_frozen_sensor() -> None:
+    """It read "the wrist force sensor's reading stays at 2.21 N while the tool moved
+    0.03 mm along it"; a frozen reading must now outlast 2/ω of the payload's swing."""
+    from cosmos_lang.session import Session
+
+    s = Session()
+    r = s.execute(SCRIPT_161, handle_sigint=False)
+    assert r.ok, r.fault
+    assert s.simulation.robot.name == "ur5" and s.simulation.servo_period_s == 1 / 2000
