@@ -92,7 +92,8 @@ class Watchdogs:
     each joint received (A q̈ + g + b(q, q̇) + Jᵀ F_s, the model's; F_s the trapezoid mean of
     the window's readings) against the mean commanded one; a difference over the joint's
     friction (Coulomb + viscous · |q̇|) plus
-    ``torque_margin_Nm`` and ``torque_rel`` · |τ| on ``torque_windows`` windows in a
+    ``torque_margin_Nm``, ``torque_rel`` · |τ| and ``torque_spread`` · |Jᵀ| · (the range
+    of the window's readings) on ``torque_windows`` windows in a
     row is a joint that does not follow its torque.
     """
 
@@ -119,6 +120,9 @@ class Watchdogs:
     torque_margin_Nm: float = 5.0
     torque_rel: float = 0.3
     torque_windows: int = 2
+    torque_spread: float = 0.5
+    """... plus this fraction of |Jᵀ| · (the range of the window's readings): the
+    uncertainty of a mean of a few samples of a changing contact force."""
     torque_saturated_fraction: float = 0.9
     """A window in which the torque saturated counts only for joints whose mean command
     stayed within this fraction of their limit (held there, not chattering)."""
@@ -459,6 +463,8 @@ class Simulation:
         self._tau_sum = np.zeros(n)  # the window's commanded torques, summed
         self._F_sum = np.zeros(6)  # the reading at the window's start
         self._F_acc = np.zeros(6)  # the window's readings after its start, summed
+        self._F_hi = np.zeros(6)  # the window's readings' largest and least values
+        self._F_lo = np.zeros(6)
         self._tq_n = 0
         self._qd0 = np.zeros(n)
         self._tq_bad = [0] * n
@@ -573,8 +579,10 @@ class Simulation:
             self._watch_sensor(F_s, driver)
             if self._tq_n:  # the torque window's readings after its start, summed
                 np.add(self._F_acc, F_s, out=self._F_acc)
+                np.maximum(self._F_hi, F_s, out=self._F_hi)
+                np.minimum(self._F_lo, F_s, out=self._F_lo)
             else:  # its first tick (after a restart): the reading at its start
-                self._F_sum[:] = F_s
+                self._F_sum[:] = self._F_hi[:] = self._F_lo[:] = F_s
         if k % self.dyn_every == 0:
             servo.update_dynamics(q)
             if not self._in_safe_stop:
@@ -735,7 +743,7 @@ class Simulation:
         self._tq_n = 0
         self._qd0[:] = self.plant.qd
         self._tau_sum[:] = 0.0
-        self._F_sum[:] = self.F_s
+        self._F_sum[:] = self._F_hi[:] = self._F_lo[:] = self.F_s
         self._F_acc[:] = 0.0
         self._tq_sat = False
         self._tq_bad[:] = [0] * len(self._tq_bad)
@@ -874,12 +882,18 @@ class Simulation:
         F0 += self._F_acc  # the readings after the start, the window's end included
         F0 *= inv_n
         received += coef.J_T @ F0
+        # How far the readings spread within the window: a mean of a few samples of a
+        # contact force that changes between them is uncertain by that much (at 20 Hz
+        # the UR5's wrist read -1 N at the samples of a window that was pressing 60 N).
+        spread = np.abs(coef.J_T) @ (self._F_hi - self._F_lo)
+        spread *= w.torque_spread
         rel, need, bad_n = w.torque_rel, w.torque_windows, self._tq_bad
         peak, worst, j = self.watch_peak["torque"], -math.inf, -1
         sat = self._tq_sat
-        for i, (c, r, v, a0, vis, lim) in enumerate(zip(
+        for i, (c, r, v, a0, vis, lim, sp) in enumerate(zip(
                 self._tau_sum.tolist(), received.tolist(), qd.tolist(),
-                self._allow_list, self._viscous_list, self._tq_limits, strict=True)):
+                self._allow_list, self._viscous_list, self._tq_limits, spread.tolist(),
+                strict=True)):
             c *= inv_n
             if sat and abs(c) < w.torque_saturated_fraction * lim:
                 # Saturated within the window and not held at the limit: a torque
@@ -889,7 +903,7 @@ class Simulation:
                 self._tq_ratios[i].clear()
                 continue
             miss = abs(c - r)
-            allow = a0 + vis * abs(v) + rel * abs(c)
+            allow = a0 + vis * abs(v) + rel * abs(c) + sp
             # the margin of the rule itself: the least ratio of the last `need` windows
             recent = self._tq_ratios[i]
             recent.append(miss / allow)
@@ -905,7 +919,7 @@ class Simulation:
         self.watch_peak["torque"] = peak
         self._qd0[:] = qd
         self._tau_sum[:] = 0.0
-        self._F_sum[:] = self.F_s
+        self._F_sum[:] = self._F_hi[:] = self._F_lo[:] = self.F_s
         self._F_acc[:] = 0.0
         self._tq_n = 0
         self._tq_sat = False

@@ -271,3 +271,31 @@ def test_the_wrist_payload_swinging_in_the_air_is_not_a_frozen_sensor() -> None:
     r = s.execute(SCRIPT_161, handle_sigint=False)
     assert r.ok, r.fault
     assert s.simulation.robot.name == "ur5" and s.simulation.servo_period_s == 1 / 2000
+
+
+# Issue 9.6 false positive (campaign seed 1 script 89, the UR5's wrist at 20 Hz): the
+# contact force changed between the few samples of a 200 ms window.
+SCRIPT_89 = """robot ur5
+sensor wrist
+rates servo 20Hz
+limit speed 3.622in/s
+let light = -15lb
+move rz -10deg in 1.5s
+home
+contact z at -7.62cm/s with damping for 0.15s within 50mm
+force z light for 1s
+force z -20oz for 500ms
+force z -10lb
+move x -0.5in at 0.5in/s
+"""
+
+
+def test_a_contact_sampled_at_20_hz_is_not_a_lost_motor() -> None:
+    """It read "joint 2 does not follow its torque: commanded -5.7 N·m, received 8.3 N·m":
+    the allowance now includes half the spread of the window's readings (through |Jᵀ|)."""
+    from cosmos_lang.session import Session
+
+    s = Session()
+    r = s.execute(SCRIPT_89, handle_sigint=False)
+    assert r.ok, r.fault
+    assert s.simulation.servo_period_s == pytest.approx(0.05)
