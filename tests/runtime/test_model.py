@@ -257,16 +257,23 @@ def test_singularity_measure(finger: RobotModel) -> None:
 # -- eq. 8 and eq. 10 --------------------------------------------------------------------
 
 
-def test_B_C_reproduce_b_tilde(wrist: RobotModel) -> None:
-    for q, qd in random_states(8, seed=7):
-        B, C = wrist.B_C(q)
-        bt = wrist.b_tilde(q, qd)
+def assert_B_C_reproduce_b_tilde(model: RobotModel, states: list) -> None:
+    """B [q̇q̇] + C [q̇²] = b̃ (eq. 10), and B, C equal their polarisation (21 b̃ calls)."""
+    n = model.nv
+    for q, qd in states:
+        B, C = model.B_C(q)
+        assert B.shape == (n, n * (n - 1) // 2) and C.shape == (n, n)
+        bt = model.b_tilde(q, qd)
         np.testing.assert_allclose(
             B @ pair_products(qd) + C @ qd**2, bt, rtol=0, atol=1e-9 * max(1.0, np.abs(bt).max())
         )
-        Bp, Cp = wrist.B_C_polarisation(q)
+        Bp, Cp = model.B_C_polarisation(q)
         np.testing.assert_allclose(B, Bp, rtol=0, atol=1e-9 * max(1.0, np.abs(B).max()))
         np.testing.assert_allclose(C, Cp, rtol=0, atol=1e-9 * max(1.0, np.abs(C).max()))
+
+
+def test_B_C_reproduce_b_tilde(wrist: RobotModel) -> None:
+    assert_B_C_reproduce_b_tilde(wrist, random_states(8, seed=7))
 
 
 def test_b_tilde_is_eq_8(wrist: RobotModel) -> None:
@@ -393,17 +400,7 @@ def test_every_arm_jacobian_matches_finite_differences(arm: RobotModel) -> None:
 
 def test_every_arm_B_C_reproduce_b_tilde(arm: RobotModel) -> None:
     """The two-level split for n joints: B (n, n(n−1)/2), C (n, n)."""
-    n = arm.nv
-    for q, qd in arm_states(arm, 4, seed=23):
-        B, C = arm.B_C(q)
-        assert B.shape == (n, n * (n - 1) // 2) and C.shape == (n, n)
-        bt = arm.b_tilde(q, qd)
-        np.testing.assert_allclose(
-            B @ pair_products(qd) + C @ qd**2, bt, rtol=0, atol=1e-9 * max(1.0, np.abs(bt).max())
-        )
-        Bp, Cp = arm.B_C_polarisation(q)
-        np.testing.assert_allclose(B, Bp, rtol=0, atol=1e-9 * max(1.0, np.abs(B).max()))
-        np.testing.assert_allclose(C, Cp, rtol=0, atol=1e-9 * max(1.0, np.abs(C).max()))
+    assert_B_C_reproduce_b_tilde(arm, list(arm_states(arm, 4, seed=23)))
 
 
 def test_every_arm_update_fills_its_coefficients(arm: RobotModel) -> None:
