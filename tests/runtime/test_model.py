@@ -59,8 +59,10 @@ def random_states(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     ]
 
 
-def mujoco_terms(m: mujoco.MjModel, d: mujoco.MjData, q: np.ndarray, qd: np.ndarray):
-    """A, g, b (no gravity) and the flange Jacobian from MuJoCo."""
+def mujoco_terms(m: mujoco.MjModel, d: mujoco.MjData, q: np.ndarray, qd: np.ndarray,
+                 site: str = "flange"):
+    """A, g, b (no gravity) and the Jacobian at ``site`` from MuJoCo (m.nv joints)."""
+    n = m.nv
     d.qpos[:] = q
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
@@ -68,10 +70,10 @@ def mujoco_terms(m: mujoco.MjModel, d: mujoco.MjData, q: np.ndarray, qd: np.ndar
     d.qvel[:] = qd
     mujoco.mj_forward(m, d)
     b = d.qfrc_bias - g
-    A = np.zeros((6, 6))
+    A = np.zeros((n, n))
     mujoco.mj_fullM(m, d, A)
-    jp, jr = np.zeros((3, 6)), np.zeros((3, 6))
-    mujoco.mj_jacSite(m, d, jp, jr, m.site("flange").id)
+    jp, jr = np.zeros((3, n)), np.zeros((3, n))
+    mujoco.mj_jacSite(m, d, jp, jr, m.site(site).id)
     return A, g, b, np.vstack([jp, jr])
 
 
@@ -363,22 +365,12 @@ def test_every_arm_pinocchio_and_mujoco_agree_on_A_g_b_J(arm: RobotModel) -> Non
     assert m.nv == n
     site = m.site("tool_tip").id
     for q, qd in arm_states(arm, 15, seed=21):
-        d.qpos[:] = q
-        d.qvel[:] = 0.0
-        mujoco.mj_forward(m, d)
-        g = d.qfrc_bias.copy()
-        d.qvel[:] = qd
-        mujoco.mj_forward(m, d)
-        b = d.qfrc_bias - g
-        A = np.zeros((n, n))
-        mujoco.mj_fullM(m, d, A)
-        jp, jr = np.zeros((3, n)), np.zeros((3, n))
-        mujoco.mj_jacSite(m, d, jp, jr, site)
+        A, g, b, J = mujoco_terms(m, d, q, qd, site="tool_tip")
         scale = max(1.0, float(np.abs(A).max()))
         np.testing.assert_allclose(arm.mass_matrix(q), A, rtol=0, atol=1e-9 * scale)
         np.testing.assert_allclose(arm.gravity(q), g, rtol=0, atol=1e-8)
         np.testing.assert_allclose(arm.bias(q, qd), b, rtol=0, atol=1e-8)
-        np.testing.assert_allclose(arm.jacobian(q), np.vstack([jp, jr]), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(arm.jacobian(q), J, rtol=0, atol=1e-9)
         x, R = arm.pose(q)
         np.testing.assert_allclose(x, d.site_xpos[site], atol=1e-12)
         np.testing.assert_allclose(R, d.site_xmat[site].reshape(3, 3), atol=1e-12)
