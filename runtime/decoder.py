@@ -109,6 +109,12 @@ class DecoderSettings:
     smooth_takeover: bool = True
     """False: F_d steps at the switch (for comparison)."""
     force_ramp_s: float = 0.020
+    unload_ramp_margin: float = 0.5
+    """A takeover that unloads the contact towards a small force ramps at least this ×
+    1.5 ΔF/(ω₀ |F_end|) (``Decoder._takeover_ramp_s``; 0: always ``force_ramp_s``). 0.5
+    measured best: 128 contacts at the 1 N preload (200/250 Hz, both sensors, 0.5–4
+    in/s) lost 70 at 0, 2 at 0.5, 5 at 1.0; Figure 5 at 200 Hz keeps its 20 ms."""
+    unload_ramp_max_s: float = 0.25
     # the impact transition (eq. 24) and what keeps the contact during it
     impact_hold_N: float = 2.0
     """Holding force along the approach during the impact transition (× the gains'
@@ -489,11 +495,11 @@ class Decoder:
         gains = self._resolve_gains(sim, instr)
         if s.smooth_takeover and self._takeover(instr):
             F0 = self._takeover_force(sim, instr, gains)
-            a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), s.force_ramp_s)
+            ramp_s = self._takeover_ramp_s(sim, frc, a.force_axis_F_d, F0)
+            a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), ramp_s)
             a.ramp_from = tuple(float(f) for f in F0)
             a.ramp.sample(0.0, a.F_d)
-        if a.ramp is not None:
-            a.ramp_done_k = max(1, round(s.force_ramp_s / T))
+            a.ramp_done_k = max(1, round(ramp_s / T))
         if instr.phase is Phase.FREE:
             self._contact_made = False
         if instr.phase is Phase.IMPACT or (
@@ -569,6 +575,43 @@ class Decoder:
         end = self.settings.impact_hold_end
         down = end + (1.0 - end) * max(0.0, min(1.0, left / n))
         return min(up, down)
+
+    def _takeover_ramp_s(self, sim: Any, axes: list[np.ndarray], F_d_axes: list[float],
+                         F0: np.ndarray) -> float:
+        """The takeover ramp's length (s): ``force_ramp_s``, longer where the ramp
+        unloads the contact spring towards a small force.
+
+        Unloading by ΔF means the tool moving off by ΔF/k_e; a smoothstep over τ peaks
+        at 1.5 ΔF/τ, so the tool leaves at v = 1.5 ΔF/(k_e τ). Arriving at the final
+        force F_end with that speed it swings on the contact spring (mass m_eff) by
+        v/ω₀ (ω₀ = √(k_e/m_eff)) past its rest compression |F_end|/k_e: it lifts off
+        unless 1.5 ΔF/τ < ω₀ |F_end|. That swing is undamped; the force loop's own
+        damping shortens it, so τ is ``unload_ramp_margin`` (0.5) × that bound, at most
+        ``unload_ramp_max_s``. A force growing (pressing harder) keeps ``force_ramp_s``.
+        Why: after a damping-only impact joint stiction holds the tool at several times
+        the 1 N preload (−6.8 N, the finger at 200 Hz and 1 in/s); over 20 ms the PI
+        law's upward command broke the friction and the tool sprang off (contact lost).
+        """
+        s = self.settings
+        ramp_s = s.force_ramp_s
+        if s.unload_ramp_margin <= 0.0:
+            return ramp_s
+        k_e = float(getattr(getattr(sim, "plant", None), "k_effective_N_m", 0.0) or 0.0)
+        if k_e <= 0.0 or not hasattr(sim, "effective_mass"):
+            return ramp_s
+        for u, fd in zip(axes, F_d_axes, strict=True):
+            if fd == 0.0 or not np.any(u[:3]):
+                continue
+            f0 = float(u @ F0)
+            drop = abs(f0) - abs(fd)
+            if f0 * fd <= 0.0 or drop <= 0.0:
+                continue
+            m_eff = float(sim.effective_mass(u)[0])
+            if not m_eff > 0.0:
+                continue
+            omega0 = math.sqrt(k_e / m_eff)
+            ramp_s = max(ramp_s, s.unload_ramp_margin * 1.5 * drop / (omega0 * abs(fd)))
+        return min(ramp_s, s.unload_ramp_max_s)
 
     def _takeover(self, instr: Instruction) -> bool:
         """A force instruction right after an impact, or right after contact was made."""

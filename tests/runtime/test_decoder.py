@@ -804,3 +804,35 @@ def test_a_joint_move_too_fast_for_the_arm_is_lengthened_to_its_speed_limits() -
     qd = s.trace.array(r.trace_start)[:, [s.trace.names.index(f"q{i}") for i in range(1, 8)]]
     speed = np.abs(np.diff(qd, axis=0)) / s.simulation.servo_period_s
     assert np.all(speed.max(axis=0) < 1.15 * np.array(s.simulation.robot.velocity_limit_rad_s))
+
+
+@pytest.mark.parametrize("sensor", [Sensor.FINGER, Sensor.WRIST])
+def test_takeover_to_the_preload_after_a_stuck_impact_keeps_the_contact(sensor: Sensor) -> None:
+    """`rates servo 200Hz; contact z at -1in/s with damping for 0.2s; free x y`: the
+    damping-only impact leaves the tool stuck by joint stiction far above the 1 N preload
+    (the finger at −6.8 N); a 20 ms ramp down to −1 N made the PI command break the
+    friction and the tool sprang off (contact_lost 100 ms later). The takeover ramp now
+    lasts as long as unloading the contact spring needs (docs/decoder.md)."""
+    from runtime.plant import PlantConfig
+    from runtime.simulation import SimConfig, Simulation
+
+    sim = Simulation(SimConfig(servo_rate_hz=200.0, plant=PlantConfig(sensor=sensor)))
+    free_xy = FORCE_Z.with_mode(0, AxisMode.FREE).with_mode(1, AxisMode.FREE)
+    prog = [
+        ins(Approach((0.0, 0.0, -0.0254)), kind=Kind.APPROACH, line=1,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=0.5, travel_m=0.05)),
+        ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=1, duration_s=0.2),
+        ins(spec=free_xy, phase=Phase.FORCE, kind=Kind.FREE, line=2,
+            F_d=(0, 0, -1.0, 0, 0, 0), duration_s=0.5),
+    ]
+    dec = Decoder(prog)
+    res = sim.run(dec, max_time_s=3.0)
+    assert res.ok, res.fault
+    _, _, free = dec.outcomes
+    assert free.ramp_from_N is not None and free.ramp_from_N[2] < -3.0  # stuck well above 1 N
+    assert free.force_end_N[2] < -0.5
+    # Off: the old 20 ms ramp loses the contact (what the test guards against).
+    sim = Simulation(SimConfig(servo_rate_hz=200.0, plant=PlantConfig(sensor=sensor)))
+    res = sim.run(Decoder(prog, settings=DecoderSettings(unload_ramp_margin=0.0)),
+                  max_time_s=3.0)
+    assert res.fault is not None and res.fault.kind == "contact_lost"
