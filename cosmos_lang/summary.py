@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from runtime import metrics
+from runtime.decoder import OffSetpoint
 from runtime.instructions import AXES, Approach, Hold, Kind, Phase
 from runtime.robots import DEFAULT_ROBOT
 
@@ -90,7 +91,12 @@ class RunSummary:
     contact whose impact it followed)."""
     fault_cause_text: str | None = None
     warnings: tuple[str, ...] = ()
-    """What the run handled without stopping (a rejected sensor reading)."""
+    """What the run handled without stopping (a rejected sensor reading), and every
+    statement that ended off its set-point (``off_setpoint``), in words."""
+    off_setpoint: tuple[OffSetpoint, ...] = ()
+    """Each force/free/torque statement that ended (duration, settled, timeout) with a
+    force-controlled axis off its set-point beyond the settle tolerance (the decoder's
+    ``Outcome.off_setpoint``: line, text, axis, got, want, tolerance, unit, ended; SI)."""
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -270,6 +276,8 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
             lower_bound = any(iv.start_s <= t0 + IMPACT_WINDOW_S and iv.end_s > t0
                               for iv in sat)
 
+    off = tuple(o for st in result.statements if st.outcome is not None
+                for o in st.outcome.off_setpoint)
     f = result.fault
     return RunSummary(
         file=(result.program.file if result.program is not None else session.file),
@@ -296,7 +304,9 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
                           and f.cause is not None else None),
         fault_cause_text=(f.cause.text.strip() if f is not None and f.cause_differs
                           and f.cause is not None else None),
-        warnings=tuple(n for n in result.notes if "warning:" in n),
+        warnings=tuple(n for n in result.notes if "warning:" in n)
+        + tuple(off_setpoint_words(o, session.force_unit) for o in off),
+        off_setpoint=off,
         robot=session.robot.name,
     )
 
@@ -314,6 +324,17 @@ def force_text(v_N: float, unit: tuple[str, float], digits: int = 2) -> str:
     if name == "N" or size == 1.0:
         return f"{v_N:.{digits + 1}f} N"
     return f"{v_N / size:.{digits}f} {name} ({v_N:.{digits + 1}f} N)"
+
+
+def off_setpoint_words(o: OffSetpoint, unit: tuple[str, float]) -> str:
+    """``warning: line 5 (force z -3N for 0.3s) ended (duration) with z at -3.33 N,
+    wanted -3.00 N (off by 0.33 N, tolerance 0.25 N)`` (forces in the script's unit)."""
+    def f(v: float) -> str:
+        return f"{v:.4g} {o.unit}" if o.unit != "N" else force_text(v, unit)
+
+    return (f"warning: line {o.line} ({o.text}) ended ({o.ended}) with {o.axis} at "
+            f"{f(o.got)}, wanted {f(o.want)} (off by {f(abs(o.got - o.want))}, tolerance "
+            f"{f(o.tolerance)}): not at its set-point")
 
 
 def render_table(s: RunSummary) -> RenderableType:
@@ -357,6 +378,8 @@ def render_table(s: RunSummary) -> RenderableType:
     facts.append(f"contact {'yes' if s.contact else 'no'}\n")
     if s.sensor_saturation:
         facts.append(saturation_words(s) + "\n", style="yellow")
+    for o in s.off_setpoint:
+        facts.append(off_setpoint_words(o, s.force_unit) + "\n", style="yellow")
     if s.fault_cause_line is not None:
         facts.append(f"fault at line {s.fault_line}, caused by the contact of line "
                      f"{s.fault_cause_line}: {s.fault_cause_text}\n", style="red")
@@ -429,6 +452,8 @@ def golden_text(s: RunSummary) -> str:
     if s.sensor_saturation:
         out.append(f"sensor_saturated {len(s.sensor_saturation)} interval(s), "
                    f"{_round_to(sum(i.duration_s for i in s.sensor_saturation) * 1e3, 2.0)} ms")
+    for o in s.off_setpoint:
+        out.append(f"off_setpoint line {o.line} axis {o.axis} ended {o.ended}")
     for st in s.steps:
         rise = "none" if st.rise_time_s is None else f"{_round_to(st.rise_time_s * 1e3, 1.0)} ms"
         out.append(

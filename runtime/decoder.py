@@ -101,10 +101,16 @@ class DecoderSettings:
     """... and faults (``not_reached``) if the pose is still this far off then."""
     # settled: force axes flat and near F_d over a window, position axes still
     settle_window_s: float = 0.050
+    """The ticks within the last 50 ms, at least ``settle_min_ticks`` (``settle_ticks``)."""
+    settle_min_ticks: int = 3
+    """At 50 Hz round(50 ms / 20 ms) = 2 ticks, 20 ms apart, called a force still rising
+    at 27 N/s settled 0.9 N off: 3 ticks at least, so the spread sees the trend."""
     settle_spread_N: float = 0.25
     settle_spread_rel: float = 0.05
     settle_error_N: float = 0.25
     settle_error_rel: float = 0.05
+    settle_error_Nm: float = 0.0125
+    """Torque axes: 0.25 N at the sensors' 0.05 m torque arm (spread and mean)."""
     # smooth takeover impact/approach → force control
     smooth_takeover: bool = True
     """False: F_d steps at the switch (for comparison)."""
@@ -145,6 +151,28 @@ class DecoderSettings:
 
 
 @dataclass(frozen=True)
+class OffSetpoint:
+    """One force-controlled axis that ended off its set-point: the mean of the last 50
+    ms (``settle_ticks``) further from F_d than ``settle_tolerance``."""
+
+    line: int
+    text: str
+    axis: str
+    """The task axis in words: ``z``, ``rz``, or a tilted frame's ``(0.00, 0.34, -0.94)``."""
+    got: float
+    want: float
+    tolerance: float
+    unit: str
+    """``N`` or ``N·m``."""
+    ended: str
+
+    def words(self) -> str:
+        return (f"line {self.line} ({self.text}) ended ({self.ended}) with {self.axis} at "
+                f"{self.got:.3g} {self.unit}, wanted {self.want:.3g} {self.unit} "
+                f"(tolerance {self.tolerance:.3g} {self.unit})")
+
+
+@dataclass(frozen=True)
 class Outcome:
     """What happened to one instruction (for the CLI's progress line and tests)."""
 
@@ -168,6 +196,9 @@ class Outcome:
     """A requested move duration was too short for the limits and was lengthened."""
     ramp_from_N: tuple[float, ...] | None = None
     """Smooth takeover: the desired force the ramp started from (base frame)."""
+    off_setpoint: tuple[OffSetpoint, ...] = ()
+    """A force/free/torque instruction that ended (duration, settled, timeout) with a
+    force-controlled axis off its set-point beyond the settle tolerance."""
 
     @property
     def duration_s(self) -> float:
@@ -175,6 +206,23 @@ class Outcome:
 
 
 OnInstruction = Callable[[Instruction, Outcome], None]
+
+
+def settle_ticks(period_s: float, settings: DecoderSettings | None = None) -> int:
+    """The samples 'the last 50 ms' means at this servo period: the ticks within the
+    window (⌈W/T⌉), at least ``settle_min_ticks`` (the classifier of tests/campaign uses
+    the same window)."""
+    s = settings or DecoderSettings()
+    return max(s.settle_min_ticks, math.ceil(s.settle_window_s / period_s - 1e-9))
+
+
+def settle_tolerance(F_d: float, rotational: bool,
+                     settings: DecoderSettings | None = None) -> float:
+    """How far the mean of the last 50 ms may be from F_d on one axis and still be
+    settled: max(0.25 N, 5 % |F_d|), torque max(0.0125 N·m, 5 % |τ_d|)."""
+    s = settings or DecoderSettings()
+    floor = s.settle_error_Nm if rotational else s.settle_error_N
+    return max(floor, s.settle_error_rel * abs(F_d))
 
 
 # --- small helpers -------------------------------------------------------------------
@@ -509,7 +557,7 @@ class Decoder:
         if instr.phase is Phase.IMPACT:
             a.contact_time_s = t0
             self._start_hold(a, gains)
-        n_win = max(2, round(s.settle_window_s / T))
+        n_win = settle_ticks(T, s)
         a.settle_buf = np.zeros((n_win, max(1, len(frc))))
         a.lost_ticks = [0] * len(frc)
         self._gains = gains
@@ -871,9 +919,12 @@ class Decoder:
         if a.force_axes:
             hi, lo, mean = buf.max(axis=0), buf.min(axis=0), buf.mean(axis=0)
             for i, fd in enumerate(a.force_axis_F_d):
-                if hi[i] - lo[i] > max(s.settle_spread_N, s.settle_spread_rel * abs(fd)):
+                rot = not np.any(a.force_axes[i][:3])
+                spread = max(s.settle_error_Nm if rot else s.settle_spread_N,
+                             s.settle_spread_rel * abs(fd))
+                if hi[i] - lo[i] > spread:
                     return False
-                if abs(mean[i] - fd) > max(s.settle_error_N, s.settle_error_rel * abs(fd)):
+                if abs(mean[i] - fd) > settle_tolerance(fd, rot, s):
                     return False
         Om = a.instr.spec.Omega
         v = Om @ xdot
@@ -881,6 +932,38 @@ class Decoder:
             np.linalg.norm(v[:3]) < s.reach_speed_m_s
             and np.linalg.norm(v[3:]) < s.reach_angular_speed_rad_s
         )
+
+    def _off_setpoint(self, a: _Active, ending: Ending) -> tuple[OffSetpoint, ...]:
+        """The force-controlled axes of a force/free/torque instruction ending on its
+        duration, settled or a (non-fault) timeout whose mean over the last 50 ms (the
+        settle buffer, this tick included) is off F_d by more than the settle tolerance."""
+        instr = a.instr
+        if (instr.phase is not Phase.FORCE or instr.kind.value not in ("force", "free")
+                or ending not in (Ending.DURATION, Ending.SETTLED, Ending.TIMEOUT)
+                or a.settle_buf is None or not a.force_axes):
+            return ()
+        buf = a.settle_buf
+        n = min(buf.shape[0], a.k + 1)  # the ticks this instruction has sampled
+        rows = [(a.k - j) % buf.shape[0] for j in range(n)]
+        mean = buf[rows].mean(axis=0)
+        modes = [m for m in instr.spec.modes if m is not AxisMode.POSITION]
+        names = [AXES[i] for i, m in enumerate(instr.spec.modes) if m is not AxisMode.POSITION]
+        tilted = bool(np.any(np.abs(np.asarray(instr.spec.S_f) - np.eye(3)) > 1e-12)) or \
+            bool(np.any(np.abs(np.asarray(instr.spec.S_tau) - np.eye(3)) > 1e-12))
+        out: list[OffSetpoint] = []
+        for i, (u, fd) in enumerate(zip(a.force_axes, a.force_axis_F_d, strict=True)):
+            if modes[i] is not AxisMode.FORCE:
+                continue
+            rot = not np.any(u[:3])
+            tol = settle_tolerance(fd, rot, self.settings)
+            got = float(mean[i])
+            if abs(got - fd) <= tol:
+                continue
+            out.append(OffSetpoint(
+                line=instr.source.line, text=instr.source.text.strip(),
+                axis=_axis_words(u) if tilted else names[i], got=got, want=fd,
+                tolerance=tol, unit="N·m" if rot else "N", ended=ending.value))
+        return tuple(out)
 
     def _check_reach(self, sim: Any, cart: CartesianTrajectory) -> None:
         """Before a straight-line move starts: the model follows its line by inverse
@@ -957,6 +1040,7 @@ class Decoder:
             end_s=float(sim.t_s), ticks=a.k, force_end_N=tuple(float(f) for f in F_s),
             peak_force_N=a.peak_force_N, pose_error_m=err, contact_time_s=a.contact_time_s,
             travel_m=a.travel_m, stretched=a.stretched, ramp_from_N=a.ramp_from,
+            off_setpoint=self._off_setpoint(a, ending),
         )
         self.outcomes.append(out)
         self._active = None

@@ -16,6 +16,9 @@ Classes, worst first (``CLASSES``):
   statement a force-controlled axis was off its set-point by more than the settle
   tolerance of docs/decoder.md: max(0.25 N, 5 % |F_d|), on the mean of the last 50 ms;
 - ``ok_torque_off``: the same for a torque axis (max(0.0125 N·m, 5 %));
+  each split by whether the run's summary said so (``RunSummary.off_setpoint``, a
+  warning): ``ok_force_off:reported`` / ``ok_force_off:unreported`` (the target: none
+  unreported);
 - ``ok``.
 
 Secondary flags (``Result.flags``) say more: ``free_off`` (a free axis carrying a
@@ -281,7 +284,7 @@ def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
                 result.sim_s <= 1.5 / max(float(script.servo_hz or 500), 1.0):
             res.flags.append("before_first_tick")
         return res
-    _force_checks(res, result, session)
+    _force_checks(res, result, session, summary)
     return res
 
 
@@ -302,8 +305,10 @@ def _clipped(res: Result, rows: np.ndarray, session: Any) -> None:
             f"the sensor read its full range ({float(range_N):.1f} N) on {n} ticks"
 
 
-def _force_checks(res: Result, result: Any, session: Any) -> None:
-    """ok → ok_force_off / ok_torque_off (first offending statement), plus flags."""
+def _force_checks(res: Result, result: Any, session: Any, summary: Any = None) -> None:
+    """ok → ok_force_off / ok_torque_off (first offending statement; ``:reported`` when
+    the run's summary listed it in ``off_setpoint``, else ``:unreported``), plus flags."""
+    from runtime.decoder import settle_ticks
     from runtime.trace import INDEX
 
     data = session.trace.array(result.trace_start)
@@ -322,11 +327,18 @@ def _force_checks(res: Result, result: Any, session: Any) -> None:
         Fd = np.asarray(instr.force_desired, dtype=float)
         # the last 50 ms in whole ticks, ending at the statement's last tick
         end = int(np.searchsorted(t, rec.end_s + 0.5 * period))
-        n = max(1, round(SETTLE_WINDOW_S / period))
+        n = settle_ticks(period)  # the decoder's 'last 50 ms' (at least 3 ticks)
         sel = slice(max(0, end - n), end)
         if end <= 0:
             continue
-        f_mean, m_mean = F[sel].mean(axis=0), M[sel].mean(axis=0)
+        Fw, Mw = F[sel], M[sel]
+        if end >= len(t) and t[-1] < rec.end_s - 0.5 * period:
+            # The run's last tick (its last statement's end) is in no trace row: the loop
+            # stops when the decoder is done. Its reading is the statement's force_end_N.
+            f_end = np.asarray(rec.force_end_N, dtype=float)
+            Fw = np.vstack([F[max(0, end - n + 1):end], f_end[None, :3]])
+            Mw = np.vstack([M[max(0, end - n + 1):end], f_end[None, 3:]])
+        f_mean, m_mean = Fw.mean(axis=0), Mw.mean(axis=0)
         for i, mode in enumerate(spec.modes):
             m = mode.value
             if m not in ("force", "free"):
@@ -348,6 +360,11 @@ def _force_checks(res: Result, result: Any, session: Any) -> None:
                      f"{got:.3g} {unit} against {want:.3g} {unit} at its end "
                      f"(tolerance {tol:.3g}; ended {rec.ended})")
             key = ("free_off" if m == "free" else "ok_force_off" if i < 3 else "ok_torque_off")
+            if key != "free_off":
+                told = summary is not None and any(
+                    o.unit == unit and o in summary.off_setpoint
+                    for o in getattr(rec.outcome, "off_setpoint", ()) or ())
+                key += ":reported" if told else ":unreported"
             worst.setdefault(key, (rec.source.line, words))
         # chatter: a free translational axis whose velocity keeps flipping sign
         span = (t > rec.start_s + SETTLE_WINDOW_S) & (t <= rec.end_s + 1e-9)
@@ -363,7 +380,8 @@ def _force_checks(res: Result, result: Any, session: Any) -> None:
                 worst.setdefault("free_chatter", (
                     rec.source.line, f"line {rec.source.line} ({rec.source.text.strip()}): "
                     f"free {axis} velocity flips sign {flips} times in {dur:.2f} s"))
-    for key in ("ok_force_off", "ok_torque_off"):
+    for key in ("ok_force_off:unreported", "ok_torque_off:unreported",
+                "ok_force_off:reported", "ok_torque_off:reported"):
         if key in worst and res.cls == "ok":
             res.cls, (res.line, res.detail) = key, worst[key]
     for key in ("free_off", "free_chatter"):

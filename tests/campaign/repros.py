@@ -19,6 +19,11 @@ REPROS: dict[str, str] = {
                        "force z -20oz for 1s\n"),
     "D3 250Hz wrist free preload": ("sensor wrist\nrates servo 250Hz\ncontact z with damping\n"
                                     "free x y for 400ms\n"),
+    "D11 200Hz preload takeover": ("rates servo 200Hz\ncontact z at -1in/s with damping for 0.2s\n"
+                                   "free x y\n"),
+    "D11 200Hz wrist preload press": ("sensor wrist\nrates servo 200Hz\n"
+                                      "contact z at -4in/s with damping for 0.2s\n"
+                                      "force z -1N for 0.5s\n"),
     "D4 torque": "contact z at -3in/s with damping\ntorque rz 3oz*in for 0.2s\n",
     "D5 limit impact": "limit force 10N\ncontact z at -3in/s with damping\nforce z -5N for 0.5s\n",
     "D6 docs gains": "gains motion kp 400 kv 40\nmove joints (5, 45, -180, 0, -45, 0) deg\n",

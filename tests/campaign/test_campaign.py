@@ -25,7 +25,9 @@ from tests.campaign.generator import DOCUMENTED_SERVO_RATES_HZ, Arm, Script, gen
 
 SEED = 20261215
 N = 40
-FORBIDDEN = ("invalid", "traceback", "hang", "nan", "check_run_disagreement", "unlocated")
+FORBIDDEN = ("invalid", "traceback", "hang", "nan", "check_run_disagreement", "unlocated",
+             "ok_force_off:unreported", "ok_torque_off:unreported")
+"""``:unreported``: a run ending off its set-point must say so in its summary (issue 9.4)."""
 
 
 def test_generator_is_deterministic_and_covers_rates_and_sensors() -> None:
@@ -154,3 +156,23 @@ def test_findings_reproducers_are_valid_scripts() -> None:
     for text in texts:
         ok, diags = check(_script(text))
         assert ok, (text, [d.message for d in diags])
+
+
+def test_force_off_is_reported_by_the_summary_and_split_by_the_classifier() -> None:
+    """A run ending off its set-point is ``ok_force_off:reported`` when the summary lists it
+    (``RunSummary.off_setpoint``), ``:unreported`` when it does not (before issue 9.4 every
+    one was: nothing in the run said so); the campaign's last 50 ms include the run's last
+    tick, which no trace row holds (its reading is the statement's ``force_end_N``)."""
+    from tests.campaign import classify
+    from tests.campaign.repros import _script
+
+    text = "sensor wrist\nrates servo 250Hz\ncontact z with damping\nfree x y for 400ms\n"
+    r = run_script(_script(text))
+    assert r.cls == "ok_force_off:reported" and r.line == 4, (r.cls, r.detail)
+    told = classify._force_checks
+    try:  # a summary that says nothing: the same run is unreported
+        classify._force_checks = lambda res, result, session, summary=None: told(
+            res, result, session, None)
+        assert run_script(_script(text)).cls == "ok_force_off:unreported"
+    finally:
+        classify._force_checks = told

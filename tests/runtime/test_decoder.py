@@ -836,3 +836,62 @@ def test_takeover_to_the_preload_after_a_stuck_impact_keeps_the_contact(sensor: 
     res = sim.run(Decoder(prog, settings=DecoderSettings(unload_ramp_margin=0.0)),
                   max_time_s=3.0)
     assert res.fault is not None and res.fault.kind == "contact_lost"
+
+
+def _run_forces(forces: list[float], period_s: float, instr: Instruction) -> Decoder:
+    """Drive one instruction with a prescribed sensed F_z per tick (the last repeats)."""
+    sim = FakeSim()
+    sim.servo_period_s = period_s
+    dec = Decoder([instr])
+    dec.begin(sim)
+    for k in range(2000):
+        sim.F_s[:] = 0.0
+        sim.F_s[2] = forces[min(k, len(forces) - 1)]
+        if not dec.tick(sim):
+            return dec
+        sim.advance()
+        sim.t_s = (k + 1) * period_s
+    raise AssertionError("did not finish")
+
+
+def test_settled_at_50hz_needs_three_ticks_not_a_rising_pair() -> None:
+    """`rates servo 50Hz; contact z with damping; force z -10N`: the force still rising
+    (−8.81, −9.36, −9.75 N a tick apart, then on to −11 N, stuck) was called settled on
+    the last two samples (round(50 ms / 20 ms) = 2: spread 0.39, mean 0.45 N off, both
+    under the 0.5 N tolerance) although the classifier measured 0.9 N off. The window is
+    the ticks within the last 50 ms, at least 3: the trend shows in the spread."""
+    from runtime.decoder import settle_ticks
+
+    assert settle_ticks(0.02) == 3 and settle_ticks(0.1) == 3
+    assert settle_ticks(0.001) == 50 and settle_ticks(0.004) == 13  # ⌈12.5⌉
+    forces = [-3.2] * 5 + [-3.8, -5.1, -6.4, -7.3, -8.1, -8.806, -9.356, -9.75, -10.2,
+                           -10.6, -11.0]
+    instr = ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE,
+                F_d=(0, 0, -10.0, 0, 0, 0), on_settled=True, timeout_s=1.0,
+                timeout_is_fault=False)
+    dec = _run_forces(forces, 0.02, instr)
+    (o,) = dec.outcomes
+    assert o.ended is Ending.TIMEOUT  # never within 0.5 N and flat
+    # ... and the outcome says it ended off its set-point (issue 9.4, the summary's warning)
+    (off,) = o.off_setpoint
+    assert (off.axis, off.unit, off.ended) == ("z", "N", "timeout")
+    assert off.got == pytest.approx(-11.0) and off.want == -10.0 and off.tolerance == 0.5
+
+
+def test_off_setpoint_only_beyond_the_settle_tolerance() -> None:
+    """A force step ending within max(0.25 N, 5 %) of F_d is not reported; one ending
+    further off is, with the mean of the last 50 ms; a move while pressing is not a
+    force statement and is never reported (the classifier's rule)."""
+    instr = ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=4,
+                F_d=(0, 0, -3.0, 0, 0, 0), duration_s=0.3)
+    assert _run_forces([-3.2], 0.005, instr).outcomes[0].off_setpoint == ()
+    (off,) = _run_forces([-3.33], 0.005, instr).outcomes[0].off_setpoint
+    assert off.line == 4 and off.got == pytest.approx(-3.33) and off.tolerance == 0.25
+    assert "line 4" in off.words() and "wanted -3 N" in off.words()
+    rot = ins(spec=POS.with_mode(5, AxisMode.FORCE), phase=Phase.FORCE, kind=Kind.FORCE,
+              F_d=(0, 0, 0, 0, 0, 0.021), duration_s=0.2)
+    (off,) = _run_forces([0.0], 0.005, rot).outcomes[0].off_setpoint
+    assert (off.axis, off.unit, off.tolerance) == ("rz", "N·m", 0.0125)
+    move = ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.MOVE, F_d=(0, 0, -3.0, 0, 0, 0),
+               duration_s=0.1)
+    assert _run_forces([-5.0], 0.005, move).outcomes[0].off_setpoint == ()
