@@ -599,8 +599,10 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
     code = EXIT_OK
     if result.fault is not None:
         err.print(str(result.fault), style="bold red", markup=False, highlight=False)
-        err.print("the arm was stopped safely (position control, backed off any surface)",
-                  style="dim", markup=False)
+        report = getattr(session.simulation, "safe_stop_report", None)
+        words = (report.words() if report is not None else
+                 "the arm was stopped safely (position control, backed off any surface)")
+        err.print(words, style="dim" if "NOT" not in words else "bold red", markup=False)
         code = EXIT_INTERRUPTED if result.fault.kind == "interrupted" else EXIT_ERROR
     if not _write_outputs(args, session, result, summary, err):
         code = EXIT_ERROR

@@ -642,7 +642,11 @@ class Decoder:
         """
         s = self.settings
         ramp_s = s.force_ramp_s
-        if s.unload_ramp_margin <= 0.0:
+        # Only after an impact transition: it has taken the impact's energy out and left
+        # the tool at rest (stuck). Right after an undamped contact the force is still
+        # the impact's transient (the tool moving in), which a slower ramp only prolongs
+        # (the finger at 4 in/s: clipped at its range 32 ms instead of 24).
+        if s.unload_ramp_margin <= 0.0 or self._prev_phase is not Phase.IMPACT:
             return ramp_s
         k_e = float(getattr(getattr(sim, "plant", None), "k_effective_N_m", 0.0) or 0.0)
         if k_e <= 0.0 or not hasattr(sim, "effective_mass"):

@@ -204,6 +204,45 @@ class RunResult:
         return self.status in ("done", "time_limit")
 
 
+@dataclass(frozen=True)
+class SafeStop:
+    """What the latest safe stop achieved (``Simulation.safe_stop_report``), measured at
+    its end: the words ``cosmos run`` prints after a fault must be true."""
+
+    uncontrolled_joints: tuple[int, ...] = ()
+    """Joints (1-based) the torque watchdog found not following their torque: the stop
+    cannot hold them (their motor delivers nothing; friction and the surface do)."""
+    backed_off: bool = False
+    """The stop began in contact and backed the tool off against the sensed force."""
+    force_after_N: float = 0.0
+    """|F_s| (translational) at the end of the stop."""
+    contact_N: float = 0.5
+    """Above this the tool still touches something (``SimConfig.contact_N``)."""
+    sensor_trusted: bool = True
+    """False after a ``sensor_fault``: the reading (and so ``force_after_N``) says nothing."""
+
+    def words(self) -> str:
+        """``the arm was stopped safely (…)``, or what it could not do."""
+        touching = self.sensor_trusted and self.force_after_N > self.contact_N
+        if not self.sensor_trusted and not self.uncontrolled_joints:
+            return ("the arm was stopped safely (position control"
+                    + (", backed off against the last reading" if self.backed_off else "")
+                    + "; the force sensor is faulty: what it reads now means nothing)")
+        if not self.uncontrolled_joints:
+            return ("the arm was stopped safely (position control"
+                    + (", backed off the surface" if self.backed_off and not touching else "")
+                    + (f"; the tool still touches something, {self.force_after_N:.2f} N"
+                       if touching else "") + ")")
+        js = self.uncontrolled_joints
+        names = (f"joint {js[0]} is" if len(js) == 1
+                 else "joints " + ", ".join(map(str, js)) + " are")
+        return (f"the arm was NOT fully stopped: {names} not under control (no torque "
+                "reaches it: only its friction and what the tool rests on hold it); the "
+                "other joints were told to hold the pose (position control)"
+                + (f"; the tool still presses on something with {self.force_after_N:.2f} N"
+                   if touching else ""))
+
+
 class Driver(Protocol):
     """What the loop calls: the decoder, or a scripted driver in tests."""
 
@@ -389,6 +428,10 @@ class Simulation:
         self._q_lo, self._q_hi = self._joint_limits()
         self._q_lo_list, self._q_hi_list = self._q_lo.tolist(), self._q_hi.tolist()
         self._in_safe_stop = False
+        self.lost_joints: set[int] = set()
+        """Joints (1-based) the torque watchdog found not following their torque."""
+        self.safe_stop_report: SafeStop | None = None
+        """What the latest safe stop achieved (None: none yet)."""
         self._max_speed = float(cfg.max_joint_speed_rad_s)
         self._max_speed_sq = self._max_speed**2
         self._init_watchdogs()
@@ -486,6 +529,7 @@ class Simulation:
         """Back to the home pose (or q) at rest, t = 0, holding position; trace cleared."""
         self.plant.reset(q)
         self.tick_count = 0
+        self.lost_joints.clear()  # the injected losses count from t = 0 again
         self.trace.clear()
         self._primed = False
         if self._injector is not None:
@@ -925,6 +969,7 @@ class Simulation:
         self._tq_sat = False
         if j >= 0:
             commanded, received_j = cj, rj
+            self.lost_joints.add(j + 1)  # the safe stop cannot hold it (its report says so)
             raise self._fault(
                 "actuator_fault",
                 f"joint {j + 1} does not follow its torque: commanded {commanded:.1f} N·m, "
@@ -1013,7 +1058,8 @@ class Simulation:
             x = self.servo.x_slow.copy()
             F = self.F_s[:3]
             f_mag = float(np.linalg.norm(F))
-            if math.isfinite(f_mag) and f_mag > cfg.contact_N:
+            backed_off = math.isfinite(f_mag) and f_mag > cfg.contact_N
+            if backed_off:
                 x -= cfg.back_off_m * F / f_mag  # F is what the tool exerts: back off against it
             self.setpoint.hold(x, self.servo.R_slow)
             self.servo.set_task(
@@ -1023,6 +1069,12 @@ class Simulation:
             n = round(cfg.safe_stop_settle_s / self.servo_period_s)
             for _ in range(n):
                 self._tick(None)
+            f_after = float(np.linalg.norm(self.F_s[:3]))
+            self.safe_stop_report = SafeStop(
+                uncontrolled_joints=tuple(sorted(self.lost_joints)), backed_off=backed_off,
+                force_after_N=f_after if math.isfinite(f_after) else 0.0,
+                contact_N=float(cfg.contact_N),
+                sensor_trusted=fault is None or fault.kind != "sensor_fault")
         finally:
             self._in_safe_stop = False
             self._watching = self._watch_on

@@ -102,7 +102,10 @@ def test_inject_ends_in_a_located_fault_naming_the_joint(
     # holding force moves it by a few hundredths)
     assert re.search(r"warning: a force reading (19\.9\d|20\.0\d) N off the last one at "
                      r"t = 0\.500 s", err), err
-    assert "stopped safely" in err and trace.exists()
+    # The stop cannot hold joint 2 (issue 9.6): the message says so, not "stopped safely".
+    assert "the arm was NOT fully stopped: joint 2 is not under control" in err
+    assert "the other joints were told to hold the pose" in err
+    assert "stopped safely" not in err and trace.exists()
 
 
 def test_the_header_shows_the_dynamics_rate_used(

@@ -104,10 +104,27 @@ def test_a_lost_motor_is_named_by_its_joint(joint: int) -> None:
 
 
 def test_shoulder_motor_loss_is_caught_by_the_torque_watchdog() -> None:
-    _, res = run(("torque-loss@0.5=2",))
+    sim, res = run(("torque-loss@0.5=2",))
     f = res.fault
     assert f is not None and f.kind == "actuator_fault" and "joint 2" in f.message
     assert f.t_s is not None and 0.5 < f.t_s < 0.58
+    # The safe stop cannot hold joint 2: its report says so, not "stopped safely" (the
+    # arm sags onto the table, the finger reading its full range).
+    rep = sim.safe_stop_report
+    assert rep is not None and rep.uncontrolled_joints == (2,)
+    words = rep.words()
+    assert "stopped safely" not in words and "joint 2 is not under control" in words
+    assert "other joints were told to hold the pose" in words
+    assert rep.force_after_N > 20.0 and "still presses on something" in words
+
+
+def test_the_safe_stop_report_after_an_ordinary_fault_and_a_sensor_fault() -> None:
+    sim, _ = run(("sensor-bias@0.45=3",))
+    rep = sim.safe_stop_report
+    assert rep is not None and rep.uncontrolled_joints == () and not rep.sensor_trusted
+    assert rep.words().startswith("the arm was stopped safely") and "faulty" in rep.words()
+    sim.reset()
+    assert sim.lost_joints == set()
 
 
 def test_watchdogs_off_let_the_fault_through() -> None:
