@@ -28,6 +28,7 @@ from cosmos_lang.errors import Diagnostic, Span, error, warning
 from runtime import robots
 from runtime.advisor import (
     MotionAdvice,
+    force_gains_advice,
     force_loop_advice,
     impact_peak_bound_N,
     motion_advice,
@@ -137,6 +138,9 @@ class CheckState:
     """The force loop's advice was given (once per script or session)."""
     motion_advised: bool = False
     """The position loop's advice at the rates was given (once per script or session)."""
+    force_gains_span: Span | None = None
+    """The last ``gains force`` statement that set kf, kv or ki (advised on once)."""
+    force_gains_advised: Span | None = None
 
     def copy(self) -> CheckState:
         return replace(self, contact=dict(self.contact), bindings=dict(self.bindings),
@@ -233,6 +237,7 @@ class Checker:
         env = _Env(self._s.bindings)
         self._block(script.statements, env, _Frame())
         self._advise()
+        self._advise_gains()
         self._advise_motion()
         for setting, found in self._of.items():
             if not self._failed(setting):
@@ -635,6 +640,26 @@ class Checker:
         self._diags.append(warning(
             message, where, "docs/servo.md lists the advice for every rate and sensor"))
 
+    def _advise_gains(self) -> None:
+        """runtime.advisor's word on the user's force gains (``force_gains_advice``): a
+        warning at the ``gains force`` line when, at the script's rates and sensor, the
+        sampled force loop they make diverges or rings. Only for a script that controls a
+        force, once per such statement."""
+        s = self._s
+        span = s.force_gains_span
+        if span is None or self._force_at is None or s.force_gains_advised is span:
+            return
+        if self._failed("sensor") or self._failed("robot") or "rates" in self._unresolved:
+            return
+        servo = s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ
+        if servo_rate_problem(servo):
+            return
+        s.force_gains_advised = span
+        advice = force_gains_advice(servo, self._sensor, self._arm, s.gains)
+        if advice is not None and advice.problem is not None:
+            self._diags.append(warning(
+                advice.problem, span, "docs/language.md, Gains: what kf, kv and ki do"))
+
     def _uses_motion(self, span: Span) -> None:
         """A move with the derived motion gains: the rates will be advised on (once)."""
         if self._motion_at is None and self._s.gains.kp_pos is None:
@@ -785,6 +810,8 @@ class Checker:
                 raise _fail(f"the gain {name} must be zero or positive", e.span)
             values[group[name]] = q.si
         self._s.gains = replace(self._s.gains, **values)  # type: ignore[arg-type]
+        if st.group == "force" and {"kf", "kv_force", "ki_force"} & values.keys():
+            self._s.force_gains_span = st.span
         kp = values.get("kp_pos")
         if isinstance(kp, float):
             kv = self._s.gains.kv_pos

@@ -43,8 +43,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runtime.gains import FORCE_LAWS, FRICTION_FRACTION, closed_force_loop, default_gains
-from runtime.instructions import Sensor
+from runtime.gains import (
+    DAMPING_KVT,
+    FORCE_LAWS,
+    FRICTION_FRACTION,
+    closed_force_loop,
+    default_gains,
+)
+from runtime.instructions import Gains, Sensor
 from runtime.robots import RobotDescription
 from runtime.sensors import sensor_spec
 
@@ -59,6 +65,11 @@ force step (a few N) past the joints' stiction; the integral creeps for 100s of 
 MIN_KF = 1.0
 """Below this force gain the loop does not even double the contact's own stiffness:
 steps overshoot past what it can catch, and a small preload loses contact."""
+MIN_ZETA_USER = 0.1
+"""User force gains whose sampled loop is damped less than this ring on every step
+(overshoot past 70 %) and bounce off a small preload (``force_gains_advice``)."""
+ZETA_SUGGESTED = 0.3
+"""The damping ratio a suggested k_v aims for (the default's own is 0.25–0.45)."""
 
 
 @dataclass(frozen=True)
@@ -172,6 +183,69 @@ def force_loop_advice(
                    f"and creep on the integral; use a faster servo rate{remedy}")
     return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, bw, zeta, fric,
                   g.kf, problem, force_law)
+
+
+def _least_damping(A: np.ndarray, T: float) -> tuple[float, float]:
+    """(spectral radius, least damping ratio of the oscillatory poles; 1 if none) of a
+    sampled loop's state matrix (poles z = e^{sT})."""
+    poles = np.linalg.eigvals(A)
+    zetas = []
+    for p in poles:
+        if abs(p) < 1e-12:
+            continue
+        sp = cmath.log(complex(p)) / T
+        if abs(sp.imag) > 1e-9 and abs(sp) > 0:
+            zetas.append(-sp.real / abs(sp))
+    return float(np.max(np.abs(poles))), (min(zetas) if zetas else 1.0)
+
+
+def force_gains_advice(
+    servo_rate_hz: float,
+    sensor: Sensor,
+    robot: RobotDescription,
+    gains: Gains,
+    latency_periods: int = 0,
+) -> Advice | None:
+    """The sampled force loop with the user's force gains (``gains force kf … kv … ki …``;
+    what they leave out derived as the run derives it, ``default_gains(overrides=…)``),
+    and a warning in words when it diverges or rings (least damping ratio below
+    ``MIN_ZETA_USER``), with a k_v that would damp it. None when the script sets no
+    force gain or the arm has no effective mass on record (a TOML arm)."""
+    if gains.kf is None and gains.kv_force is None and gains.ki_force is None:
+        return None
+    sensor = Sensor(sensor)
+    spec = sensor_spec(sensor)
+    k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+    T = 1.0 / servo_rate_hz
+    m = robot.effective_mass_home_kg.get(sensor.value)
+    if m is None or not m > 0:
+        return None
+    g = default_gains(T, k_e, m, latency_periods, friction_at_tool_N=robot.friction_at_tool_N,
+                      overrides=gains)
+    ki = 0.0 if g.force_law == "paper" else g.ki_force
+    A, B, C = closed_force_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
+    radius, zeta = _least_damping(A, T)
+    fric = robot.friction_at_tool_N / (1.0 + g.kf)
+    stable = radius < 1.0 - 1e-6
+    bw = _bandwidth_hz(A, B, C, T) if stable else 0.0
+    problem: str | None = None
+    if not stable or zeta < MIN_ZETA_USER:
+        which = (f"kf {g.kf:.3g}, kv {g.kv_force:.3g}, ki {ki:.3g}")
+        where = f"{servo_rate_hz:g} Hz servo with the {sensor.value} sensor on the {robot.title}"
+        what = (f"is not damped (a sampled pole at |z| = {radius:.2f}: the force rings, "
+                "bounces or diverges)" if not stable else
+                f"rings (damping ratio {zeta:.2f}: every step overshoots, a small preload "
+                "bounces)")
+        cap = DAMPING_KVT / T  # the sampled damper's bound on the bare axis
+        fix = next((kv for kv in np.geomspace(1.0, cap, 200)
+                    if (r_z := _least_damping(closed_force_loop(
+                        T, k_e, m, g.kf, float(kv), ki, latency_periods)[0], T))[0] < 1.0
+                    and r_z[1] >= ZETA_SUGGESTED), None)
+        hint = (f"; kv {math.ceil(float(fix)):d} or more damps it (docs/servo.md)"
+                if fix is not None else "; lower kf or ki (docs/servo.md)")
+        problem = f"the force loop with these gains ({which}) at {where} {what}{hint}"
+    return Advice(servo_rate_hz, servo_rate_hz, sensor.value, latency_periods, bw, zeta, fric,
+                  g.kf, problem, g.force_law)
 
 
 IMPACT_PEAK_MEASURED = (0.36, 0.68)

@@ -256,10 +256,14 @@ def default_gains(
     m_z = m_eff_kg if m_z_kg is None else m_z_kg
     T_eff = T * (1 + latency_periods)
 
-    # Force loop: the largest ω_f within both margins, then k_f from it.
+    # Force loop: the largest ω_f within both margins, then k_f from it — or the user's
+    # k_f, around which the damping and the integral the user left out are designed (a
+    # k_i sized for the default's larger k_f would destabilise a softer loop).
     omega_0 = math.sqrt(k_e_N_m / m_eff_kg)  # the bare contact (k_f = 0)
     omega_f = min(FORCE_OMEGA_T / T_eff, FORCE_OMEGA_MAX)
     kf = min(max(omega_f**2 / omega_0**2 - 1.0, 0.0), KF_MAX)
+    if overrides is not None and overrides.kf is not None:
+        kf = float(overrides.kf)
     omega_f = omega_0 * math.sqrt(1.0 + kf)
     factor = m_z / m_eff_kg if damper_factor is None else max(damper_factor, m_z / m_eff_kg)
     kv_cap = DAMPING_KVT / (factor * T_eff)

@@ -33,6 +33,9 @@ REPROS: dict[str, str] = {
     "D10 ur5 wrist freeze": ("robot ur5\nsensor wrist\nrates servo 2000Hz\n"
                              "gains motion kp 400 kv 40\ncontact z at -50mm/s with damping\n"
                              "force z -10lb\nmove z 1.27cm\ncontact z at -1.27cm/s\n"),
+    "D11 docs force gains": ("robot panda\nsensor wrist\nrates servo 1000Hz\n"
+                             "gains force kf 2 kv 30\ncontact z at -4in/s\n"
+                             "force z -80oz for 1s\n"),
 }
 """Name → script text (a user's file: the script says its sensor, rates and arm)."""
 

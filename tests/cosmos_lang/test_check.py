@@ -383,6 +383,17 @@ def test_soft_explicit_motion_gains_are_a_warning_at_the_gains_line() -> None:
     assert _warnings("gains motion kp 900 kv 60\nmove x 1in\n") == []  # the docs' example now
 
 
+def test_undamped_force_gains_are_a_warning_at_the_gains_line() -> None:
+    """Campaign seed 2, script 323: `gains force kf 2 kv 30` (the docs' old example) rang
+    ±35 N on a press and the check said nothing. Only a script that controls a force."""
+    text = "rates servo 500Hz\ngains force kf 2 kv 30\ncontact z\nforce z -20oz for 0.5s\n"
+    (w,) = _warnings(text)
+    assert not w.is_error and (w.span.line, w.span.column) == (2, 1)
+    assert "not damped" in w.message and "kv 30" in w.message
+    assert _warnings(text.replace("kv 30", "kv 250")) == []
+    assert _warnings("gains force kf 2 kv 30\nmove x 1in\n") == []  # no force: no word
+
+
 def test_a_servo_rate_whose_motion_gains_cannot_reach_is_a_warning_at_the_rates_line() -> None:
     """D2: 'rates servo 40Hz; move y 0.5in' faulted not_reached without a warning. The
     warning is runtime.advisor.motion_advice's, derived from the run's own gain rule."""

@@ -212,3 +212,24 @@ def test_the_impact_peak_bound_is_the_undamped_collision() -> None:
             0.0762 * math.sqrt(k_e * m))
     # the finger at 3 in/s: measured 15.9 N (damped), 5.9 N (undamped) — under the bound
     assert impact_peak_bound_N(0.0762, Sensor.FINGER, ROBOT) == pytest.approx(44.1, abs=0.1)
+
+
+def test_undamped_user_force_gains_are_named_with_a_damping_kv() -> None:
+    """Campaign seed 2, script 323: the docs' `gains force kf 2 kv 30` makes a sampled
+    loop with a pole outside the unit circle for every arm and sensor; kf 2 kv 250 (the
+    docs' example now) is damped at every rate from 200 Hz. The suggested kv damps it."""
+    from runtime.advisor import MIN_ZETA_USER, force_gains_advice
+    from runtime.instructions import Gains
+
+    assert force_gains_advice(500, Sensor.FINGER, get("puma560"), Gains()) is None
+    for arm in ("puma560", "panda", "ur5"):
+        for sensor in Sensor:
+            for hz in (200, 250, 400, 500, 1000, 2000):
+                good = force_gains_advice(hz, sensor, get(arm), Gains(kf=2.0, kv_force=250.0))
+                assert good is not None and good.problem is None, (arm, sensor, hz)
+                assert good.damping_ratio >= MIN_ZETA_USER
+            bad = force_gains_advice(500, sensor, get(arm), Gains(kf=2.0, kv_force=30.0))
+            assert bad is not None and bad.problem is not None and "kv 30" in bad.problem
+            kv = int(bad.problem.split("; kv ")[1].split()[0])
+            fixed = force_gains_advice(500, sensor, get(arm), Gains(kf=2.0, kv_force=kv))
+            assert fixed is not None and fixed.problem is None, (arm, sensor, kv)

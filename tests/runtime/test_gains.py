@@ -75,3 +75,30 @@ def test_the_simulation_sizes_the_integral_with_the_arms_friction() -> None:
     full = default_gains(sim.servo_period_s, float(sim.plant.k_effective_N_m), m_eff,
                          m_z_kg=m_z)
     assert g.ki_force < 0.6 * full.ki_force
+
+
+@pytest.mark.parametrize("arm", ["puma560", "panda", "ur5"])
+@pytest.mark.parametrize("k_s", [5.0e4, 2.0e5])
+def test_a_user_kf_gets_the_damping_and_integral_designed_for_it(arm: str, k_s: float) -> None:
+    """Campaign seed 2, script 323: `gains force kf 2` kept a k_i sized for the default's
+    k_f (5.9 on the Panda with the wrist at 1 kHz: k_i 278 against 107 for k_f 2), and
+    with the docs' kv 30 the press rang ±35 N. What the user leaves out is now derived
+    around the user's k_f, and that loop is stable at every rate from 200 Hz."""
+    desc = get(arm)
+    k_e = 1.0 / (1.0 / k_s + 1.0 / 1.0e6)
+    m = desc.effective_mass_home_kg["finger" if k_s < 1e5 else "wrist"]
+    from runtime.instructions import Gains
+
+    for hz in (200.0, 500.0, 1000.0):
+        T = 1.0 / hz
+        g = default_gains(T, k_e, m, friction_at_tool_N=desc.friction_at_tool_N,
+                          overrides=Gains(kf=2.0))
+        w_f = np.sqrt(3.0 * k_e / m)
+        assert g.kf == 2.0
+        want_ki = 3.0 * integral_fraction(desc.friction_at_tool_N / 3.0) * w_f
+        assert g.ki_force == pytest.approx(want_ki, rel=1e-12)
+        A, _, _ = closed_force_loop(T, k_e, m, g.kf, g.kv_force, g.ki_force, 0)
+        assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0, hz
+        # the user's own values still win
+        h = default_gains(T, k_e, m, overrides=Gains(kf=2.0, kv_force=30.0, ki_force=0.5))
+        assert (h.kf, h.kv_force, h.ki_force) == (2.0, 30.0, 0.5)
