@@ -372,7 +372,7 @@ def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
     ki = getattr(g, "ki_pos", 0.0)
     err = _probe_error_m(g.kp_pos, g.kv_pos, ki, 1.0 / servo_rate_hz, m, friction,
                          MOTION_PROBE_M, DEFAULT_SPEED_M_S, ds.accel_m_s2, ds.reach_tol_m,
-                         ds.reach_settle_s, ds.reach_settle_max_s,
+                         ds.reach_settle_s, ds.reach_allowance_s(g.kp_pos),
                          MOTION_INTEGRAL_LIMIT_M_S2)
     problem = None
     if err > fault_m:
@@ -381,7 +381,7 @@ def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
                 + (f", ki {ki:.4g}" if ki else "") + ")")
         problem = (f"{what} cannot bring a small move to its target against the joints' "
                    f"{robot.friction_at_tool_N:.3g} N friction at the tool of the "
-                   f"{robot.title} in the decoder's {ds.reach_settle_max_s:g} s: a "
+                   f"{robot.title} in the decoder's {ds.reach_allowance_s(g.kp_pos):.3g} s: a "
                    f"{MOTION_PROBE_M * 1000:.1f} mm move may end {err * 1000:.1f} mm off, "
                    f"over the {fault_m * 1000:g} mm at which a move faults as not reached")
     kp_reaching = 2.0 * friction / (m * fault_m)

@@ -92,6 +92,10 @@ class DecoderSettings:
     """The pose must stay within tolerance this long ..."""
     reach_settle_max_s: float = 0.25
     """... but the instruction ends this long after the trajectory at the latest ..."""
+    reach_settle_time_constants: float = 5.0
+    """... or, for a position loop too slow to settle in that (servo rates under 80 Hz, or
+    soft user gains: k_p under 400 1/s²), this many of its time constants 1/√k_p
+    (``reach_allowance_s``): 0.8 s at 25 Hz, 2 s at 10 Hz."""
     reach_check_samples: int = 24
     """Points along a straight-line move checked for reach before it starts ..."""
     reach_check_sigma_min_m: float = 0.03
@@ -131,6 +135,15 @@ class DecoderSettings:
     contact_lost_rel: float = 0.10
     contact_lost_min_N: float = 0.25
     contact_lost_window_s: float = 0.100
+
+    def reach_allowance_s(self, kp_pos: float, kp_ori: float | None = None) -> float:
+        """How long after its trajectory a move may take to settle before it is judged
+        (s): ``reach_settle_max_s``, or ``reach_settle_time_constants`` of the slower of
+        the position and orientation loops (k_p in 1/s², decoupled unit mass)."""
+        kp = min(kp_pos, kp_pos if kp_ori is None else kp_ori)
+        if not kp > 0:
+            return self.reach_settle_max_s
+        return max(self.reach_settle_max_s, self.reach_settle_time_constants / math.sqrt(kp))
 
     def contact_threshold_N(self, threshold_N: float, mass_past_kg: float) -> float:
         """A contact threshold raised, if need be, above the reading of the sensor's own
@@ -236,6 +249,8 @@ class _Active:
     k: int = 0
     motion_done: bool = False
     motion_end_k: int | None = None
+    reach_allowance_s: float = 0.25
+    """DecoderSettings.reach_allowance_s for this instruction's gains."""
     cart: CartesianTrajectory | None = None
     joints: JointTrajectory | None = None
     approach: ApproachProfile | None = None
@@ -487,6 +502,7 @@ class Decoder:
         a.force_axis_F_d = [float(u @ instr.F_d) for u in frc]
         a.F_d[:] = instr.F_d
         gains = self._resolve_gains(sim, instr)
+        a.reach_allowance_s = s.reach_allowance_s(gains.kp_pos, gains.kp_ori)
         if s.smooth_takeover and self._takeover(instr):
             F0 = self._takeover_force(sim, instr, gains)
             a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), s.force_ramp_s)
@@ -865,7 +881,7 @@ class Decoder:
         e[:3] = sp.x_d - x
         e[3:] = matrix_to_rotvec(sp.R_d @ self._estimate_R(self._sim).T)
         e = Om @ e
-        if (k - a.motion_end_k) * self._period_s >= s.reach_settle_max_s:
+        if (k - a.motion_end_k) * self._period_s >= a.reach_allowance_s:
             # Friction may leave a few mm (the motion servo has no integral); much more
             # means the arm did not get there (zero gains, a hopeless rate, a wall).
             e_m, e_rad = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
@@ -873,7 +889,7 @@ class Decoder:
                 raise Fault(
                     "not_reached",
                     f"the move did not reach its target: {e_m * 1e3:.1f} mm, "
-                    f"{math.degrees(e_rad):.1f}° off {s.reach_settle_max_s:g} s after its "
+                    f"{math.degrees(e_rad):.1f}° off {a.reach_allowance_s:.3g} s after its "
                     "trajectory ended",
                     a.instr.source, float(self._sim.t_s),
                 )

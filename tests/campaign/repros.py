@@ -36,6 +36,8 @@ REPROS: dict[str, str] = {
     "D11 docs force gains": ("robot panda\nsensor wrist\nrates servo 1000Hz\n"
                              "gains force kf 2 kv 30\ncontact z at -4in/s\n"
                              "force z -80oz for 1s\n"),
+    "D12 panda 25Hz joint move": ("robot panda\nrates servo 25Hz dynamics 25Hz\n"
+                                  "move joints (10, -45, 0, -135, 0, 90, 0) deg in 1s\n"),
 }
 """Name → script text (a user's file: the script says its sensor, rates and arm)."""
 
