@@ -147,17 +147,8 @@ def force_loop_advice(
     ki = 0.0 if force_law == "paper" else g.ki_force
     friction_N = robot.friction_at_tool_N * (
         1.0 - FRICTION_FRACTION if force_law == "pi_fc" else 1.0)
-    A, B, C = closed_force_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
-    poles = np.linalg.eigvals(A)
-    radius = float(np.max(np.abs(poles)))
-    zetas = []
-    for p in poles:
-        if abs(p) < 1e-12:
-            continue
-        sp = cmath.log(complex(p)) / T
-        if abs(sp.imag) > 1e-9 and abs(sp) > 0:
-            zetas.append(-sp.real / abs(sp))
-    zeta = min(zetas) if zetas else 1.0
+    A, B, C = _force_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
+    radius, zeta = _least_damping(A, T)
     fric = friction_N / (1.0 + g.kf)
     where = (f"{servo_rate_hz:g} Hz servo with the {name} sensor on the {robot.title}"
              + (f", {latency_periods} period(s) of latency" if latency_periods else ""))
@@ -183,6 +174,18 @@ def force_loop_advice(
                    f"and creep on the integral; use a faster servo rate{remedy}")
     return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, bw, zeta, fric,
                   g.kf, problem, force_law)
+
+
+def _force_loop(T: float, k_e: float, m: float, kf: float, kv: float, ki: float,
+                latency: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``runtime.gains.closed_force_loop`` without its integral's state when there is no
+    integral (k_i = 0, the paper's law): that state is then a constant, a pole at z = 1
+    exactly that says nothing about the loop (it read as 'undamped' at every rate)."""
+    A, B, C = closed_force_loop(T, k_e, m, kf, kv, ki, latency)
+    if ki == 0.0:
+        keep = [i for i in range(A.shape[0]) if i != 2]
+        A, B, C = A[np.ix_(keep, keep)], B[keep], C[keep]
+    return A, B, C
 
 
 def _least_damping(A: np.ndarray, T: float) -> tuple[float, float]:
@@ -223,7 +226,7 @@ def force_gains_advice(
     g = default_gains(T, k_e, m, latency_periods, friction_at_tool_N=robot.friction_at_tool_N,
                       overrides=gains)
     ki = 0.0 if g.force_law == "paper" else g.ki_force
-    A, B, C = closed_force_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
+    A, B, C = _force_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
     radius, zeta = _least_damping(A, T)
     fric = robot.friction_at_tool_N / (1.0 + g.kf)
     stable = radius < 1.0 - 1e-6
@@ -238,7 +241,7 @@ def force_gains_advice(
                 "bounces)")
         cap = DAMPING_KVT / T  # the sampled damper's bound on the bare axis
         fix = next((kv for kv in np.geomspace(1.0, cap, 200)
-                    if (r_z := _least_damping(closed_force_loop(
+                    if (r_z := _least_damping(_force_loop(
                         T, k_e, m, g.kf, float(kv), ki, latency_periods)[0], T))[0] < 1.0
                     and r_z[1] >= ZETA_SUGGESTED), None)
         hint = (f"; kv {math.ceil(float(fix)):d} or more damps it (docs/servo.md)"

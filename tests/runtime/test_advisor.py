@@ -233,3 +233,18 @@ def test_undamped_user_force_gains_are_named_with_a_damping_kv() -> None:
             kv = int(bad.problem.split("; kv ")[1].split()[0])
             fixed = force_gains_advice(500, sensor, get(arm), Gains(kf=2.0, kv_force=kv))
             assert fixed is not None and fixed.problem is None, (arm, sensor, kv)
+
+
+def test_the_paper_law_is_not_called_undamped_for_its_missing_integral() -> None:
+    """Campaign seed 2, script 387: with `gains force law paper` (k_i = 0) the integral's
+    unused state is a pole at z = 1 exactly, and the advisor warned 'the force loop is
+    unstable or undamped … use a faster servo rate' at 1000 Hz. That state is dropped."""
+    from runtime.advisor import force_gains_advice
+    from runtime.instructions import Gains
+
+    for sensor in Sensor:
+        for hz in (500, 1000, 2000):
+            a = force_loop_advice(hz, 100, sensor, ROBOT, force_law="paper")
+            assert a.problem is None and 0.2 < a.damping_ratio < 1.0, (sensor, hz, a)
+        b = force_gains_advice(500, sensor, ROBOT, Gains(kf=2.0, kv_force=250.0, ki_force=0.0))
+        assert b is not None and b.problem is None
