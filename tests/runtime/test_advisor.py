@@ -245,6 +245,12 @@ def test_the_paper_law_is_not_called_undamped_for_its_missing_integral() -> None
     for sensor in Sensor:
         for hz in (500, 1000, 2000):
             a = force_loop_advice(hz, 100, sensor, ROBOT, force_law="paper")
-            assert a.problem is None and 0.2 < a.damping_ratio < 1.0, (sensor, hz, a)
+            assert 0.2 < a.damping_ratio < 1.0, (sensor, hz, a)
+            assert a.problem is None or "integral" in a.problem, (sensor, hz, a.problem)
+    # what it says instead: the friction the missing integral leaves (finger, 200 Hz)
+    paper = force_loop_advice(200, 100, Sensor.FINGER, ROBOT, force_law="paper").problem
+    assert paper is not None and "no integral" in paper and "unstable" not in paper
+    assert force_loop_advice(1000, 100, Sensor.FINGER, ROBOT, force_law="paper").problem is None
+    for sensor in Sensor:
         b = force_gains_advice(500, sensor, ROBOT, Gains(kf=2.0, kv_force=250.0, ki_force=0.0))
         assert b is not None and b.problem is None
