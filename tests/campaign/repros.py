@@ -19,9 +19,9 @@ REPROS: dict[str, str] = {
                        "force z -20oz for 1s\n"),
     "D3 250Hz wrist free preload": ("sensor wrist\nrates servo 250Hz\ncontact z with damping\n"
                                     "free x y for 400ms\n"),
-    "D11 200Hz preload takeover": ("rates servo 200Hz\ncontact z at -1in/s with damping for 0.2s\n"
+    "D13 200Hz preload takeover": ("rates servo 200Hz\ncontact z at -1in/s with damping for 0.2s\n"
                                    "free x y\n"),
-    "D11 200Hz wrist preload press": ("sensor wrist\nrates servo 200Hz\n"
+    "D13 200Hz wrist preload press": ("sensor wrist\nrates servo 200Hz\n"
                                       "contact z at -4in/s with damping for 0.2s\n"
                                       "force z -1N for 0.5s\n"),
     "D4 torque": "contact z at -3in/s with damping\ntorque rz 3oz*in for 0.2s\n",
@@ -38,6 +38,11 @@ REPROS: dict[str, str] = {
     "D10 ur5 wrist freeze": ("robot ur5\nsensor wrist\nrates servo 2000Hz\n"
                              "gains motion kp 400 kv 40\ncontact z at -50mm/s with damping\n"
                              "force z -10lb\nmove z 1.27cm\ncontact z at -1.27cm/s\n"),
+    "D11 docs force gains": ("robot panda\nsensor wrist\nrates servo 1000Hz\n"
+                             "gains force kf 2 kv 30\ncontact z at -4in/s\n"
+                             "force z -80oz for 1s\n"),
+    "D12 panda 25Hz joint move": ("robot panda\nrates servo 25Hz dynamics 25Hz\n"
+                                  "move joints (10, -45, 0, -135, 0, 90, 0) deg in 1s\n"),
 }
 """Name → script text (a user's file: the script says its sensor, rates and arm)."""
 
