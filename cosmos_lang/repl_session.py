@@ -20,6 +20,7 @@ from cosmos_lang.repl_backend import ArmState, Outcome, StatementResult
 from cosmos_lang.repl_input import SessionNames
 from cosmos_lang.session import Session, SessionOptions
 from cosmos_lang.session import StatementResult as SessionStatement
+from cosmos_lang.summary import off_setpoint_words
 from cosmos_lang.units import UNITS
 from runtime.errors import CosmosError
 from runtime.instructions import IDENTITY3, AxisMode, Instruction, Program, Sensor
@@ -111,6 +112,9 @@ class SessionBackend:
         # Before anything has moved, a setup statement (`sensor wrist`) rebuilding
         # the arm is no news.
         notes = [n for n in result.notes if not (fresh and n.startswith("setup changed"))]
+        # A statement that ended off its set-point says so (issue 9.4), as `cosmos run` does.
+        notes += [off_setpoint_words(o, self.session.force_unit) for st in result.statements
+                  if st.outcome is not None for o in st.outcome.off_setpoint]
         warnings = "\n".join(notes)
         if result.fault is None:
             self._status = "holding"
@@ -137,6 +141,10 @@ class SessionBackend:
                 Outcome.INTERRUPTED, f"at t = {t_stop:.3f} s; {held}", warnings, saved
             )
         self._status = f"held after a fault ({fault.kind})"
+        stop = getattr(self.session.simulation, "safe_stop_report", None)
+        if stop is not None and stop.uncontrolled_joints:  # "held" would not be true
+            self._status = f"NOT held after a fault ({fault.kind}): {stop.words()}"
+            return StatementResult(Outcome.FAULT, f"{fault}\n{stop.words()}", warnings, saved)
         return StatementResult(Outcome.FAULT, str(fault), warnings, saved)
 
     def _units(self) -> None:
