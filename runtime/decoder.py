@@ -125,6 +125,11 @@ class DecoderSettings:
     measured best: 128 contacts at the 1 N preload (200/250 Hz, both sensors, 0.5–4
     in/s) lost 70 at 0, 2 at 0.5, 5 at 1.0; Figure 5 at 200 Hz keeps its 20 ms."""
     unload_ramp_max_s: float = 0.25
+    unload_reset_integral: bool = True
+    """At the end of an unloading takeover the force integral starts afresh: it learnt
+    the friction that resisted the tool lifting off the stuck contact (+15 N, the wrist
+    at 250 Hz), which now points the wrong way; unwinding it took 0.2 s, and the 1 N
+    preload ended 0.56 N short."""
     # the impact transition (eq. 24) and what keeps the contact during it
     impact_hold_N: float = 2.0
     """Holding force along the approach during the impact transition (× the gains'
@@ -318,6 +323,8 @@ class _Active:
     ramp: ForceRamp | None = None
     ramp_from: tuple[float, ...] | None = None
     ramp_done_k: int = 0
+    unloading: bool = False
+    """The takeover ramp unloads the contact (``Decoder._takeover_ramp_s``)."""
     settle_buf: np.ndarray | None = None
     contact_dir: np.ndarray | None = None
     contact_threshold_N: float = 0.0
@@ -560,10 +567,13 @@ class Decoder:
         if s.smooth_takeover and self._takeover(instr):
             F0 = self._takeover_force(sim, instr, gains)
             ramp_s = self._takeover_ramp_s(sim, frc, a.force_axis_F_d, F0)
+            a.unloading = ramp_s > s.force_ramp_s
             a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), ramp_s)
             a.ramp_from = tuple(float(f) for f in F0)
             a.ramp.sample(0.0, a.F_d)
-            a.ramp_done_k = max(1, round(ramp_s / T))
+            # whole ticks covering the ramp: with round() a ramp of 2.5 ticks (20 ms at
+            # 125 Hz, 33 ms at 250 Hz) stopped at its 2nd, F_d left 1–3 % short for good
+            a.ramp_done_k = max(1, math.ceil(ramp_s / T - 1e-9))
         if instr.phase is Phase.FREE:
             self._contact_made = False
         if instr.phase is Phase.IMPACT or (
@@ -755,6 +765,10 @@ class Decoder:
         if a.ramp is not None and a.k > 0 and a.k <= a.ramp_done_k:
             a.ramp.sample(t, a.F_d)
             sim.servo.set_task(a.instr.spec, a.instr.phase, a.F_d.copy(), self._gains)
+            if a.unloading and a.k == a.ramp_done_k and self.settings.unload_reset_integral:
+                integral = getattr(sim.servo, "integral_N", None)
+                if integral is not None:
+                    integral[:] = 0.0
         elif a.hold_F is not None and a.k > 0:
             scale = self._hold_scale(a)
             if scale != a.hold_scale:

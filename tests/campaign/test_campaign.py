@@ -166,9 +166,9 @@ def test_force_off_is_reported_by_the_summary_and_split_by_the_classifier() -> N
     from tests.campaign import classify
     from tests.campaign.repros import _script
 
-    text = "sensor wrist\nrates servo 250Hz\ncontact z with damping\nfree x y for 400ms\n"
+    text = "rates servo 50Hz\ncontact z with damping\nforce z -10N for 1s\n"
     r = run_script(_script(text))
-    assert r.cls == "ok_force_off:reported" and r.line == 4, (r.cls, r.detail)
+    assert r.cls == "ok_force_off:reported" and r.line == 3, (r.cls, r.detail)
     told = classify._force_checks
     try:  # a summary that says nothing: the same run is unreported
         classify._force_checks = lambda res, result, session, summary=None: told(

@@ -584,15 +584,15 @@ def test_saved_session_replays_on_the_same_arm() -> None:
 
 
 def test_a_statement_ending_off_its_setpoint_warns_in_the_repl() -> None:
-    """The REPL says what `cosmos run`'s summary says (issue 9.4): the wrist at 250 Hz
-    ends its `free x y` 0.44 N short of the 1 N preload."""
+    """The REPL says what `cosmos run`'s summary says (issue 9.4): at 50 Hz the force
+    loop overshoots −10 N by about 1 N and joint friction holds it there."""
     from cosmos_lang.repl_session import SessionBackend
     from cosmos_lang.session import SessionOptions
 
     backend = SessionBackend(SessionOptions())
-    for i, text in enumerate(("sensor wrist", "rates servo 250Hz", "contact z with damping"), 1):
+    for i, text in enumerate(("rates servo 50Hz", "contact z with damping"), 1):
         assert backend.execute(text, file="<t>", first_line=i, report=lambda _l: None).ok
-    r = backend.execute("free x y for 400ms", file="<t>", first_line=4,
+    r = backend.execute("force z -10N for 1s", file="<t>", first_line=3,
                         report=lambda _l: None)
-    assert r.ok and "line 4 (free x y for 400ms) ended (duration) with z at" in r.warnings
+    assert r.ok and "line 3 (force z -10N for 1s) ended (duration) with z at" in r.warnings
     assert "not at its set-point" in r.warnings

@@ -53,9 +53,10 @@ def test_figure5_prints_statements_and_summary_and_writes_nothing(
     assert "not at its set-point" not in out  # every step of Figure 5 gets there
 
 
-OFF_SETPOINT = "sensor wrist\nrates servo 250Hz\ncontact z with damping\nfree x y for 400ms\n"
-"""Ends 0.44 N short of the 1 N preload (joint friction at 250 Hz with the wrist): before,
-a silent "ok" (issue 9.4)."""
+OFF_SETPOINT = "rates servo 50Hz\ncontact z with damping\nforce z -10N for 1s\n"
+"""Ends about 1 N past its set-point (at 50 Hz the force loop overshoots and joint
+friction holds it there; the checker warns at the rates line): before, a silent "ok"
+(issue 9.4)."""
 
 
 def test_a_statement_ending_off_its_setpoint_is_reported(
@@ -64,14 +65,14 @@ def test_a_statement_ending_off_its_setpoint_is_reported(
     p, js = tmp_path / "off.cos", tmp_path / "off.json"
     p.write_text(OFF_SETPOINT)
     assert cosmos(["run", str(p), "-q", "--summary-json", str(js)]) == 0  # it completed
-    out = capsys.readouterr().out
-    assert "warning: line 4 (free x y for 400ms) ended (duration) with z at -0.441 N, " \
-        "wanted -1.000 N" in " ".join(out.split())
+    out = " ".join(capsys.readouterr().out.split())
+    assert "warning: line 3 (force z -10N for 1s) ended (duration) with z at -1" in out
+    assert "wanted -10.000 N" in out and "not at its set-point" in out
     data = json.loads(js.read_text())
     (off,) = data["off_setpoint"]
-    assert off["line"] == 4 and off["axis"] == "z" and off["unit"] == "N"
-    assert off["got"] == pytest.approx(-0.441, abs=1e-3) and off["want"] == -1.0
-    assert off["tolerance"] == 0.25 and off["ended"] == "duration"
+    assert off["line"] == 3 and off["axis"] == "z" and off["unit"] == "N"
+    assert off["got"] < -10.5 and off["want"] == -10.0
+    assert off["tolerance"] == 0.5 and off["ended"] == "duration"
     assert any("not at its set-point" in w for w in data["warnings"])
     js5 = tmp_path / "f5.json"
     assert cosmos(["run", str(EXAMPLES / "figure5.cos"), "-q", "--summary-json", str(js5)]) == 0

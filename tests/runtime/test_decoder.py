@@ -895,3 +895,50 @@ def test_off_setpoint_only_beyond_the_settle_tolerance() -> None:
     move = ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.MOVE, F_d=(0, 0, -3.0, 0, 0, 0),
                duration_s=0.1)
     assert _run_forces([-5.0], 0.005, move).outcomes[0].off_setpoint == ()
+
+
+def test_the_takeover_ramp_ends_at_the_set_point_at_every_rate() -> None:
+    """At 125 Hz the 20 ms ramp is 2.5 ticks: with round() it stopped at its 2nd tick
+    (16 ms, smoothstep 0.90) and F_d stayed there for the whole statement — −5.539 N for
+    −5.56 N (`rates servo 125Hz; contact z at -1in/s with damping; force z -20oz`)."""
+    sim = FakeSim(table_z=X_HOME[2] - 0.01)
+    sim.servo_period_s = 0.008
+    dec = Decoder(approach_program())
+    dec.begin(sim)
+    for k in range(2000):
+        sim.sense()
+        if not dec.tick(sim):
+            break
+        sim.advance()
+        sim.t_s = (k + 1) * 0.008
+    *_, frc = dec.outcomes
+    assert frc.ramp_from_N is not None
+    assert sim.servo.tasks[-1][2][2] == -5.56  # exactly the set-point, not 97 % of the way
+
+
+def test_an_unloading_takeover_starts_the_integral_afresh() -> None:
+    """`sensor wrist; rates servo 250Hz; contact z with damping; free x y for 400ms`: the
+    impact leaves the tool stuck at −20 N; over the unloading ramp the force integral
+    learnt +15 N of the friction that resisted the lift (pointing the wrong way once the
+    tool stops), took 0.2 s to unwind, and the 1 N preload ended at −0.44 N. Reset at the
+    ramp's end, it ends within the settle tolerance."""
+    from runtime.plant import PlantConfig
+    from runtime.simulation import SimConfig, Simulation
+
+    free_xy = FORCE_Z.with_mode(0, AxisMode.FREE).with_mode(1, AxisMode.FREE)
+    prog = [
+        ins(Approach((0.0, 0.0, -0.0508)), kind=Kind.APPROACH, line=3,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=0.5, travel_m=0.05)),
+        ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=3, duration_s=0.1),
+        ins(spec=free_xy, phase=Phase.FORCE, kind=Kind.FREE, line=4,
+            F_d=(0, 0, -1.0, 0, 0, 0), duration_s=0.4),
+    ]
+    ends = {}
+    for reset in (True, False):
+        sim = Simulation(SimConfig(servo_rate_hz=250.0,
+                                   plant=PlantConfig(sensor=Sensor.WRIST)))
+        dec = Decoder(prog, settings=DecoderSettings(unload_reset_integral=reset))
+        assert sim.run(dec, max_time_s=3.0).ok
+        ends[reset] = dec.outcomes[-1]
+    assert ends[True].off_setpoint == ()
+    assert ends[False].off_setpoint and ends[False].off_setpoint[0].got > -0.75
