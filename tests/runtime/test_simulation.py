@@ -326,7 +326,11 @@ def test_resolve_gains_uses_this_sim_and_overrides() -> None:
     slow = Simulation(SimConfig(servo_rate_hz=200.0, latency_periods=1))
     assert fast.resolve_gains().kf > slow.resolve_gains().kf
     g = fast.resolve_gains(Gains(kf=3.0))
-    assert g.kf == 3.0 and g.kv_force == fast.resolve_gains().kv_force
+    d = fast.resolve_gains()
+    # what the user leaves out is designed around the user's k_f (a softer loop: less
+    # damping gain for the same ζ, an integral whose zero sits as far below ω_f)
+    assert g.kf == 3.0 and g.kv_force < d.kv_force and g.ki_force < d.ki_force
+    assert fast.resolve_gains(Gains(kf=3.0, kv_force=d.kv_force)).kv_force == d.kv_force
     m_eff, m_z = fast.effective_mass()
     assert 6.0 < m_eff < 8.0 and m_z > m_eff  # 6.86 kg and 13.35 kg at home
 
