@@ -65,10 +65,10 @@ force step (a few N) past the joints' stiction; the integral creeps for 100s of 
 MIN_KF = 1.0
 """Below this force gain the loop does not even double the contact's own stiffness:
 steps overshoot past what it can catch, and a small preload loses contact."""
-PAPER_MAX_FRICTION_ERROR_N = 1.0
+PAPER_MAX_FRICTION_ERROR_N = 0.25
 """With the paper's law (no integral) the friction-limited error F_fric/(1 + k_f) is where
-a force step may stay: above this the advice says so (the PUMA with the finger at 200 Hz:
-3.1 N; measured 2.7 N)."""
+a force step may stay: above the settle tolerance's 0.25 N the advice says so (the PUMA
+with the finger: 3.1 N at 200 Hz, measured 2.7 N; 0.9 N at 400 Hz, measured 0.3 N)."""
 MIN_ZETA_USER = 0.1
 """User force gains whose sampled loop is damped less than this ring on every step
 (overshoot past 70 %) and bounce off a small preload (``force_gains_advice``)."""
@@ -180,7 +180,7 @@ def force_loop_advice(
         problem = (f"at {where} the paper's law (no integral) leaves the force up to "
                    f"{fric:.2g} N off its set-point wherever the joints' {friction_N:.3g} N "
                    f"friction holds the arm ({figures}); the default law's integral "
-                   "removes it ('gains force law pi'), or use a faster servo rate")
+                   "removes it ('gains force law pi')")
     return Advice(servo_rate_hz, dynamics_rate_hz, name, latency_periods, bw, zeta, fric,
                   g.kf, problem, force_law)
 

@@ -250,7 +250,6 @@ def test_the_paper_law_is_not_called_undamped_for_its_missing_integral() -> None
     # what it says instead: the friction the missing integral leaves (finger, 200 Hz)
     paper = force_loop_advice(200, 100, Sensor.FINGER, ROBOT, force_law="paper").problem
     assert paper is not None and "no integral" in paper and "unstable" not in paper
-    assert force_loop_advice(1000, 100, Sensor.FINGER, ROBOT, force_law="paper").problem is None
     for sensor in Sensor:
         b = force_gains_advice(500, sensor, ROBOT, Gains(kf=2.0, kv_force=250.0, ki_force=0.0))
         assert b is not None and b.problem is None
