@@ -125,6 +125,8 @@ class DecoderSettings:
     measured best: 128 contacts at the 1 N preload (200/250 Hz, both sensors, 0.5–4
     in/s) lost 70 at 0, 2 at 0.5, 5 at 1.0; Figure 5 at 200 Hz keeps its 20 ms."""
     unload_ramp_max_s: float = 0.25
+    unload_after_contact: bool = True
+    """The unloading ramp also right after an undamped contact (not only after IMPACT)."""
     unload_reset_integral: bool = True
     """At the end of an unloading takeover the force integral starts afresh: it learnt
     the friction that resisted the tool lifting off the stuck contact (+15 N, the wrist
@@ -668,11 +670,15 @@ class Decoder:
         """
         s = self.settings
         ramp_s = s.force_ramp_s
-        # Only after an impact transition: it has taken the impact's energy out and left
-        # the tool at rest (stuck). Right after an undamped contact the force is still
-        # the impact's transient (the tool moving in), which a slower ramp only prolongs
-        # (the finger at 4 in/s: clipped at its range 32 ms instead of 24).
-        if s.unload_ramp_margin <= 0.0 or self._prev_phase is not Phase.IMPACT:
+        # After an impact transition the tool is at rest (stuck); right after an
+        # undamped contact the force is the impact's transient, which the slower ramp
+        # prolongs (the finger at 125 Hz and 4 in/s: at its range 32 ms instead of 24)
+        # but which the 20 ms ramp turned into a rebound: 144 undamped contacts (PUMA
+        # and UR5, both sensors, 125–1000 Hz, 0.5–4 in/s) lost 25 with it, 10 with
+        # ``unload_after_contact`` (2 others now fault on the clipped reading, all 12 at
+        # 125 Hz).
+        if s.unload_ramp_margin <= 0.0 or (
+                self._prev_phase is not Phase.IMPACT and not s.unload_after_contact):
             return ramp_s
         k_e = float(getattr(getattr(sim, "plant", None), "k_effective_N_m", 0.0) or 0.0)
         if k_e <= 0.0 or not hasattr(sim, "effective_mass"):

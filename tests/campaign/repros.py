@@ -24,6 +24,7 @@ REPROS: dict[str, str] = {
     "D13 200Hz wrist preload press": ("sensor wrist\nrates servo 200Hz\n"
                                       "contact z at -4in/s with damping for 0.2s\n"
                                       "force z -1N for 0.5s\n"),
+    "D13 250Hz undamped preload": "rates servo 250Hz\ncontact z at -4in/s\nfree x for 500ms\n",
     "D4 torque": "contact z at -3in/s with damping\ntorque rz 3oz*in for 0.2s\n",
     "D5 limit impact": "limit force 10N\ncontact z at -3in/s with damping\nforce z -5N for 0.5s\n",
     "D6 docs gains": "gains motion kp 400 kv 40\nmove joints (5, 45, -180, 0, -45, 0) deg\n",

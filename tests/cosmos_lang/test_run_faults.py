@@ -45,7 +45,9 @@ def test_a_clipped_impact_peak_reads_as_a_lower_bound(
     assert d["impact_peak_is_lower_bound"] is True
     assert d["sensor_saturation_allowance_s"] == pytest.approx(0.03)
     (iv,) = d["sensor_saturation"]
-    assert 0.010 < iv["duration_s"] <= 0.030
+    # within the allowance, which the loop counts in whole ticks: round(30 ms / 8 ms) = 4
+    # at 125 Hz, 32 ms (the takeover's unloading ramp holds the press 32 ms, 24 before)
+    assert 0.010 < iv["duration_s"] <= round(0.030 / 0.008) * 0.008 + 1e-9
     assert iv["end_s"] - iv["start_s"] == pytest.approx(iv["duration_s"])
     assert png.stat().st_size > 0
 

@@ -942,3 +942,26 @@ def test_an_unloading_takeover_starts_the_integral_afresh() -> None:
         ends[reset] = dec.outcomes[-1]
     assert ends[True].off_setpoint == ()
     assert ends[False].off_setpoint and ends[False].off_setpoint[0].got > -0.75
+
+
+def test_the_unloading_ramp_right_after_an_undamped_contact_keeps_it() -> None:
+    """`rates servo 250Hz; contact z at -4in/s; free x for 500ms` (finger): the takeover
+    comes on the contact tick, from the impact's transient down to the 1 N preload; in
+    20 ms it rebounded off the surface (contact_lost). The unloading ramp keeps it."""
+    from runtime.plant import PlantConfig
+    from runtime.simulation import SimConfig, Simulation
+
+    prog = [
+        ins(Approach((0.0, 0.0, -0.1016)), kind=Kind.APPROACH, line=1,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=0.5, travel_m=0.05)),
+        ins(spec=FORCE_Z.with_mode(0, AxisMode.FREE), phase=Phase.FORCE, kind=Kind.FREE,
+            line=2, F_d=(0, 0, -1.0, 0, 0, 0), duration_s=0.5),
+    ]
+    for after_contact in (True, False):
+        sim = Simulation(SimConfig(servo_rate_hz=250.0, plant=PlantConfig()))
+        dec = Decoder(prog, settings=DecoderSettings(unload_after_contact=after_contact))
+        res = sim.run(dec, max_time_s=3.0)
+        if after_contact:
+            assert res.ok, res.fault
+        else:
+            assert res.fault is not None and res.fault.kind == "contact_lost"
