@@ -496,7 +496,7 @@ class Task:
 STATUS_OK = "ok"
 FIGURES: tuple[str, ...] = (
     "rise_s", "overshoot_pct", "error_N", "steps", "impact_peak_N", "bounces", "contact",
-    "sim_s", "ticks",
+    "sim_s", "ticks", "off_setpoint",
 )
 """The figures of a row (per-step ones follow: step{i}_rise_s, ...)."""
 STEP_FIGURES = ("rise_s", "overshoot_pct", "error_N")
@@ -578,6 +578,8 @@ def figures(summary: Any, n_steps: int) -> dict[str, Any]:
         "steps": len(steps), "impact_peak_N": summary.impact_peak_N,
         "bounces": summary.bounces, "contact": int(bool(summary.contact)),
         "sim_s": summary.sim_s, "ticks": summary.ticks,
+        # statements that ended off their set-point (the summary's warnings; issue 9.4)
+        "off_setpoint": len(getattr(summary, "off_setpoint", ())),
     }
     for i, s in enumerate(steps[:n_steps], start=1):
         row[f"step{i}_rise_s"] = s.rise_time_s

@@ -236,3 +236,19 @@ def test_predicted_boundaries(monkeypatch: pytest.MonkeyPatch) -> None:
     assert sweep_plot.sampled_kf_limit(500.0, 5e4, 7.0, 7.0, 1.0, 1.0, kf_from=12.0) is None
     monkeypatch.delattr(gains, "closed_force_loop")
     assert sweep_plot.sampled_kf_limit(500.0, 5e4, 7.0, 7.0, 1.0, 1.0) is None
+
+
+def test_a_row_counts_the_statements_that_ended_off_their_setpoint() -> None:
+    """The sweep's row says what the run's summary warns of (issue 9.4)."""
+    from cosmos_lang.summary import RunSummary
+    from cosmos_lang.sweep import FIGURES, figures
+
+    assert "off_setpoint" in FIGURES
+
+    class _S:
+        steps = ()
+        impact_peak_N, bounces, contact, sim_s, ticks = 1.0, 0, True, 1.0, 10
+        off_setpoint = ("a", "b")
+
+    assert figures(_S(), 0)["off_setpoint"] == 2
+    assert "off_setpoint" in RunSummary.__dataclass_fields__
