@@ -44,8 +44,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from runtime.gains import (
-    DAMPING_KVT,
     FORCE_LAWS,
+    FORCE_OMEGA_MAX,
+    FORCE_OMEGA_T,
     FRICTION_FRACTION,
     closed_force_loop,
     default_gains,
@@ -186,11 +187,12 @@ def force_loop_advice(
 
 
 def _force_loop(T: float, k_e: float, m: float, kf: float, kv: float, ki: float,
-                latency: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                latency: int, m_z: float | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``runtime.gains.closed_force_loop`` without its integral's state when there is no
     integral (k_i = 0, the paper's law): that state is then a constant, a pole at z = 1
     exactly that says nothing about the loop (it read as 'undamped' at every rate)."""
-    A, B, C = closed_force_loop(T, k_e, m, kf, kv, ki, latency)
+    A, B, C = closed_force_loop(T, k_e, m, kf, kv, ki, latency, m_z)
     if ki == 0.0:
         keep = [i for i in range(A.shape[0]) if i != 2]
         A, B, C = A[np.ix_(keep, keep)], B[keep], C[keep]
@@ -220,44 +222,69 @@ def force_gains_advice(
 ) -> Advice | None:
     """The sampled force loop with the user's force gains (``gains force kf … kv … ki …``;
     what they leave out derived as the run derives it, ``default_gains(overrides=…)``),
-    and a warning in words when it diverges or rings (least damping ratio below
-    ``MIN_ZETA_USER``), with a k_v that would damp it. None when the script sets no
-    force gain or the arm has no effective mass on record (a TOML arm)."""
+    and a warning in words when it is not damped (a pole on or outside the unit circle,
+    or a least damping ratio below ``MIN_ZETA_USER``; the damper acts through m_z =
+    ``damper_mass_home_kg``), or when k_f takes the loop past the margin the gains rule
+    keeps (ω_f T_eff over ``FORCE_OMEGA_T``, or ω_f over ``FORCE_OMEGA_MAX``: this 1-D
+    model has no payload mode, and the prototype diverged near 1.3). None when the script
+    sets no force gain or the arm has no masses on record (a TOML arm)."""
     if gains.kf is None and gains.kv_force is None and gains.ki_force is None:
         return None
     sensor = Sensor(sensor)
     spec = sensor_spec(sensor)
     k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
     T = 1.0 / servo_rate_hz
+    T_eff = T * (1 + latency_periods)
     m = robot.effective_mass_home_kg.get(sensor.value)
     if m is None or not m > 0:
         return None
-    g = default_gains(T, k_e, m, latency_periods, friction_at_tool_N=robot.friction_at_tool_N,
-                      overrides=gains)
+    m_z = max(m, robot.damper_mass_home_kg.get(sensor.value, m))
+    g = default_gains(T, k_e, m, latency_periods, m_z_kg=m_z,
+                      friction_at_tool_N=robot.friction_at_tool_N, overrides=gains)
     ki = 0.0 if g.force_law == "paper" else g.ki_force
-    A, B, C = _force_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods)
+    A, B, C = _force_loop(T, k_e, m, g.kf, g.kv_force, ki, latency_periods, m_z)
     radius, zeta = _least_damping(A, T)
     fric = robot.friction_at_tool_N / (1.0 + g.kf)
     stable = radius < 1.0 - 1e-6
     bw = _bandwidth_hz(A, B, C, T) if stable else 0.0
+    omega_0 = math.sqrt(k_e / m)
+    omega_f = omega_0 * math.sqrt(1.0 + g.kf)
+    omega_ok = min(FORCE_OMEGA_T / T_eff, FORCE_OMEGA_MAX)
+    which = f"kf {g.kf:.3g}, kv {g.kv_force:.3g}, ki {ki:.3g}"
+    where = f"{servo_rate_hz:g} Hz servo with the {sensor.value} sensor on the {robot.title}"
     problem: str | None = None
     if not stable or zeta < MIN_ZETA_USER:
-        which = (f"kf {g.kf:.3g}, kv {g.kv_force:.3g}, ki {ki:.3g}")
-        where = f"{servo_rate_hz:g} Hz servo with the {sensor.value} sensor on the {robot.title}"
         what = (f"is not damped (a sampled pole at |z| = {radius:.2f}: the force rings, "
                 "bounces or diverges)" if not stable else
                 f"rings (damping ratio {zeta:.2f}: every step overshoots, a small preload "
                 "bounces)")
-        cap = DAMPING_KVT / T  # the sampled damper's bound on the bare axis
+        cap = 2.0 * m / (m_z * T_eff)  # the sampled damper alone diverges there
         fix = next((kv for kv in np.geomspace(1.0, cap, 200)
                     if (r_z := _least_damping(_force_loop(
-                        T, k_e, m, g.kf, float(kv), ki, latency_periods)[0], T))[0] < 1.0
+                        T, k_e, m, g.kf, float(kv), ki, latency_periods, m_z)[0], T))[0] < 1.0
                     and r_z[1] >= ZETA_SUGGESTED), None)
         hint = (f"; kv {math.ceil(float(fix)):d} or more damps it (docs/servo.md)"
-                if fix is not None else "; lower kf or ki (docs/servo.md)")
+                if fix is not None else "; lower kf or kv (docs/servo.md)")
         problem = f"the force loop with these gains ({which}) at {where} {what}{hint}"
+    elif omega_f > omega_ok * 1.001:
+        kf_max = max((omega_ok / omega_0) ** 2 - 1.0, 0.0)
+        problem = (f"the force loop with these gains ({which}) at {where} is past the margin "
+                   f"the gains rule keeps: ω_f T = {omega_f * T_eff:.2f} (ω_f "
+                   f"{omega_f:.0f} rad/s) against {FORCE_OMEGA_T:g} and {FORCE_OMEGA_MAX:g} "
+                   "rad/s (the prototype diverged near 1.3, and the contact's own modes are "
+                   f"not in this model); kf {kf_max:.2g} or less keeps it (docs/servo.md)")
+    elif fric > MAX_FRICTION_ERROR_N and g.kf < kf_default(servo_rate_hz, k_e, m, latency_periods):
+        problem = (f"the force gain of these gains ({which}) at {where} is too low to beat the "
+                   f"joints' {robot.friction_at_tool_N:.3g} N friction: the proportional law "
+                   f"leaves up to {fric:.2g} N (F_fric/(1 + k_f)), so force steps stick and "
+                   "creep on the integral; a larger kf, or the derived one (docs/servo.md)")
     return Advice(servo_rate_hz, servo_rate_hz, sensor.value, latency_periods, bw, zeta, fric,
                   g.kf, problem, g.force_law)
+
+
+def kf_default(servo_rate_hz: float, k_e: float, m: float, latency_periods: int = 0) -> float:
+    """The derived force gain at this rate (``runtime.gains.default_gains``' k_f)."""
+    return default_gains(1.0 / servo_rate_hz, k_e, m, latency_periods).kf
 
 
 IMPACT_PEAK_MEASURED = (0.36, 0.68)

@@ -74,6 +74,10 @@ class RobotDescription:
     """1/(uᵀΛ⁻¹u) along base z at the tool tip at home, per sensor tool (``finger``,
     ``wrist``): the mass the force loop sees (kg), for the checker's stability advice.
     Derived from the model; a test checks them against it."""
+    damper_mass_home_kg: dict[str, float] = field(default_factory=dict)
+    """uᵀΛu along base z at the tool tip at home, per sensor tool: the mass eq. 22
+    multiplies k_v by (m_z ≥ m_eff; the sampled damper's factor is m_z/m_eff), for the
+    checker's advice on user force gains. Derived from the model; a test checks them."""
     friction_at_tool_N: float = 0.0
     """The Coulomb friction band seen at the tool along base z at home (N): what the
     force loop must beat, Σ_i |(J̄ᵀ)_zi| τc_i with J̄ᵀ = Λ J A⁻¹ (= J⁻ᵀ for six joints),

@@ -34,6 +34,7 @@ PANDA = RobotDescription(
     table_gap_m=0.010,
     characteristic_length_m=0.384,  # d5, the forearm (0.316 m upper arm)
     effective_mass_home_kg={"finger": 3.9049, "wrist": 5.6995},
+    damper_mass_home_kg={"finger": 5.9013, "wrist": 7.4513},
     friction_at_tool_N=2.57,
     removed_links=("panda_hand",),
     notes=(

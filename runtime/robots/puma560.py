@@ -23,6 +23,7 @@ PUMA560 = RobotDescription(
     table_gap_m=0.010,
     characteristic_length_m=0.4318,
     effective_mass_home_kg={"finger": 7.0295, "wrist": 9.6713},
+    damper_mass_home_kg={"finger": 13.4447, "wrist": 14.9947},
     friction_at_tool_N=20.1,
     model_inertias=(
         # Published (Armstrong-Khatib-Burdick 1986) inertias of the two links the plant

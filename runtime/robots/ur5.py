@@ -29,6 +29,7 @@ UR5 = RobotDescription(
     table_gap_m=0.010,
     characteristic_length_m=0.425,  # a2, the upper arm (0.392 m forearm)
     effective_mass_home_kg={"finger": 4.0370, "wrist": 5.6670},
+    damper_mass_home_kg={"finger": 5.2813, "wrist": 6.8313},
     friction_at_tool_N=4.54,
     notes=(
         "visual .dae meshes dropped (MuJoCo cannot read them); the collision .stl meshes "

@@ -389,8 +389,8 @@ def test_undamped_force_gains_are_a_warning_at_the_gains_line() -> None:
     text = "rates servo 500Hz\ngains force kf 2 kv 30\ncontact z\nforce z -20oz for 0.5s\n"
     (w,) = _warnings(text)
     assert not w.is_error and (w.span.line, w.span.column) == (2, 1)
-    assert "not damped" in w.message and "kv 30" in w.message
-    assert _warnings(text.replace("kv 30", "kv 250")) == []
+    assert ("not damped" in w.message or "rings" in w.message) and "kv 30" in w.message
+    assert _warnings(text.replace("kf 2 kv 30", "kf 3 kv 150")) == []  # the docs' example
     assert _warnings("gains force kf 2 kv 30\nmove x 1in\n") == []  # no force: no word
 
 

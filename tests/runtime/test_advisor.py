@@ -215,24 +215,38 @@ def test_the_impact_peak_bound_is_the_undamped_collision() -> None:
 
 
 def test_undamped_user_force_gains_are_named_with_a_damping_kv() -> None:
-    """Campaign seed 2, script 323: the docs' `gains force kf 2 kv 30` makes a sampled
-    loop with a pole outside the unit circle for every arm and sensor; kf 2 kv 250 (the
-    docs' example now) is damped at every rate from 200 Hz. The suggested kv damps it."""
+    """Campaign seed 2, script 323: the docs' old `gains force kf 2 kv 30` makes a sampled
+    loop with a pole outside the unit circle for every arm and sensor (the damper acts
+    through m_z, ``damper_mass_home_kg``); the suggested kv damps it."""
     from runtime.advisor import MIN_ZETA_USER, force_gains_advice
     from runtime.instructions import Gains
 
     assert force_gains_advice(500, Sensor.FINGER, get("puma560"), Gains()) is None
     for arm in ("puma560", "panda", "ur5"):
         for sensor in Sensor:
-            for hz in (200, 250, 400, 500, 1000, 2000):
-                good = force_gains_advice(hz, sensor, get(arm), Gains(kf=2.0, kv_force=250.0))
-                assert good is not None and good.problem is None, (arm, sensor, hz)
-                assert good.damping_ratio >= MIN_ZETA_USER
-            bad = force_gains_advice(500, sensor, get(arm), Gains(kf=2.0, kv_force=30.0))
+            bad = force_gains_advice(500, sensor, get(arm), Gains(kf=3.0, kv_force=30.0))
             assert bad is not None and bad.problem is not None and "kv 30" in bad.problem
+            assert bad.damping_ratio < MIN_ZETA_USER
             kv = int(bad.problem.split("; kv ")[1].split()[0])
-            fixed = force_gains_advice(500, sensor, get(arm), Gains(kf=2.0, kv_force=kv))
-            assert fixed is not None and fixed.problem is None, (arm, sensor, kv)
+            fixed = force_gains_advice(500, sensor, get(arm), Gains(kf=3.0, kv_force=kv))
+            assert fixed is not None and fixed.damping_ratio >= MIN_ZETA_USER, (arm, sensor)
+    for sensor in Sensor:  # the docs' example now, on the default arm at the default rate
+        good = force_gains_advice(500, sensor, get("puma560"), Gains(kf=3.0, kv_force=150.0))
+        assert good is not None and good.problem is None, good
+
+
+def test_user_force_gains_past_the_margin_or_under_the_friction_are_named() -> None:
+    """Campaign seed 4, script 265: `gains force kf 2 kv 250` on the UR5 with the wrist at
+    250 Hz puts ω_f T at 1.19 (the gains rule keeps 1.05; the prototype diverged near 1.3)
+    and the slide rang 21 N off and saturated. A k_f under the derived one that leaves
+    more than 6 N to the PUMA's 20 N friction makes steps creep."""
+    from runtime.advisor import force_gains_advice
+    from runtime.instructions import Gains
+
+    past = force_gains_advice(250, Sensor.WRIST, get("ur5"), Gains(kf=2.0, kv_force=250.0))
+    assert past is not None and past.problem is not None and "past the margin" in past.problem
+    low = force_gains_advice(500, Sensor.FINGER, get("puma560"), Gains(kf=1.0, kv_force=150.0))
+    assert low is not None and low.problem is not None and "too low" in low.problem
 
 
 def test_the_paper_law_is_not_called_undamped_for_its_missing_integral() -> None:
@@ -251,5 +265,5 @@ def test_the_paper_law_is_not_called_undamped_for_its_missing_integral() -> None
     paper = force_loop_advice(200, 100, Sensor.FINGER, ROBOT, force_law="paper").problem
     assert paper is not None and "no integral" in paper and "unstable" not in paper
     for sensor in Sensor:
-        b = force_gains_advice(500, sensor, ROBOT, Gains(kf=2.0, kv_force=250.0, ki_force=0.0))
+        b = force_gains_advice(500, sensor, ROBOT, Gains(kf=3.0, kv_force=150.0, ki_force=0.0))
         assert b is not None and b.problem is None

@@ -99,8 +99,8 @@ def test_home_points_the_tool_down_away_from_singularities(name: str) -> None:
 
 @pytest.mark.parametrize("name", ARMS)
 def test_derived_numbers_match_the_model(name: str) -> None:
-    """effective_mass_home_kg (per sensor) and friction_at_tool_N, recomputed from the
-    controller's model (the checker's stability advice reads them)."""
+    """effective_mass_home_kg and damper_mass_home_kg (per sensor) and friction_at_tool_N,
+    recomputed from the controller's model (the checker's stability advice reads them)."""
     from runtime.model import RobotModel
     from runtime.plant import Plant, PlantConfig
     from runtime.sensors import FINGER_TOOL, WRIST_TOOL
@@ -112,6 +112,8 @@ def test_derived_numbers_match_the_model(name: str) -> None:
         m = RobotModel(d, tool)
         m_eff = 1.0 / float(u @ np.linalg.solve(m.Lambda(q), u))
         assert d.effective_mass_home_kg[sensor] == pytest.approx(m_eff, rel=1e-4)
+        m_z = float(u @ m.Lambda(q) @ u)
+        assert d.damper_mass_home_kg[sensor] == pytest.approx(m_z, rel=1e-4)
     m = RobotModel(d, FINGER_TOOL)
     J, A, Lam = m.jacobian(q), m.mass_matrix(q), m.Lambda(q)
     Jbar_T = Lam @ J @ np.linalg.inv(A)
