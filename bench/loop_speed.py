@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from cosmos_lang.compiler import Compiler  # noqa: E402
-from cosmos_lang.session import Session, SessionOptions, _SessionDriver  # noqa: E402
+from cosmos_lang.session import Session, SessionOptions  # noqa: E402
 from runtime.decoder import Decoder  # noqa: E402
 from runtime.model import RobotModel  # noqa: E402
 from runtime.plant import Plant  # noqa: E402
@@ -97,8 +97,7 @@ PARTS: list[tuple[str, Any, str]] = [
     ("  RobotModel.update", RobotModel, "update"),
     ("    B, C (_fill_B_C)", RobotModel, "_fill_B_C"),
     ("Servo.tick", Servo, "tick"),
-    ("driver tick (Session's wrapper)", _SessionDriver, "tick"),
-    ("  Decoder.tick", Decoder, "tick"),
+    ("Decoder.tick", Decoder, "tick"),
     ("trace row (Trace.record)", Trace, "record"),
     ("fast monitors", Simulation, "_fast_monitors"),
     ("slow monitors", Simulation, "_slow_monitors"),
@@ -107,26 +106,52 @@ PARTS: list[tuple[str, Any, str]] = [
 ]
 
 
+def _timed(fn: Callable[..., Any], a: list[float]) -> Callable[..., Any]:
+    """``fn`` with its calls counted and their CPU time summed into ``a``."""
+    clock = time.process_time
+
+    def timed(*args: Any, **kw: Any) -> Any:
+        t0 = clock()
+        try:
+            return fn(*args, **kw)
+        finally:
+            a[0] += 1
+            a[1] += clock() - t0
+
+    return timed
+
+
+def timer_overhead(n: int = 20000) -> tuple[float, float]:
+    """The timing wrapper's own cost (s per call): (inside, the part a timed call counts
+    for a no-op; outside, what a timed call adds to its caller's time). Under load each
+    is 1 to 3 µs: the parts' raw figures overstate small parts by that much."""
+
+    class _C:
+        def nop(self) -> None:
+            return None
+
+    c, a = _C(), [0, 0.0]
+    timed = _timed(_C.nop, a)
+    clock = time.process_time
+    t0 = clock()
+    for _ in range(n):
+        _C.nop(c)
+    bare = clock() - t0
+    t0 = clock()
+    for _ in range(n):
+        timed(c)
+    wrapped = clock() - t0
+    return a[1] / n, (wrapped - bare) / n
+
+
 def instrumented() -> tuple[dict[str, tuple[int, float]], float, int]:
     """One run with every part's calls timed: {part: (calls, CPU s)}, total CPU s, ticks."""
     acc: dict[str, list[float]] = {name: [0, 0.0] for name, _, _ in PARTS}
     saved = []
-    clock = time.process_time
     for name, cls, attr in PARTS:
         fn = getattr(cls, attr)
         saved.append((cls, attr, fn))
-
-        def wrap(fn: Callable[..., Any] = fn, a: list[float] = acc[name]) -> Callable[..., Any]:
-            def timed(*args: Any, **kw: Any) -> Any:
-                t0 = clock()
-                try:
-                    return fn(*args, **kw)
-                finally:
-                    a[0] += 1
-                    a[1] += clock() - t0
-            return timed
-
-        setattr(cls, attr, wrap())
+        setattr(cls, attr, _timed(fn, acc[name]))
     try:
         cpu, _, ticks, _ = run_once()
     finally:
@@ -178,33 +203,62 @@ def main() -> None:
               f"ratio {statistics.median(ratios):.3f}  (pairs: "
               f"{', '.join(f'{r:.3f}' for r in ratios)})")
     # Per part: the median over several instrumented runs (one is often hit by a spike).
+    # The timer itself costs (calibrated on a no-op, below): each part's "less timer"
+    # figure subtracts the timers inside its calls (its own, and its nested parts'
+    # whole cost); the instrumented run is slower than the plain one by more than the
+    # timers' calibrated cost (extra frames in a hot loop), so the parts together
+    # overstate the plain run by a few µs a tick.
     samples = [instrumented() for _ in range(args.parts_runs)]
+    cal = [timer_overhead() for _ in range(3)]
+    c_in = statistics.median(c[0] for c in cal)
+    c_out = statistics.median(c[1] for c in cal)
     ticks = samples[0][2]
     cpu = statistics.median(smp[1] for smp in samples)
+    run_cpu = statistics.median(r[0] for r in runs)
     parts = {name: (samples[0][0][name][0],
                     statistics.median(smp[0][name][1] for smp in samples))
              for name, _, _ in PARTS}
-    print(f"\n== per part (median of {args.parts_runs} instrumented runs, CPU {cpu * 1e3:.0f} ms, "
-          f"{ticks} ticks) ==")
-    print(f"{'part':32s} {'calls':>7s} {'µs/call':>8s} {'ms/run':>8s} {'µs/tick':>8s}")
-    top = 0.0
-    for name, _, _ in PARTS:
+    names = [name for name, _, _ in PARTS]
+
+    def corrected(name: str) -> float:
+        """CPU s of the part's calls, less the timers inside them."""
+        n, t = parts[name]
+        depth = len(name) - len(name.lstrip())
+        nested = 0
+        for other in names[names.index(name) + 1:]:
+            if len(other) - len(other.lstrip()) <= depth:
+                break
+            nested += parts[other][0]
+        return max(0.0, t - n * c_in - nested * c_out)
+
+    print(f"\n== per part (median of {args.parts_runs} instrumented runs, CPU {cpu * 1e3:.0f} ms; "
+          f"plain run {run_cpu * 1e3:.0f} ms; {ticks} ticks; timer {c_in * 1e6:.1f} µs "
+          f"inside, {c_out * 1e6:.1f} µs in all a call) ==")
+    print(f"{'part':32s} {'calls':>7s} {'µs/call':>8s} {'ms/run':>8s} {'µs/tick':>8s} "
+          f"{'less timer':>10s}")
+    top = top_calls = 0.0
+    for name in names:
         n, t = parts[name]
         if not name.startswith(" "):
             top += t
+            top_calls += n
         if n:
-            print(f"{name:32s} {n:7d} {t / n * 1e6:8.1f} {t * 1e3:8.1f} {t / ticks * 1e6:8.1f}")
+            print(f"{name:32s} {n:7d} {t / n * 1e6:8.1f} {t * 1e3:8.1f} {t / ticks * 1e6:8.1f} "
+                  f"{corrected(name) / ticks * 1e6:10.1f}")
     rest = cpu - top
+    rest_less = rest - top_calls * (c_out - c_in)
     print(f"{'rest (the loop itself)':32s} {'':7s} {'':8s} {rest * 1e3:8.1f} "
-          f"{rest / ticks * 1e6:8.1f}")
+          f"{rest / ticks * 1e6:8.1f} {rest_less / ticks * 1e6:10.1f}")
+    print(f"{'plain run (no timers)':32s} {'':7s} {'':8s} {run_cpu * 1e3:8.1f} "
+          f"{run_cpu / ticks * 1e6:8.1f}")
     # The budget: RTF(run) ≥ RTF(bare)/2 ⇔ run time per tick ≤ 2 × bare time per tick.
     bare_us = statistics.median(b[0] for b in bares) / ticks * 1e6
-    phys_us = (parts["mj_step (plant.step)"][1] + parts["sensor read"][1]) / ticks * 1e6
-    other_us = cpu / ticks * 1e6 - phys_us
+    phys_us = (corrected("mj_step (plant.step)") + corrected("sensor read")) / ticks * 1e6
+    other_us = run_cpu / ticks * 1e6 - phys_us
     print(f"\nbudget (CPU): bare loop {bare_us:.1f} µs/tick; in the run the physics (step + "
-          f"sensor) {phys_us:.1f} µs/tick, everything else {other_us:.1f} µs/tick; for the "
-          f"ratio 0.5 everything else must fit in {2 * bare_us - phys_us:.1f} µs/tick "
-          "(instrumented: each timed call adds about 0.5 µs)")
+          f"sensor, less timer) {phys_us:.1f} µs/tick (the ratio's ceiling were nothing else "
+          f"run: {bare_us / phys_us:.2f}), everything else {other_us:.1f} µs/tick; for the "
+          f"ratio 0.5 everything else must fit in {2 * bare_us - phys_us:.1f} µs/tick")
     if args.profile:
         profiled(args.top)
 

@@ -162,38 +162,6 @@ class EffectiveSetup:
     """The arm's name or descriptor path, as ``runtime.robots.get`` takes it."""
 
 
-class _SessionDriver:
-    """The Decoder, plus the session's interrupt check (a fault at the next tick)."""
-
-    def __init__(self, decoder: Any, session: Session) -> None:
-        self.decoder = decoder
-        self._session = session
-
-    @property
-    def current_source(self) -> Source | None:
-        src: Source | None = self.decoder.current_source
-        return src
-
-    @current_source.setter
-    def current_source(self, value: Source | None) -> None:
-        self.decoder.current_source = value
-
-    @property
-    def current_limits(self) -> Any:
-        """The running instruction's limits: the Simulation checks ``force_N`` every tick."""
-        return self.decoder.current_limits
-
-    def begin(self, sim: Any) -> None:
-        self.decoder.begin(sim)
-
-    def tick(self, sim: Any) -> bool:
-        if self._session._interrupt.is_set():
-            self._session._interrupt.clear()
-            raise Fault("interrupted", "interrupted by the user", self.current_source,
-                        float(sim.t_s))
-        return bool(self.decoder.tick(sim))
-
-
 class Session:
     """One live arm driven by the language. See the module docstring."""
 
@@ -368,7 +336,6 @@ class Session:
                 on_statement(rec)
 
         decoder = Decoder(instructions, on_instruction=finished)
-        driver = _SessionDriver(decoder, self)
         tick_cb = self._tick_callback(on_tick)
         trace_start = len(sim.trace)
         t0 = float(sim.t_s)
@@ -377,10 +344,11 @@ class Session:
         previous_handler = self._install_sigint() if handle_sigint else None
         wall0 = time.perf_counter()
         try:
-            run_kw: dict[str, Any] = {"on_tick": tick_cb}
+            # The decoder drives the loop directly; the loop checks the interrupt.
+            run_kw: dict[str, Any] = {"on_tick": tick_cb, "interrupt": self._interrupt}
             if self.options.max_time_s is not None:
                 run_kw["max_time_s"] = self.options.max_time_s
-            result = sim.run(driver, **run_kw)
+            result = sim.run(decoder, **run_kw)
             fault = _fault_of(result)
             notes.extend(getattr(result, "warnings", ()))
             if getattr(result, "status", "") == "time_limit":

@@ -589,8 +589,13 @@ class Simulation:
                 self._slow_monitors(q)
         if watching and self._tq_n >= self._tq_every:
             self._watch_torque(qd, driver)
-        if driver is not None and not driver.tick(self):
-            return False  # the driver is done: this tick is not run
+        if driver is not None:
+            stop = self._interrupt
+            if stop is not None and stop.is_set():  # where a driver's own check would be
+                stop.clear()
+                raise self._fault("interrupted", "interrupted by the user", driver)
+            if not driver.tick(self):
+                return False  # the driver is done: this tick is not run
         tau = servo.tick(q, qd, F_s, self.setpoint)
         L = self._latency
         # The servo clips to the limits and flags it; the flag travels with its torque.
@@ -939,11 +944,16 @@ class Simulation:
         *,
         max_time_s: float | None = None,
         on_tick: Any = None,
+        interrupt: Any = None,
     ) -> RunResult:
         """Run ``driver`` until it is done, ``max_time_s`` of simulated time passed, or a
         fault (then a safe stop). ``on_tick(sim)`` is called after every tick (viewer,
-        video). A Fault never escapes: it is in the result."""
+        video). ``interrupt``: a ``threading.Event`` (set from any thread) that stops the
+        run at the next tick with an ``interrupted`` fault (it is cleared). A Fault never
+        escapes: it is in the result."""
         start_tick = self.tick_count
+        # (checked in the loop itself: a wrapper driver doing it cost 3 µs a tick)
+        self._interrupt = interrupt
         trace_start = len(self.trace)
         self._driver_source = None
         # (looked up once: getattr with a default is slow when the attribute is missing)
@@ -991,6 +1001,7 @@ class Simulation:
         return self._onset_src
 
     _driver_source: Source | None = None
+    _interrupt: Any = None
 
     def hold(self, duration_s: float) -> RunResult:
         """Hold the current pose for ``duration_s`` of simulated time."""

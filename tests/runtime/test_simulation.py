@@ -16,6 +16,7 @@ from runtime.instructions import AxisMode, Gains, Phase, Source, Spec
 from runtime.plant import PlantConfig
 from runtime.servo import ServoSettings
 from runtime.simulation import (
+    HoldDriver,
     RunResult,
     ScriptedDriver,
     Segment,
@@ -311,6 +312,31 @@ def test_interrupt_ends_in_a_safe_stop() -> None:
     assert res.status == "interrupted" and res.fault is not None
     assert res.fault.kind == "interrupted"
     assert len(sim.trace) == 49 + round(0.3 / sim.servo_period_s)  # and the settle
+
+
+def test_interrupt_event_stops_the_loop_at_the_next_tick() -> None:
+    """``run(interrupt=event)``: the loop itself checks the event before the driver's
+    tick (the Session passes its own; no wrapper driver), clears it, and safe-stops."""
+    import threading
+
+    stop = threading.Event()
+    sim = Simulation()
+    driver = HoldDriver(10.0)
+    driver.current_source = Source(line=3)
+    seen = []
+
+    def on_tick(s: Simulation) -> None:
+        seen.append(s.tick_count)
+        if s.tick_count == 20:
+            stop.set()
+
+    res = sim.run(driver, on_tick=on_tick, interrupt=stop)
+    assert res.status == "fault" and res.fault is not None
+    assert res.fault.kind == "interrupted" and res.fault.source == Source(line=3)
+    assert res.fault.t_s == pytest.approx(20 * sim.servo_period_s)
+    assert seen[-1] == 20 and not stop.is_set()
+    # the next run is not interrupted by the old request
+    assert sim.run(HoldDriver(0.01), interrupt=stop).status == "done"
 
 
 def test_driver_fault_is_returned_not_raised() -> None:
