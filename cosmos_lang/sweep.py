@@ -940,7 +940,48 @@ class Results:
         self.done.add(str(row["run_id"]))
 
     def close(self) -> None:
+        """Close results.csv; then write ``results.parquet`` beside it (every row, the
+        earlier sessions' too) if pyarrow is installed (``parquet_path``; else None and
+        ``note`` says why)."""
         self._file.close()
+        self.parquet_path = write_parquet(self.out / "results.parquet", self.rows, self.columns)
+        self.note = None if self.parquet_path is not None else \
+            "no results.parquet: pyarrow is not installed (pip install pyarrow)"
+
+    parquet_path: Path | None = None
+    note: str | None = None
+
+
+def typed_columns(rows: Sequence[Mapping[str, str]], cols: Sequence[str]
+                  ) -> dict[str, list[Any]]:
+    """The table column by column for a typed format: a column whose every non-empty
+    cell is a number holds floats (``run``, ``ticks``, ``fault_line``: ints), the others
+    text; an empty cell is None."""
+    out: dict[str, list[Any]] = {}
+    for c in cols:
+        cells = [r.get(c, "") for r in rows]
+        full = [v for v in cells if v not in ("", None)]
+        if full and all(not math.isnan(number(v)) or v == "nan" for v in full):
+            if all(re.fullmatch(r"-?\d+", str(v)) for v in full):
+                out[c] = [None if v in ("", None) else int(v) for v in cells]
+            else:
+                out[c] = [None if v in ("", None) else float(v) for v in cells]
+        else:
+            out[c] = [None if v in ("", None) else str(v) for v in cells]
+    return out
+
+
+def write_parquet(path: Path, rows: Sequence[Mapping[str, str]], cols: Sequence[str]
+                  ) -> Path | None:
+    """The table as Parquet at ``path`` (written whole: Parquet is not appendable);
+    None, writing nothing, without pyarrow (an optional dependency)."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    pq.write_table(pa.table(typed_columns(rows, cols)), str(path))
+    return path
 
 
 def _cell(v: Any) -> str:

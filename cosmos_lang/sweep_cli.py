@@ -256,6 +256,10 @@ def main(args: Any) -> int:
     out.print(summary_table(rows, spec, rank))
     out.print(f"results: {outcome.results.csv_path} ({outcome.ran} run now, "
               f"{outcome.skipped} skipped as done)", style="dim", markup=False)
+    if outcome.results.parquet_path is not None:
+        out.print(f"results: {outcome.results.parquet_path}", style="dim", markup=False)
+    elif outcome.results.note:
+        out.print(outcome.results.note, style="dim", markup=False)
     for m in metrics:
         from cosmos_lang.sweep_plot import plot_metric
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -236,3 +238,36 @@ def test_predicted_boundaries(monkeypatch: pytest.MonkeyPatch) -> None:
     assert sweep_plot.sampled_kf_limit(500.0, 5e4, 7.0, 7.0, 1.0, 1.0, kf_from=12.0) is None
     monkeypatch.delattr(gains, "closed_force_loop")
     assert sweep_plot.sampled_kf_limit(500.0, 5e4, 7.0, 7.0, 1.0, 1.0) is None
+
+
+def test_typed_columns_for_parquet() -> None:
+    rows = [{"run": "0", "press": "-10oz", "rise_s": "0.012", "status": "ok", "fault_line": ""},
+            {"run": "1", "press": "-30oz", "rise_s": "", "status": "diverged",
+             "fault_line": "3"},
+            {"run": "2", "press": "-50oz", "rise_s": "nan", "status": "ok", "fault_line": ""}]
+    cols = sw.typed_columns(rows, ["run", "press", "rise_s", "status", "fault_line", "bounces"])
+    assert cols["run"] == [0, 1, 2] and cols["fault_line"] == [None, 3, None]
+    assert cols["press"] == ["-10oz", "-30oz", "-50oz"] and cols["status"][1] == "diverged"
+    assert cols["rise_s"][0] == 0.012 and cols["rise_s"][1] is None
+    assert math.isnan(cols["rise_s"][2])
+    assert cols["bounces"] == [None, None, None]  # a column no row has: all empty
+
+
+def test_no_pyarrow_no_parquet_and_a_note(script: Path, tmp_path: Path,
+                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow raises ImportError
+    o = sw.run_sweep(sw.make_spec(str(script), {"press": ["-10oz"]}), tmp_path / "o",
+                     workers=0)
+    assert o.ran == 1 and (tmp_path / "o" / "results.csv").exists()
+    assert not (tmp_path / "o" / "results.parquet").exists()
+    assert o.results.parquet_path is None and "pyarrow" in (o.results.note or "")
+
+
+def test_parquet_beside_results_csv(tmp_path: Path) -> None:
+    pq = pytest.importorskip("pyarrow.parquet")
+    rows = [{"run": "0", "press": "-10oz", "rise_s": "0.012"},
+            {"run": "1", "press": "-30oz", "rise_s": ""}]
+    path = sw.write_parquet(tmp_path / "results.parquet", rows, ["run", "press", "rise_s"])
+    assert path is not None
+    table = pq.read_table(str(path)).to_pydict()
+    assert table == {"run": [0, 1], "press": ["-10oz", "-30oz"], "rise_s": [0.012, None]}
