@@ -24,6 +24,7 @@ J (6, n); A (n, n); Λ (6, 6); g, b, b̃ (n,); B (n, P); C (n, n).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -89,8 +90,26 @@ class Coefficients:
         self.g = np.zeros(n)
         self.B = np.zeros((n, n * (n - 1) // 2))
         self.C = np.zeros((n, n))
-        self.sigma_min = 0.0
-        """``RobotModel.singularity`` at q (m)."""
+        self.JD = np.zeros((6, n))
+        """J with its angular rows times the arm's length L (m): ``sigma_min``'s matrix."""
+        self._sigma_min: float | None = 0.0
+        self.sigma_min_bound = 0.0
+        """A lower bound of ``sigma_min`` (m) that costs no SVD (0 where none is known):
+        with X = D J, σ_min(X)² ≥ λ_min(X A⁻¹ Xᵀ) / λ_max(A⁻¹) ≥ 1 / (tr (X A⁻¹ Xᵀ)⁻¹ ·
+        tr A⁻¹), both traces at hand in ``RobotModel.update``. The singularity monitor
+        asks for ``sigma_min`` only when the bound is under its threshold."""
+
+    @property
+    def sigma_min(self) -> float:
+        """``RobotModel.singularity`` at q (m): the least singular value of ``JD``,
+        computed on first use after an update (an SVD: 10–25 µs)."""
+        if self._sigma_min is None:
+            self._sigma_min = float(np.linalg.svd(self.JD, compute_uv=False)[5])
+        return self._sigma_min
+
+    @sigma_min.setter
+    def sigma_min(self, value: float) -> None:
+        self._sigma_min = value
 
 
 def _load(description: RobotDescription) -> pin.Model:
@@ -187,7 +206,7 @@ class RobotModel:
         self._B_tmp = np.zeros((n, P))
         self._JT_Lambda = np.zeros((n, 6))
         self._A_inv = np.zeros((n, n))
-        self._JD = np.zeros((6, n))
+        self._trace_Lam_inv = math.inf
         # Flat indices into N (k, i, l) of C[i, k] = N[k, i, k] and of the two halves of
         # B[i, p] = N[k, i, l] + N[l, i, k], (k, l) = pair p: one gather each.
         rows = np.arange(n)[:, None]
@@ -321,7 +340,9 @@ class RobotModel:
         else:
             # The floor is inactive when every eigenvalue of (DΛ⁻¹D)⁻¹ is below 1/s_min;
             # their sum, the trace, bounds the largest. Then the plain inverse is Λ.
-            if float(np.trace(Lam_inv)) * LAMBDA_INV_FLOOR_PER_KG < 1.0:
+            tr = float(np.trace(Lam_inv))
+            self._trace_Lam_inv = tr  # tr (DΛ⁻¹D)⁻¹: Coefficients.sigma_min_bound
+            if tr * LAMBDA_INV_FLOOR_PER_KG < 1.0:
                 Lam = Lam_inv if out is None else out
                 if out is not None:
                     out[:] = Lam_inv
@@ -417,13 +438,19 @@ class RobotModel:
         np.copyto(A, M)
         np.copyto(A, M.T, where=self._lower_mask)
         out.g[:] = data.nle
-        np.multiply(J, self._D_col, out=self._JD)
+        np.multiply(J, self._D_col, out=out.JD)
         # A⁻¹ by pinocchio (ABA-based, upper triangle; a fifth of numpy's solve here).
         A_inv, Minv = self._A_inv, pin.computeMinverse(model, data, q)
         np.copyto(A_inv, Minv)
         np.copyto(A_inv, Minv.T, where=self._lower_mask)
+        self._trace_Lam_inv = math.inf
         self._regularised_lambda_kernel(J, A, out=out.Lambda, A_inv=A_inv)
-        out.sigma_min = float(np.linalg.svd(self._JD, compute_uv=False)[5])
+        out._sigma_min = None  # an SVD on demand (Coefficients.sigma_min)
+        tr = self._trace_Lam_inv * float(A_inv.trace())
+        # (0.999 and 1 µm: room for rounding, which at an exact singularity leaves the
+        # inverse's trace finite, the bound 1e-9 m above σ_min ≈ 1e-17 m; it is loose anyway)
+        out.sigma_min_bound = (max(0.0, 0.999 / math.sqrt(tr) - 1e-6)
+                               if 0.0 < tr < math.inf else 0.0)
         np.dot(out.J_T, out.Lambda, out=self._JT_Lambda)
         self._fill_B_C(q, self._JT_Lambda, out.B, out.C)
 

@@ -661,8 +661,9 @@ class Simulation:
                 self._driver_source,
                 self.t_s,
             )
-        s = float(self.servo.coef.sigma_min)
-        if s < self.config.singularity_min_m:
+        coef, s_min = self.servo.coef, self.config.singularity_min_m
+        # The bound first: the SVD (10–25 µs) only when it might be under the threshold.
+        if coef.sigma_min_bound < s_min and (s := float(coef.sigma_min)) < s_min:
             raise Fault(
                 "singularity",
                 f"too close to a singularity (σ_min = {s * 1e3:.1f} mm < "

@@ -445,3 +445,28 @@ def test_update_lambda_equals_the_eigen_floored_formula(finger: RobotModel) -> N
         s, V = np.linalg.eigh(X)
         ref = D[:, None] * ((V / np.maximum(s, LAMBDA_INV_FLOOR_PER_KG)) @ V.T) * D[None, :]
         np.testing.assert_allclose(c.Lambda, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+
+
+def test_every_arm_sigma_min_bound_is_below_sigma_min(arm: RobotModel) -> None:
+    """The singularity monitor's cheap bound (no SVD) never exceeds σ_min, far from and
+    next to a singularity; σ_min itself is the SVD's, computed on demand."""
+    c = arm.coefficients()
+    rng = np.random.default_rng(31)
+    lo, hi = arm.lower_rad, arm.upper_rad
+    poses = [lo + (hi - lo) * rng.uniform(0.05, 0.95, arm.nv) for _ in range(60)]
+    home = np.array(arm.q_home_rad, dtype=float)
+    for j in range(arm.nv):  # joint by joint towards 0: wrist and elbow singularities
+        for v in (0.0, 1e-7, 1e-3):
+            q = home.copy()
+            q[j] = v
+            poses.append(q)
+    near = 0
+    for q in poses:
+        arm.update(q, c)
+        s = c.sigma_min
+        assert s == pytest.approx(arm.singularity(q), rel=1e-12)
+        assert 0.0 <= c.sigma_min_bound <= s
+        near += s < 0.02
+    arm.update(home, c)
+    assert c.sigma_min_bound > 0.0  # at home the bound spares the SVD
+    assert near >= 1  # and the poses did reach a singularity
