@@ -212,3 +212,45 @@ def test_the_impact_peak_bound_is_the_undamped_collision() -> None:
             0.0762 * math.sqrt(k_e * m))
     # the finger at 3 in/s: measured 15.9 N (damped), 5.9 N (undamped) — under the bound
     assert impact_peak_bound_N(0.0762, Sensor.FINGER, ROBOT) == pytest.approx(44.1, abs=0.1)
+
+
+def test_undamped_user_force_gains_are_named_with_a_damping_kv() -> None:
+    """Campaign seed 2, script 323: the docs' `gains force kf 2 kv 30` makes a sampled
+    loop with a pole outside the unit circle for every arm and sensor; kf 2 kv 250 (the
+    docs' example now) is damped at every rate from 200 Hz. The suggested kv damps it."""
+    from runtime.advisor import MIN_ZETA_USER, force_gains_advice
+    from runtime.instructions import Gains
+
+    assert force_gains_advice(500, Sensor.FINGER, get("puma560"), Gains()) is None
+    for arm in ("puma560", "panda", "ur5"):
+        for sensor in Sensor:
+            for hz in (200, 250, 400, 500, 1000, 2000):
+                good = force_gains_advice(hz, sensor, get(arm), Gains(kf=2.0, kv_force=250.0))
+                assert good is not None and good.problem is None, (arm, sensor, hz)
+                assert good.damping_ratio >= MIN_ZETA_USER
+            bad = force_gains_advice(500, sensor, get(arm), Gains(kf=2.0, kv_force=30.0))
+            assert bad is not None and bad.problem is not None and "kv 30" in bad.problem
+            kv = int(bad.problem.split("; kv ")[1].split()[0])
+            fixed = force_gains_advice(500, sensor, get(arm), Gains(kf=2.0, kv_force=kv))
+            assert fixed is not None and fixed.problem is None, (arm, sensor, kv)
+
+
+def test_the_paper_law_is_not_called_undamped_for_its_missing_integral() -> None:
+    """Campaign seed 2, script 387: with `gains force law paper` (k_i = 0) the integral's
+    unused state is a pole at z = 1 exactly, and the advisor warned 'the force loop is
+    unstable or undamped … use a faster servo rate' at 1000 Hz. That state is dropped."""
+    from runtime.advisor import force_gains_advice
+    from runtime.instructions import Gains
+
+    for sensor in Sensor:
+        for hz in (500, 1000, 2000):
+            a = force_loop_advice(hz, 100, sensor, ROBOT, force_law="paper")
+            assert 0.2 < a.damping_ratio < 1.0, (sensor, hz, a)
+            assert a.problem is None or "integral" in a.problem, (sensor, hz, a.problem)
+    # what it says instead: the friction the missing integral leaves (finger, 200 Hz)
+    paper = force_loop_advice(200, 100, Sensor.FINGER, ROBOT, force_law="paper").problem
+    assert paper is not None and "no integral" in paper and "unstable" not in paper
+    assert force_loop_advice(1000, 100, Sensor.FINGER, ROBOT, force_law="paper").problem is None
+    for sensor in Sensor:
+        b = force_gains_advice(500, sensor, ROBOT, Gains(kf=2.0, kv_force=250.0, ki_force=0.0))
+        assert b is not None and b.problem is None
