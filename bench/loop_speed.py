@@ -1,6 +1,6 @@
 """The run loop against the physics alone (issue 12's target): prints figures.
 
-    python3 bench/loop_speed.py                # ratio + per-part costs (about 60 s)
+    python3 bench/loop_speed.py                # ratio + per-part costs (about 15 s idle)
     python3 bench/loop_speed.py --reps 7 --profile
 
 In one process, alternating A/B/A/B (the machine is shared and noisy):
@@ -12,10 +12,17 @@ In one process, alternating A/B/A/B (the machine is shared and noisy):
 
 Prints the median real-time factor of each (CPU time, ``time.process_time``, and
 wall time) and RTF(run)/RTF(bare); the target is at least 0.5. Then instrumented runs
-(every part's calls timed, so a little slower than (b); medians): µs per call and ms per
-run of mj_step, the sensor read, the slow level (Servo.update_dynamics ⊃
-RobotModel.update ⊃ B, C), Servo.tick, the decoder's tick, the trace row and the
-monitors/watchdogs; "rest" is the loop's own code.
+(every part's calls timed; medians): µs per call and ms per run of mj_step, the sensor
+read, the slow level (Servo.update_dynamics ⊃ RobotModel.update ⊃ B, C), Servo.tick,
+the decoder's tick, the trace row and the monitors/watchdogs; "rest" is the loop's own
+code. The timer itself is calibrated on a no-op (1–3 µs a call under load) and the
+"less timer" column subtracts it; the budget line gives the physics' share inside the
+run (the ratio's ceiling) and what is left for everything else.
+
+Measured 2026-12-18 23:53 UTC, load 4.1 (docs/servo.md, "The run loop against the
+physics alone"): ratio 0.242 (main before: 0.222–0.226 the same minutes); a tick
+160 µs, of which mj_step 46, the sensor 10, the slow level 35, Servo.tick 22, the
+decoder 22, the loop 15; the target leaves 21 µs for all but the physics.
 """
 
 from __future__ import annotations
