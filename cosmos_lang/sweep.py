@@ -900,6 +900,10 @@ class Results:
         self.spec = spec
         self.columns = columns(spec, n_steps)
         self.csv_path = out / "results.csv"
+        self.parquet_path: Path | None = None
+        """``results.parquet`` once ``close`` wrote it (None: not yet, or no pyarrow)."""
+        self.note: str | None = None
+        """Why there is no Parquet file, after ``close``."""
         spec_path = out / "sweep.json"
         want = spec.to_dict()
         if out.exists() and not out.is_dir():
@@ -947,9 +951,6 @@ class Results:
         self.parquet_path = write_parquet(self.out / "results.parquet", self.rows, self.columns)
         self.note = None if self.parquet_path is not None else \
             "no results.parquet: pyarrow is not installed (pip install pyarrow)"
-
-    parquet_path: Path | None = None
-    note: str | None = None
 
 
 def typed_columns(rows: Sequence[Mapping[str, str]], cols: Sequence[str]
