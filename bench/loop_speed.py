@@ -20,7 +20,7 @@ code. The timer itself is calibrated on a no-op (1–3 µs a call under load) an
 run (the ratio's ceiling) and what is left for everything else.
 
 Measured 2026-12-18 23:53 UTC, load 4.1 (docs/servo.md, "The run loop against the
-physics alone"): ratio 0.242 (main before: 0.222–0.226 the same minutes); a tick
+physics alone"): ratio 0.234–0.242 (main before: 0.222–0.235, alternating); a tick
 160 µs, of which mj_step 46, the sensor 10, the slow level 35, Servo.tick 22, the
 decoder 22, the loop 15; the target leaves 21 µs for all but the physics.
 """
