@@ -2,30 +2,27 @@
 (the paper's section 9: "a higher order and a more robust force control compensator";
 ``gains force law compensator``). The argument for the design is in docs/servo.md.
 
-Two degrees of freedom along the force axis u (one axis; the others keep eq. 22/23):
+Along the force axis u (one axis; the others keep eq. 22/23) the command is eq. 22/23
+with its integral — (1 + k_f) F_d − k_f F_s + k_i ∫(F_d − F_s), so the set-point's first
+tick gives the default's one-tick kick (1 + k_f) ΔF_d — plus two model-based terms:
 
-- a **reference model** — the identified contact m_eff ẍ + k_e x = f, sampled with a
-  zero-order hold at the servo period — driven by a discrete state feedback that
-  places both its poles at p = exp(−ω_r T): the model goes from the present force to
-  F_d critically damped (no overshoot) as fast as ω_r allows. Its input f_ff is the
-  feed-forward, its force r = k_e x_m and velocity v_m the trajectory the arm should
-  follow. (With the paper's (1 + k_f) F_d the set-point's whole step reaches the loop
-  at once and overshoots; here the step is shaped by a model of the plant itself.)
-- the **feedback** acts on the error from that trajectory with the run-time's own
-  force gains: k_f (r − F_s) + k_i ∫(r − F_s), and the servo's damping −k_v m_z ẋ
-  becomes −k_v m_z (ẋ − v_m) (the compensator adds k_v m_z v_m). The loop's stability
-  margins are therefore those of eq. 22/23's default design; only the reference path
-  changes, plus
-- a **friction feed-forward** of 40 % of the model's Coulomb friction along the axis
-  in the direction the reference model moves (it fades as the model settles), so a
-  step is not held back as long by the joints' stiction.
+- **breakaway**: on the first tick of a set-point step, with the tool at rest, half the
+  model's Coulomb friction (seen at the tool) in the direction the law pushes: the
+  joints' stiction takes that much of the kick before the contact moves;
+- **braking**: while the contact moves, the sampled contact model
+  m_eff ẍ + c ẋ + k_e x = f − F_c sgn ẋ (zero-order hold over T, exact; c the contact's
+  damping, x = (F_s − c ẋ)/k_e the spring's part of the reading) predicts where the
+  contact comes to rest. The braking command is the model's deadbeat to F_d: two
+  periods to (F_d, 0) while that is reachable without reversing, else zero velocity
+  at the end of this period (the nearest stop that does not reverse), or a stop at F_d
+  inside the period when the stiction then holds it. It replaces the law's command
+  only where it brakes harder: eq. 22/23's damping −k_v m_z ẋ stays in the servo, and
+  the compensator adds k_v m_z ẋ back when it brakes (the model's net force is what
+  it commands).
 
-(A notch on F_s at the identified resonance was tried and dropped: at 500 Hz and
-1 kHz its phase lag at the loop's crossover raised the wrist's overshoot, 12 → 17 %
-and 16 → 23 %; docs/servo.md.)
-
-The servo calls ``command`` once per tick (runtime/servo.py, one delimited hook) to
-replace the u-component of its force command; nothing here allocates per tick.
+At rest between steps it is eq. 22/23 with the integral exactly. The servo calls
+``command`` once per tick (runtime/servo.py, one delimited hook) to replace the
+u-component of its force command; nothing here allocates per tick.
 """
 
 from __future__ import annotations
@@ -36,15 +33,22 @@ from typing import Any
 
 import numpy as np
 
-COMP_OMEGA_T = 3.0
-"""The reference model's poles: p = exp(−COMP_OMEGA_T) per servo period (0.05: nearly
-two-tick deadbeat), at most ``COMP_OMEGA_MAX`` rad/s."""
-COMP_OMEGA_MAX = 2500.0
 INTEGRAL_LIMIT_N = 30.0
-COMP_FRICTION_FRACTION = 0.4
-"""The part of the model's Coulomb friction fed forward (not all: it varies with pose)."""
-FRICTION_V_M_S = 1e-3
-"""The friction feed-forward's direction is tanh(v_m / this): smooth through v_m = 0."""
+"""The integral's clamp (N), the servo's ``integral_limit_N``."""
+KICK_FRICTION_FRACTION = 0.5
+"""The breakaway feed-forward: this × the model's Coulomb friction at the tool, on a
+step's first tick (at 0.8–1.0 Figure 6's wrist at 500 Hz overshoots past the default's
+28 %; 0.5–0.7 are all within the default everywhere: docs/servo.md)."""
+KICK_BAND = 0.1
+"""The breakaway's direction: clip(push / (this × F_c), −1, 1), smooth through zero."""
+BRAKE_FRICTION_FRACTION = 0.5
+"""The kinetic friction the braking model assumes, × the model's Coulomb friction (the
+friction along u depends on which joints move; 1.0 ran the unloading finger off the
+table)."""
+BRAKE_HOLD_FRACTION = 0.8
+"""A stop inside the period is held if the command is within this × F_c of F_d."""
+BRAKE_MIN_SPEED_M_S = 1e-3
+"""Below this speed along u the contact is at rest (the law's own creep is left alone)."""
 
 
 @dataclass(frozen=True)
@@ -56,8 +60,24 @@ class ContactModel:
     m_eff_kg: float
     resonance_hz: float | None = None
     friction_N: float = 0.0
-    """Coulomb friction along the axis (N): the reference model's motion is pushed
-    through it by ``COMP_FRICTION_FRACTION`` of it, in the model velocity's direction."""
+    """Coulomb friction along the axis (N): the breakaway and braking use fractions."""
+    damping_N_s_m: float = 0.0
+    """The contact spring's damping (N·s/m): part of the reading, F_s = k_e x + c ẋ
+    (the identification does not fit it; 0 = none)."""
+
+
+def _expm(A: np.ndarray) -> np.ndarray:
+    """exp(A) for a small matrix: scaling and squaring of a Taylor series."""
+    n = max(0, math.ceil(math.log2(max(float(np.abs(A).sum(axis=1).max()), 1e-300))) + 1)
+    As = A / 2.0**n
+    E = np.eye(A.shape[0])
+    term = np.eye(A.shape[0])
+    for i in range(1, 16):
+        term = term @ As / i
+        E = E + term
+    for _ in range(n):
+        E = E @ E
+    return E
 
 
 def _two_mass_modes(m_arm: float, m_past: float, k_s: float, k_env: float
@@ -74,7 +94,8 @@ def plant_contact_model(sim: Any, u: np.ndarray | None = None) -> ContactModel:
     m_eff = 1/(uᵀΛ⁻¹u) at the current pose, the description's Coulomb friction at the
     tool (0 with friction off); for the wrist the payload's mode on the sensor and
     table springs, and m_eff = k_e/ω_lo², the mass the contact mode moves (the payload
-    sits on the 5× stiffer table: only (k_s/(k_s + k_env))² of it moves with the arm).
+    sits on the 5× stiffer table: only (k_s/(k_s + k_env))² of it moves with the arm);
+    the contact spring's damping (``Plant.contact_damping_N_s_m``).
     What ``runtime.identify`` fits; the tests hold the fit to 10 % of it."""
     if u is None:
         u = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
@@ -91,7 +112,8 @@ def plant_contact_model(sim: Any, u: np.ndarray | None = None) -> ContactModel:
         res = w_hi / (2.0 * math.pi)
     desc = getattr(plant, "description", None)
     fric = float(getattr(desc, "friction_at_tool_N", 0.0)) if plant.config.friction else 0.0
-    return ContactModel(k_e, float(m_eff), res, fric)
+    c = float(getattr(plant, "contact_damping_N_s_m", 0.0))
+    return ContactModel(k_e, float(m_eff), res, fric, c)
 
 
 class ForceCompensator:
@@ -105,60 +127,88 @@ class ForceCompensator:
         self.model = model
         self.u = np.array(u, dtype=float)
         T = self.T = float(servo_period_s)
-        k, m = model.k_e_N_m, model.m_eff_kg
-        w = math.sqrt(k / m)
-        C, S = math.cos(w * T), math.sin(w * T)
-        # ZOH of m ẍ + k x = f: s⁺ = Ad s + Bd f, s = (x, ẋ).
-        self.Ad = np.array([[C, S / w], [-w * S, C]])
-        self.Bd = np.array([(1.0 - C) / k, S / (m * w)])
-        wr = min(COMP_OMEGA_T / T, COMP_OMEGA_MAX)
-        p = math.exp(-wr * T)
-        self.pole = p
-        # Ackermann: K = [0 1] [B, A B]⁻¹ (A − p I)².
-        ctrb = np.column_stack([self.Bd, self.Ad @ self.Bd])
-        phi = (self.Ad - p * np.eye(2)) @ (self.Ad - p * np.eye(2))
-        self.K = np.array([0.0, 1.0]) @ np.linalg.solve(ctrb, phi)
-        self.k_e = k
-        self.friction_ff_N = COMP_FRICTION_FRACTION * float(model.friction_N)
+        k, m, c = model.k_e_N_m, model.m_eff_kg, float(model.damping_N_s_m)
+        # ZOH of m ẍ + c ẋ + k x = w over one period: s⁺ = Ad s + Bd w, s = (x, ẋ)
+        M = np.zeros((3, 3))
+        M[0, 1], M[1, 0], M[1, 1], M[1, 2] = 1.0, -k / m, -c / m, 1.0 / m
+        E = _expm(M * T)
+        self.Ad, self.Bd = E[:2, :2].copy(), E[:2, 2].copy()
+        # two-period deadbeat: s₂ = Ad² s + Ad Bd w₁ + Bd w₂ = (x_d, 0); G = first row
+        # of [Ad Bd, Bd]⁻¹, so w₁ = G (s₂ − Ad² s)
+        self._G = np.linalg.inv(np.column_stack([self.Ad @ self.Bd, self.Bd]))[0]
+        self._A2 = self.Ad @ self.Ad
+        self.k_e, self.c_e = k, c
+        self.k_over_w = math.sqrt(k * m)  # a velocity in force units: k ẋ / ω₀
+        self.friction_N = float(model.friction_N)
+        self.kick_N = KICK_FRICTION_FRACTION * self.friction_N
+        self.d_N = BRAKE_FRICTION_FRACTION * self.friction_N
+        self.hold_N = BRAKE_HOLD_FRACTION * self.friction_N
         self.kf, self.ki_T, self.kv_mz = float(kf), float(ki) * T, float(kv) * float(m_z_kg)
-        self.x_m = 0.0
-        self.v_m = 0.0
-        self.x_d = 0.0
+        self.F_d = 0.0
         self.integral_N = 0.0
-
-    @property
-    def reference_N(self) -> float:
-        """The reference model's force r = k_e x_m (along u)."""
-        return self.k_e * self.x_m
+        self.braking = False
+        """Whether the last command was the model's braking (for tests and traces)."""
+        self._F_d_prev = math.nan
+        self._steady_prev = False
 
     def start(self, F_s_u: float, v_u: float) -> None:
-        """A new force phase: the model starts where the arm is (its force, its
-        velocity); the integral starts at zero."""
-        self.x_m = F_s_u / self.k_e
-        self.v_m = v_u
+        """A new force phase: the integral starts at zero (the servo's does too)."""
         self.integral_N = 0.0
 
     def set_desired(self, F_d_u: float) -> None:
-        self.x_d = F_d_u / self.k_e
+        self.F_d = float(F_d_u)
+
+    def stop_at_period_end(self, F_s_u: float, v_u: float) -> tuple[float, float]:
+        """(w, F): the model's net force (N, friction excluded) that brings the contact
+        to rest exactly at the end of this period, and the spring force it rests at."""
+        x = (F_s_u - self.c_e * v_u) / self.k_e
+        Ad, Bd = self.Ad, self.Bd
+        w = -(Ad[1, 0] * x + Ad[1, 1] * v_u) / Bd[1]
+        return w, self.k_e * (Ad[0, 0] * x + Ad[0, 1] * v_u + Bd[0] * w)
+
+    def deadbeat(self, F_s_u: float, v_u: float, F_d_u: float) -> float:
+        """The model's net force (N, friction excluded) for this period of the
+        two-period deadbeat to rest at F_d_u."""
+        x = (F_s_u - self.c_e * v_u) / self.k_e
+        G, A2 = self._G, self._A2
+        return float(G[0] * (F_d_u / self.k_e - A2[0, 0] * x - A2[0, 1] * v_u)
+                     - G[1] * (A2[1, 0] * x + A2[1, 1] * v_u))
 
     def command(self, F_s_u: float, v_u: float) -> float:
-        """The force command along u for this tick (N), the model advanced one period.
+        """The force command along u for this tick (N).
 
         ``F_s_u``: the sensed force along u; ``v_u``: the tool's velocity along u (the
-        servo's damping on it stays in the servo; this adds k_v m_z v_m)."""
-        # feed-forward: the model's own state feedback towards x_d
-        ex, ev = self.x_m - self.x_d, self.v_m
-        f_ff = self.k_e * self.x_d - (self.K[0] * ex + self.K[1] * ev)
-        r = self.k_e * self.x_m
-        err = r - F_s_u
+        servo damps it by k_v m_z v_u outside this command)."""
+        F_d, F = self.F_d, F_s_u
+        e = F_d - F
+        step = F_d != self._F_d_prev
+        kick = step and self._steady_prev  # a set-point step, not a ramp's next tick
+        self._steady_prev = not step
+        self._F_d_prev = F_d
         self.integral_N = max(-INTEGRAL_LIMIT_N,
-                              min(INTEGRAL_LIMIT_N, self.integral_N + self.ki_T * err))
-        f = f_ff + self.kf * err + self.integral_N + self.kv_mz * self.v_m
-        if self.friction_ff_N:
-            f += self.friction_ff_N * math.tanh(self.v_m / FRICTION_V_M_S)
-        # advance the model one period under f_ff
-        Ad, Bd = self.Ad, self.Bd
-        x, v = self.x_m, self.v_m
-        self.x_m = Ad[0, 0] * x + Ad[0, 1] * v + Bd[0] * f_ff
-        self.v_m = Ad[1, 0] * x + Ad[1, 1] * v + Bd[1] * f_ff
-        return f
+                              min(INTEGRAL_LIMIT_N, self.integral_N + self.ki_T * e))
+        push = (1.0 + self.kf) * e + self.integral_N
+        f = F + push  # eq. 22/23 with the integral: (1 + k_f) F_d − k_f F_s + I
+        moving = abs(v_u) > BRAKE_MIN_SPEED_M_S
+        self.braking = False
+        if kick and not moving and self.kick_N > 0.0:
+            f += self.kick_N * max(-1.0, min(1.0, push / (KICK_BAND * self.friction_N)))
+        if step or not moving:
+            return f
+        s = 1.0 if v_u > 0.0 else -1.0
+        w, F_rest = self.stop_at_period_end(F, v_u)
+        if (F_rest - F_d) * s < 0.0:
+            w = self.deadbeat(F, v_u, F_d)  # F_d still ahead: two periods to rest there
+        elif (F_d - (Fx := F - self.c_e * v_u)) * s > 0.0 and self.hold_N > 0.0:
+            # or rest at F_d inside this period, if the stiction holds it there: under a
+            # constant net force the contact swings about F_eq, (F_d − F_eq)² =
+            # (Fx − F_eq)² + (k ẋ/ω₀)²
+            Fv = self.k_over_w * v_u
+            F_eq = (F_d * F_d - Fx * Fx - Fv * Fv) / (2.0 * (F_d - Fx))
+            if abs(F_eq + s * self.d_N - F_d) <= self.hold_N:
+                w = F_eq
+        f_b = w + s * self.d_N + self.kv_mz * v_u
+        if (f_b - f) * s > 0.0:
+            return f  # the law brakes harder already
+        self.braking = True
+        return f_b
