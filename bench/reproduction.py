@@ -632,7 +632,9 @@ def claims_table(rows: list[Row], imp: list[ImpactRun], db: list[tuple[str, floa
       f"within {'10 %' if okid else 'more than 10 %'} for both sensors, friction on; "
       f"compensator better in {better}, worse in {worse} of the table's cells | "
       f"{'partly' if worse else 'reproduced'} | the identification works; the "
-      "compensator trades rise for overshoot at these rates (see its section) |")
+      "compensator brakes the default's kick with the sampled contact model (less "
+      "overshoot, same or shorter rise); the wrist's 200 Hz steps still wait in the "
+      "joints' stiction (see its section) |")
     return L
 
 
@@ -872,12 +874,14 @@ def _compensator_section(w: Any, comp: list[Row]) -> None:
     better, worse = _comp_summary(comp)
     w(f"Against the default, cell by cell (±3 %): better in {better}, worse in {worse}. "
       "The target — not worse anywhere — is "
-      + ("**met**." if worse == 0 else
-         "**not met**: the compensator shapes each step through a critically damped "
-         "model of the contact, so it does not overshoot like the default (whose one-tick "
-         "rise at ω_f T ≈ 1 is bought with 30–40 % overshoot), and that costs rise time "
-         "at these rates: a sampled second-order plant cannot reach 90 % in one tick "
-         "without overshooting. See docs/servo.md."))
+      + ("**met**: the compensator keeps eq. 23's one-tick kick (1 + k_f) ΔF_d, adds half "
+         "the model's Coulomb friction on a step's first tick, and brakes the contact "
+         "with the sampled contact model (deadbeat to F_d, or to rest at the end of the "
+         "period) wherever that brakes harder than eq. 23. At 200 Hz the wrist's steps "
+         "still wait in the joints' stiction (rise about equal to the default's): the "
+         "task-level breakaway does not free them; `pi_fc` (joint-level friction "
+         "feed-forward) does. See docs/servo.md." if worse == 0 else
+         "**not met** (see docs/servo.md, the compensator's section)."))
     w("")
 
 

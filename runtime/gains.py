@@ -77,8 +77,8 @@ MOTION_ZETA = 1.0
 FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,
 eq. 22/23 with the integral on the force error; ``paper``, eq. 22/23 as published
-(no integral); ``compensator``, a reference-model feed-forward with eq. 22/23's PI
-feedback on the error from it and a friction feed-forward (runtime/compensator.py,
+(no integral); ``compensator``, ``pi`` with a friction breakaway on a step's first tick
+and braking by the sampled contact model while the contact moves (runtime/compensator.py,
 claims);
 ``pi_fc``, ``pi`` plus a feed-forward of a fraction of the model's joint Coulomb
 friction and a pre-filtered desired force (``ServoSettings.friction_fraction``;
