@@ -37,8 +37,8 @@ INTEGRAL_LIMIT_N = 30.0
 """The integral's clamp (N), the servo's ``integral_limit_N``."""
 KICK_FRICTION_FRACTION = 0.5
 """The breakaway feed-forward: this × the model's Coulomb friction at the tool, on a
-step's first tick (at 0.8–1.0 Figure 6's wrist at 500 Hz overshoots past the default's
-28 %; 0.5–0.7 are all within the default everywhere: docs/servo.md)."""
+step's first tick (0.5–0.8 are all within the default on Figures 5 and 6; the finger's
+200 Hz overshoot grows with it, past the default's at 1.0: docs/servo.md)."""
 KICK_BAND = 0.1
 """The breakaway's direction: clip(push / (this × F_c), −1, 1), smooth through zero."""
 BRAKE_FRICTION_FRACTION = 0.5
