@@ -775,6 +775,9 @@ class Decoder:
                 integral = getattr(sim.servo, "integral_N", None)
                 if integral is not None:
                     integral[:] = 0.0
+                comp = getattr(sim.servo, "compensator", None)  # its own integral, likewise
+                if comp is not None and hasattr(comp, "integral_N"):
+                    comp.integral_N = 0.0
         elif a.hold_F is not None and a.k > 0:
             scale = self._hold_scale(a)
             if scale != a.hold_scale:
