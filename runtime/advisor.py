@@ -255,9 +255,10 @@ def force_gains_advice(
     problem: str | None = None
     if not stable or zeta < MIN_ZETA_USER:
         what = (f"is not damped (a sampled pole at |z| = {radius:.2f}: the force rings, "
-                "bounces or diverges)" if not stable else
+                "bounces or diverges" if not stable else
                 f"rings (damping ratio {zeta:.2f}: every step overshoots, a small preload "
-                "bounces)")
+                "bounces")
+        what += "; the joints' friction, left out of this model, may hide it on small steps)"
         cap = 2.0 * m / (m_z * T_eff)  # the sampled damper alone diverges there
         fix = next((kv for kv in np.geomspace(1.0, cap, 200)
                     if (r_z := _least_damping(_force_loop(

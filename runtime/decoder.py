@@ -185,11 +185,25 @@ class OffSetpoint:
     unit: str
     """``N`` or ``N·m``."""
     ended: str
+    mean_abs_error: float = 0.0
+    """The mean |F − F_d| over the same window: over ``OFF_RINGING`` × the tolerance the
+    force rings about its set-point (its mean may be on it)."""
+
+    @property
+    def ringing(self) -> bool:
+        return self.mean_abs_error > OFF_RINGING * self.tolerance
 
     def words(self) -> str:
+        rings = (f"; it rings: mean |F − F_d| {self.mean_abs_error:.3g} {self.unit}"
+                 if self.ringing else "")
         return (f"line {self.line} ({self.text}) ended ({self.ended}) with {self.axis} at "
                 f"{self.got:.3g} {self.unit}, wanted {self.want:.3g} {self.unit} "
-                f"(tolerance {self.tolerance:.3g} {self.unit})")
+                f"(tolerance {self.tolerance:.3g} {self.unit}{rings})")
+
+
+OFF_RINGING = 2.0
+"""A force whose mean |F − F_d| over the last 50 ms exceeds this × the settle tolerance is
+off its set-point even when its mean is on it (campaign seed 2 #323: ±35 N about −22 N)."""
 
 
 @dataclass(frozen=True)
@@ -979,7 +993,8 @@ class Decoder:
     def _off_setpoint(self, a: _Active, ending: Ending) -> tuple[OffSetpoint, ...]:
         """The force-controlled axes of a force/free/torque instruction ending on its
         duration, settled or a (non-fault) timeout whose mean over the last 50 ms (the
-        settle buffer, this tick included) is off F_d by more than the settle tolerance."""
+        settle buffer, this tick included) is off F_d by more than the settle tolerance,
+        or whose mean |F − F_d| there is over ``OFF_RINGING`` × it (a ringing force)."""
         instr = a.instr
         if (instr.phase is not Phase.FORCE or instr.kind.value not in ("force", "free")
                 or ending not in (Ending.DURATION, Ending.SETTLED, Ending.TIMEOUT)
@@ -988,7 +1003,8 @@ class Decoder:
         buf = a.settle_buf
         n = min(buf.shape[0], a.k + 1)  # the ticks this instruction has sampled
         rows = [(a.k - j) % buf.shape[0] for j in range(n)]
-        mean = buf[rows].mean(axis=0)
+        window = buf[rows]
+        mean = window.mean(axis=0)
         modes = [m for m in instr.spec.modes if m is not AxisMode.POSITION]
         names = [AXES[i] for i, m in enumerate(instr.spec.modes) if m is not AxisMode.POSITION]
         tilted = bool(np.any(np.abs(np.asarray(instr.spec.S_f) - np.eye(3)) > 1e-12)) or \
@@ -1000,12 +1016,14 @@ class Decoder:
             rot = not np.any(u[:3])
             tol = settle_tolerance(fd, rot, self.settings)
             got = float(mean[i])
-            if abs(got - fd) <= tol:
+            mae = float(np.mean(np.abs(window[:, i] - fd)))
+            if abs(got - fd) <= tol and mae <= OFF_RINGING * tol:
                 continue
             out.append(OffSetpoint(
                 line=instr.source.line, text=instr.source.text.strip(),
                 axis=_axis_words(u) if tilted else names[i], got=got, want=fd,
-                tolerance=tol, unit="N·m" if rot else "N", ended=ending.value))
+                tolerance=tol, unit="N·m" if rot else "N", ended=ending.value,
+                mean_abs_error=mae))
         return tuple(out)
 
     def _check_reach(self, sim: Any, cart: CartesianTrajectory) -> None:

@@ -308,7 +308,7 @@ def _clipped(res: Result, rows: np.ndarray, session: Any) -> None:
 def _force_checks(res: Result, result: Any, session: Any, summary: Any = None) -> None:
     """ok → ok_force_off / ok_torque_off (first offending statement; ``:reported`` when
     the run's summary listed it in ``off_setpoint``, else ``:unreported``), plus flags."""
-    from runtime.decoder import settle_ticks
+    from runtime.decoder import OFF_RINGING, settle_ticks
     from runtime.trace import INDEX
 
     data = session.trace.array(result.trace_start)
@@ -354,11 +354,12 @@ def _force_checks(res: Result, result: Any, session: Any, summary: Any = None) -
                 tol = max(TORQUE_ABS_NM, SETTLE_REL * abs(want))
                 unit = "N·m"
             axis = ("x", "y", "z", "rx", "ry", "rz")[i]
-            if abs(got - want) <= tol:
+            mae = float(np.mean(np.abs((Fw if i < 3 else Mw) @ u - want)))
+            if abs(got - want) <= tol and mae <= OFF_RINGING * tol:
                 continue
             words = (f"line {rec.source.line} ({rec.source.text.strip()}): {axis} "
                      f"{got:.3g} {unit} against {want:.3g} {unit} at its end "
-                     f"(tolerance {tol:.3g}; ended {rec.ended})")
+                     f"(tolerance {tol:.3g}; mean |F − F_d| {mae:.3g}; ended {rec.ended})")
             key = ("free_off" if m == "free" else "ok_force_off" if i < 3 else "ok_torque_off")
             if key != "free_off":
                 told = summary is not None and any(

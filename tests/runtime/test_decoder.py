@@ -965,3 +965,20 @@ def test_the_unloading_ramp_right_after_an_undamped_contact_keeps_it() -> None:
             assert res.ok, res.fault
         else:
             assert res.fault is not None and res.fault.kind == "contact_lost"
+
+
+def test_a_force_ringing_about_its_set_point_is_off_it() -> None:
+    """Campaign seed 2, script 323: a press rang ±35 N about its −22 N set-point, its
+    50 ms mean on it, and the run ended "ok". A mean |F − F_d| over OFF_RINGING × the
+    tolerance is off the set-point too; sensor-level noise is not."""
+    from runtime.decoder import OFF_RINGING
+
+    instr = ins(spec=FORCE_Z, phase=Phase.FORCE, kind=Kind.FORCE, line=5,
+                F_d=(0, 0, -3.0, 0, 0, 0), duration_s=0.3)
+    ring = [-3.0 + (2.0 if k % 2 else -2.0) for k in range(200)]  # mean −3 N, ±2 N
+    (off,) = _run_forces(ring, 0.005, instr).outcomes[0].off_setpoint
+    assert off.got == pytest.approx(-3.0, abs=0.2) and off.ringing
+    assert off.mean_abs_error == pytest.approx(2.0) and "it rings" in off.words()
+    assert off.mean_abs_error > OFF_RINGING * off.tolerance
+    noise = [-3.0 + (0.1 if k % 2 else -0.1) for k in range(200)]
+    assert _run_forces(noise, 0.005, instr).outcomes[0].off_setpoint == ()
