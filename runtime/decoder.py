@@ -92,10 +92,11 @@ class DecoderSettings:
     """The pose must stay within tolerance this long ..."""
     reach_settle_max_s: float = 0.25
     """... but the instruction ends this long after the trajectory at the latest ..."""
-    reach_settle_time_constants: float = 5.0
-    """... or, for a position loop too slow to settle in that (servo rates under 80 Hz, or
-    soft user gains: k_p under 400 1/s²), this many of its time constants 1/√k_p
-    (``reach_allowance_s``): 0.8 s at 25 Hz, 2 s at 10 Hz."""
+    reach_settle_time_constants: float = 6.0
+    """... or, for a position loop too slow to settle in that (servo rates under 100 Hz, or
+    soft user gains: k_p under 576 1/s²), this many of its time constants 1/√k_p
+    (``reach_allowance_s``): 0.96 s at 25 Hz, 2.4 s at 10 Hz (the motion integral's
+    slow pole, ``runtime.gains.MOTION_INTEGRAL_ALPHA``, needs about that)."""
     reach_check_samples: int = 24
     """Points along a straight-line move checked for reach before it starts ..."""
     reach_check_sigma_min_m: float = 0.03

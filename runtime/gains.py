@@ -70,9 +70,13 @@ MOTION_RATE_RATIO_SLOW = 25.0
 joints' friction (11 mm off at 100 Hz, over the decoder's 10 mm reach tolerance): there
 ω_m T = 2π/25 ≈ 0.25 (k_v T = 0.5, still well inside the sampled damper's bound)."""
 MOTION_SLOW_BELOW_HZ = 200.0
-MOTION_INTEGRAL_ALPHA = 1.5
+MOTION_INTEGRAL_ALPHA = 0.8
 """Below ``MOTION_SLOW_BELOW_HZ``: the motion integral k_i = α ω_m³ (the continuous PID
-s³ + 2ω s² + ω² s + αω³ is stable for α < 2); 0 above (the figures unchanged)."""
+s³ + 2ω s² + ω² s + αω³ is stable for α < 2, but its complex pair's damping falls with α:
+ζ 0.06 at 1.5, 0.23 at 0.8, 0.38 at 0.5). 1.5 overshot a 1 in move by 11.5 mm on the UR5
+at 20 Hz, where friction then held it (campaign seed 1 #664); 0.5 leaves the PUMA's ½ in
+move at 40 Hz short against its friction; 0.8 serves both. 0 above (the figures
+unchanged)."""
 MOTION_ZETA = 1.0
 FORCE_LAWS: tuple[str, ...] = ("pi", "paper", "compensator", "pi_fc")
 """The force laws ``gains force law NAME`` selects (the first is the default): ``pi``,

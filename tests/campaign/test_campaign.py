@@ -181,14 +181,14 @@ def test_force_off_is_reported_by_the_summary_and_split_by_the_classifier() -> N
 def test_a_slow_position_loop_is_given_its_own_time_to_settle() -> None:
     """Campaign seed 2, script 438: a Panda joint move at 25 Hz (ω_m = 6.3 rad/s) was
     judged 0.25 s after its trajectory, 9.1° off, and faulted not_reached with no
-    warning. The allowance is now 5 of the loop's time constants where that is longer
+    warning. The allowance is now 6 of the loop's time constants where that is longer
     (runtime.decoder.DecoderSettings.reach_allowance_s); the advisor judges by the same."""
     from runtime.decoder import DecoderSettings
     from tests.campaign.repros import REPROS, _script
 
     ds = DecoderSettings()
     assert ds.reach_allowance_s(900.0) == ds.reach_settle_max_s  # fast rates unchanged
-    assert ds.reach_allowance_s(39.48) == pytest.approx(5.0 / 39.48**0.5)
+    assert ds.reach_allowance_s(39.48) == pytest.approx(6.0 / 39.48**0.5)
     assert ds.reach_allowance_s(900.0, 39.48) == ds.reach_allowance_s(39.48)
     r = run_script(_script(REPROS["D12 panda 25Hz joint move"]))
     assert r.cls == "ok", r.detail

@@ -54,9 +54,8 @@ def test_figure5_prints_statements_and_summary_and_writes_nothing(
 
 
 OFF_SETPOINT = "rates servo 50Hz\ncontact z with damping\nforce z -10N for 1s\n"
-"""Ends about 1 N past its set-point (at 50 Hz the force loop overshoots and joint
-friction holds it there; the checker warns at the rates line): before, a silent "ok"
-(issue 9.4)."""
+"""Ends 0.5–1 N off its set-point (at 50 Hz joint friction holds the force loop off it;
+the checker warns at the rates line): before, a silent "ok" (issue 9.4)."""
 
 
 def test_a_statement_ending_off_its_setpoint_is_reported(
@@ -66,12 +65,12 @@ def test_a_statement_ending_off_its_setpoint_is_reported(
     p.write_text(OFF_SETPOINT)
     assert cosmos(["run", str(p), "-q", "--summary-json", str(js)]) == 0  # it completed
     out = " ".join(capsys.readouterr().out.split())
-    assert "warning: line 3 (force z -10N for 1s) ended (duration) with z at -1" in out
+    assert "warning: line 3 (force z -10N for 1s) ended (duration) with z at -" in out
     assert "wanted -10.000 N" in out and "not at its set-point" in out
     data = json.loads(js.read_text())
     (off,) = data["off_setpoint"]
     assert off["line"] == 3 and off["axis"] == "z" and off["unit"] == "N"
-    assert off["got"] < -10.5 and off["want"] == -10.0
+    assert abs(off["got"] - off["want"]) > off["tolerance"] and off["want"] == -10.0
     assert off["tolerance"] == 0.5 and off["ended"] == "duration"
     assert any("not at its set-point" in w for w in data["warnings"])
     js5 = tmp_path / "f5.json"

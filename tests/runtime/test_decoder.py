@@ -318,7 +318,10 @@ def test_reached_waits_for_settle_but_is_bounded() -> None:
     dec2 = Decoder([ins(MoveRelative((0.02, 0.0, 0.0, 0.0, 0.0, 0.0)), on_reached=True)])
     run(sim2, dec2)
     o = dec2.outcomes[0]
-    assert o.duration_s == pytest.approx(move_time + s.reach_settle_max_s, abs=3 * T)
+    # (the bound: reach_settle_max_s, or 6 time constants of the fake's k_p 400: 0.3 s)
+    bound = s.reach_allowance_s(400.0, 400.0)
+    assert bound == pytest.approx(max(s.reach_settle_max_s, 6.0 / 20.0))
+    assert o.duration_s == pytest.approx(move_time + bound, abs=3 * T)
     assert o.pose_error_m == pytest.approx(0.005, rel=1e-6)
 
 
