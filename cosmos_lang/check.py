@@ -655,7 +655,8 @@ class Checker:
         if servo_rate_problem(servo):
             return
         s.force_gains_advised = span
-        advice = force_gains_advice(servo, self._sensor, self._arm, s.gains)
+        advice = force_gains_advice(servo, self._sensor, self._arm, s.gains,
+                                    preload_N=PRELOAD_N)
         if advice is not None and advice.problem is not None:
             self._diags.append(warning(
                 advice.problem, span, "docs/language.md, Gains: what kf, kv and ki do"))

@@ -219,6 +219,8 @@ def force_gains_advice(
     robot: RobotDescription,
     gains: Gains,
     latency_periods: int = 0,
+    *,
+    preload_N: float | None = None,
 ) -> Advice | None:
     """The sampled force loop with the user's force gains (``gains force kf … kv … ki …``;
     what they leave out derived as the run derives it, ``default_gains(overrides=…)``),
@@ -226,8 +228,11 @@ def force_gains_advice(
     or a least damping ratio below ``MIN_ZETA_USER``; the damper acts through m_z =
     ``damper_mass_home_kg``), or when k_f takes the loop past the margin the gains rule
     keeps (ω_f T_eff over ``FORCE_OMEGA_T``, or ω_f over ``FORCE_OMEGA_MAX``: this 1-D
-    model has no payload mode, and the prototype diverged near 1.3). None when the script
-    sets no force gain or the arm has no masses on record (a TOML arm)."""
+    model has no payload mode, and the prototype diverged near 1.3); or when a k_f under
+    the derived one leaves the joints' friction more than ``preload_N`` (the contact's
+    preload, the smallest force a script holds; None: ``MAX_FRICTION_ERROR_N``) through
+    the proportional law. None when the script sets no force gain or the arm has no
+    masses on record (a TOML arm)."""
     if gains.kf is None and gains.kv_force is None and gains.ki_force is None:
         return None
     sensor = Sensor(sensor)
@@ -274,11 +279,17 @@ def force_gains_advice(
                    f"{omega_f:.0f} rad/s) against {FORCE_OMEGA_T:g} and {FORCE_OMEGA_MAX:g} "
                    "rad/s (the prototype diverged near 1.3, and the contact's own modes are "
                    f"not in this model); kf {kf_max:.2g} or less keeps it (docs/servo.md)")
-    elif fric > MAX_FRICTION_ERROR_N and g.kf < kf_default(servo_rate_hz, k_e, m, latency_periods):
-        problem = (f"the force gain of these gains ({which}) at {where} is too low to beat the "
+    elif fric > (MAX_FRICTION_ERROR_N if preload_N is None else preload_N) and \
+            g.kf < kf_default(servo_rate_hz, k_e, m, latency_periods):
+        kf_d = kf_default(servo_rate_hz, k_e, m, latency_periods)
+        held = "" if preload_N is None else (
+            f", more than the contact's {preload_N:g} N preload (a slide there may lose "
+            "the contact)")
+        problem = (f"the force gain of these gains ({which}) at {where} is too low for the "
                    f"joints' {robot.friction_at_tool_N:.3g} N friction: the proportional law "
-                   f"leaves up to {fric:.2g} N (F_fric/(1 + k_f)), so force steps stick and "
-                   "creep on the integral; a larger kf, or the derived one (docs/servo.md)")
+                   f"leaves up to {fric:.2g} N (F_fric/(1 + k_f)){held}, and force steps "
+                   f"stick and creep on the integral; a larger kf (the derived one is "
+                   f"{kf_d:.3g}; docs/servo.md)")
     return Advice(servo_rate_hz, servo_rate_hz, sensor.value, latency_periods, bw, zeta, fric,
                   g.kf, problem, g.force_law)
 

@@ -551,7 +551,7 @@ def generate_one(index: int, seed: int, arm: Arm | None = None,
     else:
         dyn = None
     if servo is None or servo >= 200:
-        for gains in ("gains motion kp 400 kv 40", "gains force kf 3 kv 150",
+        for gains in ("gains motion kp 400 kv 40", "gains force kf 20 kv 300",
                       "gains impact kv 50", "gains orient kp 300 kv 35"):
             if rng.random() < 0.04:
                 settings.append(gains)

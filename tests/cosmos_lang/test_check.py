@@ -390,7 +390,11 @@ def test_undamped_force_gains_are_a_warning_at_the_gains_line() -> None:
     (w,) = _warnings(text)
     assert not w.is_error and (w.span.line, w.span.column) == (2, 1)
     assert ("not damped" in w.message or "rings" in w.message) and "kv 30" in w.message
-    assert _warnings(text.replace("kf 2 kv 30", "kf 3 kv 150")) == []  # the docs' example
+    assert _warnings(text.replace("kf 2 kv 30", "kf 20 kv 300")) == []  # the docs' example
+    # a k_f that leaves the PUMA's friction more than the 1 N preload (campaign seed 1
+    # #198: kf 3, a slide at the preload lost the contact)
+    (w,) = _warnings(text.replace("kf 2 kv 30", "kf 3 kv 150"))
+    assert "too low" in w.message and "1 N preload" in w.message
     assert _warnings("gains force kf 2 kv 30\nmove x 1in\n") == []  # no force: no word
 
 
