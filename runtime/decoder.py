@@ -384,6 +384,9 @@ class Decoder:
         self._R_cmd: np.ndarray | None = None
         self._prev_spec: Spec | None = None
         self._prev_ending: Ending | None = None
+        self._ramp_left: tuple[np.ndarray, float, bool, Spec] | None = None
+        """A takeover ramp the previous instruction ended in the middle of: its F_d (base
+        frame), the time it had left (s), whether it unloads, its spec."""
         self._contact_made = False
         self._sim: Any = None
         self._gains: Any = None
@@ -464,6 +467,7 @@ class Decoder:
         self._prev_phase = servo.phase
         self._gains = servo.gains
         self._prev_ending = None
+        self._ramp_left = None
         self._contact_made = servo.phase is not Phase.FREE
 
     def tick(self, sim: Any) -> bool:
@@ -591,6 +595,24 @@ class Decoder:
             # whole ticks covering the ramp: with round() a ramp of 2.5 ticks (20 ms at
             # 125 Hz, 33 ms at 250 Hz) stopped at its 2nd, F_d left 1–3 % short for good
             a.ramp_done_k = max(1, math.ceil(ramp_s / T - 1e-9))
+        elif (s.smooth_takeover and self._ramp_left is not None and instr.phase is Phase.FORCE
+              and (carried := self._carried_axes(frc, instr))):
+            # The previous instruction ended inside its takeover ramp (a `wait until force`
+            # met on the impact's transient, 3 ms in): the ramp goes on from where it was to
+            # this instruction's set-point, for at least what it had left. Cut short, the
+            # drop from the transient to the 1 N preload came at once and the tool sprang
+            # off (campaign seed 1 #807, #1832: contact lost).
+            F_prev, left_s, unloading, _ = self._ramp_left
+            F0 = np.array(instr.F_d, dtype=float)
+            for u in carried:
+                F0 += (float(u @ F_prev) - float(u @ F0)) * u
+            ramp_s = max(s.force_ramp_s, left_s)
+            a.unloading = unloading
+            a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), ramp_s)
+            a.ramp_from = tuple(float(f) for f in F0)
+            a.ramp.sample(0.0, a.F_d)
+            a.ramp_done_k = max(1, math.ceil(ramp_s / T - 1e-9))
+        self._ramp_left = None
         if instr.phase is Phase.FREE:
             self._contact_made = False
         if instr.phase is Phase.IMPACT or (
@@ -711,6 +733,15 @@ class Decoder:
             omega0 = math.sqrt(k_e / m_eff)
             ramp_s = max(ramp_s, s.unload_ramp_margin * 1.5 * drop / (omega0 * abs(fd)))
         return min(ramp_s, s.unload_ramp_max_s)
+
+    def _carried_axes(self, frc: list[np.ndarray], instr: Instruction) -> list[np.ndarray]:
+        """The new instruction's force axes with a set-point (F_d ≠ 0) that were force or
+        free axes of the instruction whose takeover ramp was cut short (``_ramp_left``)."""
+        assert self._ramp_left is not None
+        before = _force_axes(self._ramp_left[3])
+        F_d = np.asarray(instr.F_d, dtype=float)
+        return [u for u in frc if float(u @ F_d) != 0.0
+                and any(abs(float(u @ v)) > 1.0 - 1e-9 for v in before)]
 
     def _takeover(self, instr: Instruction) -> bool:
         """A force instruction right after an impact, or right after contact was made."""
@@ -1091,6 +1122,10 @@ class Decoder:
         self._prev_spec = a.instr.spec
         self._prev_phase = a.instr.phase
         self._prev_ending = ending
+        self._ramp_left = None
+        if a.ramp is not None and a.k < a.ramp_done_k and a.instr.phase is Phase.FORCE:
+            self._ramp_left = (a.F_d.copy(), (a.ramp_done_k - a.k) * self._period_s,
+                               a.unloading, a.instr.spec)
         if ending is Ending.CONTACT:
             self._contact_made = True
             if a.contact_dir is not None:

@@ -42,6 +42,11 @@ REPROS: dict[str, str] = {
     "D11 docs force gains": ("robot panda\nsensor wrist\nrates servo 1000Hz\n"
                              "gains force kf 2 kv 30\ncontact z at -4in/s\n"
                              "force z -80oz for 1s\n"),
+    "D16 ramp cut by a wait": ("rates servo 250Hz\ncontact z\n"
+                               "wait until force z < -1.8oz timeout 2s\nfree x for 0.5s\n"),
+    "D16 panda wrist ramp cut": ("robot panda\nsensor wrist\nrates servo 400Hz dynamics 40Hz\n"
+                                 "contact z at -50mm/s\nwait until force z < -0.5N timeout 2s\n"
+                                 "move y 0.5in at 1in/s\n"),
     "D12 panda 25Hz joint move": ("robot panda\nrates servo 25Hz dynamics 25Hz\n"
                                   "move joints (10, -45, 0, -135, 0, 90, 0) deg in 1s\n"),
 }

@@ -192,3 +192,15 @@ def test_a_slow_position_loop_is_given_its_own_time_to_settle() -> None:
     assert ds.reach_allowance_s(900.0, 39.48) == ds.reach_allowance_s(39.48)
     r = run_script(_script(REPROS["D12 panda 25Hz joint move"]))
     assert r.cls == "ok", r.detail
+
+
+@pytest.mark.parametrize("name", ["D16 ramp cut by a wait", "D16 panda wrist ramp cut"])
+def test_a_takeover_ramp_cut_short_goes_on_in_the_next_statement(name: str) -> None:
+    """Campaign seed 1, scripts 807 and 1832: `wait until force z < …` right after an
+    undamped contact ended on the impact's transient 3–4 ms in, inside the takeover ramp;
+    the next statement dropped at once to the 1 N preload and the tool sprang off (contact
+    lost). The ramp now goes on from where it was (runtime/decoder.py, ``_ramp_left``)."""
+    from tests.campaign.repros import REPROS, _script
+
+    r = run_script(_script(REPROS[name]))
+    assert r.cls == "ok", r.detail
