@@ -65,6 +65,9 @@ DAMPING_TIME_S = 0.10
 """``with damping`` default duration of the impact phase (eq. 24)."""
 PRELOAD_N = 1.0
 """Force held along the approach direction after contact until a statement changes it."""
+STEP_OVERSHOOT = 0.45
+"""A force step's overshoot the checker allows for against ``limit force`` and the sensor's
+range (the default law's worst in docs/servo.md's law table: 41 % at 200 Hz)."""
 SETTLE_TIMEOUT_S = 1.0
 """A bare ``force``/``torque``/``free`` ends when settled, or after this long (not a fault)."""
 UNTIL_TIMEOUT_S = 5.0
@@ -496,6 +499,21 @@ class Checker:
                 f"a force of {U.fmt(abs(f_N), 'lb')} is over the limit of {U.fmt(lim, 'lb')}",
                 span,
             )
+        # A step to near the limit or the range overshoots past it (campaign seed 1 #73:
+        # the UR5's wrist stepping from −5 N to −133 N read 179 N against a 177 N limit).
+        peak = abs(f_N) * (1.0 + STEP_OVERSHOOT)
+        for bound, what, to in ((lim, "the limit", "limit force"),
+                                (rng, f"the {sensor.value} sensor's range", None)):
+            if bound is not None and peak > bound * (1 + 1e-12):
+                hint = (f"raise 'limit force' to {U.fmt(peak, 'lb')} or more, or step there "
+                        "in smaller steps" if to else "step there in smaller steps, or use "
+                        "a sensor with a larger range")
+                diag = warning(
+                    f"a force step to {U.fmt(abs(f_N), 'lb')} may overshoot past {what} of "
+                    f"{U.fmt(bound, 'lb')} (up to {STEP_OVERSHOOT:.0%} of a step: "
+                    "docs/servo.md, the force laws)", span, hint)
+                (self._diags if to else self._of["sensor"]).append(diag)
+                break
 
     def _check_torque(self, tau_Nm: float, span: Span) -> None:
         """A torque within the sensor's torque range (runtime.sensors: force range × 0.05 m)."""

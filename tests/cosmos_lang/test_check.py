@@ -421,3 +421,15 @@ def test_a_guarded_move_s_impact_is_checked_against_the_force_limit_too() -> Non
     (w,) = _warnings("limit force 10N\nmove z -20mm at 3in/s until contact\n")
     assert w.span.line == 2 and "impact" in w.message
     assert _warnings("limit force 10N\nmove z -20mm at 0.5in/s until contact\n") == []
+
+
+def test_a_force_step_that_may_overshoot_the_limit_or_range_is_a_warning() -> None:
+    """Campaign seed 1, script 73: the UR5's wrist stepping to −30 lb under `limit force
+    177N` read 179 N and faulted force_limit, and the check said nothing."""
+    head = "robot ur5\nsensor wrist\nrates servo 250Hz\n"
+    (w,) = _warnings(head + "limit force 177N\ncontact z\nforce z -30lb for 0.5s\n")
+    assert not w.is_error and w.span.line == 6 and "overshoot past the limit" in w.message
+    assert "limit force" in (w.hint or "")
+    (r,) = _warnings(head + "contact z\nforce z -30lb for 0.5s\n")  # 40 lb range
+    assert "sensor's range" in r.message
+    assert _warnings(head + "limit force 177N\ncontact z\nforce z -20lb for 0.5s\n") == []
