@@ -667,10 +667,8 @@ class Checker:
         span = s.force_gains_span
         if span is None or self._force_at is None or s.force_gains_advised is span:
             return
-        if self._failed("sensor") or self._failed("robot") or "rates" in self._unresolved:
-            return
-        servo = s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ
-        if servo_rate_problem(servo):
+        servo = self._advisable_servo_rate()
+        if servo is None:
             return
         s.force_gains_advised = span
         advice = force_gains_advice(servo, self._sensor, self._arm, s.gains,
@@ -678,6 +676,15 @@ class Checker:
         if advice is not None and advice.problem is not None:
             self._diags.append(warning(
                 advice.problem, span, "docs/language.md, Gains: what kf, kv and ki do"))
+
+    def _advisable_servo_rate(self) -> float | None:
+        """The script's servo rate when the advice can speak for its setup: None after a
+        failed ``sensor``/``robot``/``rates`` statement (the advice would be about a setup
+        the script did not mean) or at a servo rate that is itself an error."""
+        if self._failed("sensor") or self._failed("robot") or "rates" in self._unresolved:
+            return None
+        servo = self._s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ
+        return None if servo_rate_problem(servo) else servo
 
     def _uses_motion(self, span: Span) -> None:
         """A move with the derived motion gains: the rates will be advised on (once)."""
@@ -691,10 +698,8 @@ class Checker:
         s = self._s
         if self._motion_at is None or s.motion_advised:
             return
-        if self._failed("sensor") or self._failed("robot") or "rates" in self._unresolved:
-            return
-        servo = s.setup.servo_rate_hz or DEFAULT_SERVO_RATE_HZ
-        if servo_rate_problem(servo):
+        servo = self._advisable_servo_rate()
+        if servo is None:
             return
         s.motion_advised = True
         advice = motion_advice(servo, self._sensor, self._arm)
