@@ -49,6 +49,10 @@ REPROS: dict[str, str] = {
                                  "move y 0.5in at 1in/s\n"),
     "D12 panda 25Hz joint move": ("robot panda\nrates servo 25Hz dynamics 25Hz\n"
                                   "move joints (10, -45, 0, -135, 0, 90, 0) deg in 1s\n"),
+    "D18 panda free then press": ("robot panda\nsensor finger\nrates servo 400Hz\n"
+                                  "contact z at -25mm/s with damping for 200ms\n"
+                                  "force z -2lb for 0.3s\nfree x y for 400ms\n"
+                                  "force z -15N for 0.4s\nforce z -2lb for 0.4s\n"),
 }
 """Name → script text (a user's file: the script says its sensor, rates and arm)."""
 

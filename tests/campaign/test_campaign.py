@@ -204,3 +204,13 @@ def test_a_takeover_ramp_cut_short_goes_on_in_the_next_statement(name: str) -> N
 
     r = run_script(_script(REPROS[name]))
     assert r.cls == "ok", r.detail
+
+
+def test_panda_force_steps_after_free_x_y_reach_their_set_point() -> None:
+    """Campaign seed 1, scripts 134 and 1478 (FINDINGS D18): on the Panda with the finger
+    sensor at 400 Hz, after `free x y` (its modes persist) the next force steps ended
+    1.2–1.7 N off their set-point and the free x axis slid; without the free axes 0.01 N."""
+    from tests.campaign.repros import REPROS, _script
+
+    r = run_script(_script(REPROS["D18 panda free then press"]))
+    assert r.cls == "ok", r.detail
