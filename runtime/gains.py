@@ -26,6 +26,7 @@ See docs/servo.md for the derivation and the simulations that checked it.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -224,6 +225,33 @@ def impact_kv(T: float, k_e_N_m: float, m_eff_kg: float, m_z_kg: float, kv_cap: 
              IMPACT_SAMPLED_MARGIN * sampled_critical_kv(T, k_e_N_m, m_eff_kg, m_z_kg))
     return min(kv, kv_cap)
 # --- end claims ---
+
+
+def coupled_kv_free(
+    kv_force: float, kv_free: float, multiplier: Callable[[float], float], T_eff: float
+) -> float:
+    """kv_free (1/s), lowered until the sampled damper over the whole force/free subspace
+    keeps the force axes' bound k_v T_eff d ≤ ``DAMPING_KVT`` (or their own k_v T_eff d
+    if that is already above it). The servo applies one damper D = S Ω̃ΛΩ̃ S over both
+    (S = √(k_v,free/k_v) on the free axes): through Λ's off-diagonal terms its worst
+    direction mixes force and free axes, and its multiplier exceeds both subspaces' own
+    (the Panda at x = 0.31 m: z alone 0.95, x y alone ≤ 1, together 1.64: a free x–z
+    limit cycle at the Nyquist rate, D18). ``multiplier(r)``: the largest eigenvalue of
+    (UᵀΛ⁻¹U)(UᵀSΛSU) with S = √r on the free axes (``Servo.damper_factor``)."""
+    if kv_force <= 0.0 or kv_free <= 0.0 or T_eff <= 0.0:
+        return kv_free
+    r_hi = min(kv_free, kv_force) / kv_force
+    cap = max(DAMPING_KVT / T_eff, kv_force * multiplier(0.0))
+    if kv_force * multiplier(r_hi) <= cap:
+        return kv_free
+    lo, hi = 0.0, r_hi  # the multiplier grows with r: bisect for the largest r within the cap
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        if kv_force * multiplier(mid) <= cap:
+            lo = mid
+        else:
+            hi = mid
+    return lo * kv_force
 
 
 def default_gains(

@@ -609,14 +609,17 @@ class Servo:
         u = np.asarray(u, dtype=float)
         return float(1.0 / (u @ np.linalg.solve(Lam, u))), float(u @ Lam @ u)
 
-    def damper_factor(self, Omega_tilde: np.ndarray) -> float:
-        """The largest eigenvalue of (UᵀΛ⁻¹U)(UᵀΛU) over the range U of Ω̃: the k_v·T
-        multiplier of the sampled force-axis damper (k_v Ω̃ΛΩ̃ on the true dynamics)
-        along its worst direction; for one axis u it is (uᵀΛu)(uᵀΛ⁻¹u) = m_z/m_eff."""
+    def damper_factor(self, Omega_tilde: np.ndarray, S: np.ndarray | None = None) -> float:
+        """The largest eigenvalue of (UᵀΛ⁻¹U)(UᵀSΛSU) over the range U of Ω̃: the k_v·T
+        multiplier of the sampled force-axis damper (k_v SΩ̃ΛΩ̃S on the true dynamics)
+        along its worst direction; for one axis u it is (uᵀΛu)(uᵀΛ⁻¹u) = m_z/m_eff.
+        ``S`` (6, 6), base frame: the free axes' damping scale (the servo's
+        R6ᵀ diag(√(k_v,free/k_v) on free axes, 1 elsewhere) R6); None = the identity."""
         w, V = np.linalg.eigh(np.asarray(Omega_tilde, dtype=float))
         U = V[:, w > 0.5]
         if U.shape[1] == 0:
             return 0.0
         Lam: np.ndarray = self.coef.Lambda
-        M = (U.T @ np.linalg.solve(Lam, U)) @ (U.T @ Lam @ U)
+        SLS = Lam if S is None else S @ Lam @ S
+        M = (U.T @ np.linalg.solve(Lam, U)) @ (U.T @ SLS @ U)
         return float(np.max(np.linalg.eigvals(M).real))

@@ -30,14 +30,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal, Protocol
 
 import numpy as np
 
 from runtime.errors import CosmosError, Fault
 from runtime.faults import Injection, Injector
-from runtime.gains import ResolvedGains, default_gains
+from runtime.gains import ResolvedGains, coupled_kv_free, default_gains
 from runtime.instructions import Gains, Limits, Phase, Source, Spec
 from runtime.metrics import saturation_level_N
 from runtime.rates import (
@@ -584,7 +584,7 @@ class Simulation:
             u_free = np.zeros(6)
             u_free[:3] = np.asarray(spec.S_f)[modes.index("free")]
             m_free = self.effective_mass(u_free)[0]
-        return default_gains(
+        g = default_gains(
             self.servo_period_s,
             float(self.plant.k_effective_N_m),
             m_eff,
@@ -597,6 +597,22 @@ class Simulation:
             friction_at_tool_N=self.robot.friction_at_tool_N,
             overrides=gains,
         )
+        if free_damper is not None and spec is not None and g.kv_free is not None:
+            # Force and free axes share one damper, coupled through Λ (D18): its
+            # multiplier over both together, with the free axes scaled by √(kv_free/kv).
+            R6 = np.asarray(spec.task_rotation)
+            is_free = np.array([m.value == "free" for m in spec.modes], dtype=float)
+            Omt = np.asarray(spec.Omega_tilde)
+
+            def multiplier(r: float) -> float:
+                S = R6.T @ (np.where(is_free > 0.0, math.sqrt(r), 1.0)[:, None] * R6)
+                return self.servo.damper_factor(Omt, S)
+
+            T_eff = self.servo_period_s * (1 + self.config.latency_periods)
+            kv_free = coupled_kv_free(g.kv_force, g.kv_free, multiplier, T_eff)
+            if kv_free != g.kv_free:
+                g = replace(g, kv_free=kv_free)
+        return g
 
     def hold_here(self) -> None:
         """Position control everywhere at the current pose, at rest, default gains."""

@@ -431,3 +431,23 @@ def test_a_free_rotation_axis_is_damped_stably_at_500hz() -> None:
 def test_rates_out_of_range_are_a_config_error(servo: float, dyn: float) -> None:
     with pytest.raises(SimConfigError):
         Simulation(SimConfig(servo_rate_hz=servo, dynamics_rate_hz=dyn))
+
+
+@pytest.mark.parametrize("arm", ["puma560", "panda", "ur5"])
+def test_force_and_free_axes_together_keep_the_sampled_damper_bound(arm: str) -> None:
+    # One damper D = S Ω̃ΛΩ̃ S acts over force and free axes together; through Λ's
+    # off-diagonal terms its multiplier over both exceeds each one's own (the Panda at its
+    # home with z force, x y free: 0.95 and ≤ 1 alone, 1.64 together at 400 Hz; D18: a free
+    # x–z limit cycle at the Nyquist rate). kv_free is lowered until the whole keeps k_v T d ≤ 1.
+    P, F, FR = AxisMode.POSITION, AxisMode.FORCE, AxisMode.FREE
+    spec = Spec(modes=(FR, FR, F, P, P, P))
+    sim = Simulation(SimConfig(servo_rate_hz=400.0, plant=PlantConfig(robot=arm)))
+    sim.servo.update_dynamics(np.asarray(sim.plant.q))
+    g = sim.resolve_gains(spec=spec)
+    z_only = sim.resolve_gains(spec=Spec(modes=(P, P, F, P, P, P)))
+    assert g.kv_free is not None and g.kv_free > 0.0
+    assert (g.kf, g.kv_force, g.ki_force) == (z_only.kf, z_only.kv_force, z_only.ki_force)
+    r = math.sqrt(min(g.kv_free, g.kv_force) / g.kv_force)
+    S = np.diag([r, r, 1.0, 1.0, 1.0, 1.0])
+    d = sim.servo.damper_factor(spec.Omega_tilde, S)
+    assert g.kv_force * sim.servo_period_s * d <= 1.0 + 1e-6
