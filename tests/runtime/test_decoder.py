@@ -809,6 +809,21 @@ def test_a_joint_move_too_fast_for_the_arm_is_lengthened_to_its_speed_limits() -
     assert np.all(speed.max(axis=0) < 1.15 * np.array(s.simulation.robot.velocity_limit_rad_s))
 
 
+def _impact_then_free_xy(speed_m_s: float, impact_s: float, free_s: float,
+                         line: int = 1) -> list[Instruction]:
+    """`contact z at -V with damping for T; free x y for D`, as the compiler emits it: the
+    approach, eq. 24's impact phase, then the 1 N preload with x and y free."""
+    free_xy = FORCE_Z.with_mode(0, AxisMode.FREE).with_mode(1, AxisMode.FREE)
+    return [
+        ins(Approach((0.0, 0.0, -speed_m_s)), kind=Kind.APPROACH, line=line,
+            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=0.5, travel_m=0.05)),
+        ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=line,
+            duration_s=impact_s),
+        ins(spec=free_xy, phase=Phase.FORCE, kind=Kind.FREE, line=line + 1,
+            F_d=(0, 0, -1.0, 0, 0, 0), duration_s=free_s),
+    ]
+
+
 @pytest.mark.parametrize("sensor", [Sensor.FINGER, Sensor.WRIST])
 def test_takeover_to_the_preload_after_a_stuck_impact_keeps_the_contact(sensor: Sensor) -> None:
     """`rates servo 200Hz; contact z at -1in/s with damping for 0.2s; free x y`: the
@@ -820,14 +835,7 @@ def test_takeover_to_the_preload_after_a_stuck_impact_keeps_the_contact(sensor: 
     from runtime.simulation import SimConfig, Simulation
 
     sim = Simulation(SimConfig(servo_rate_hz=200.0, plant=PlantConfig(sensor=sensor)))
-    free_xy = FORCE_Z.with_mode(0, AxisMode.FREE).with_mode(1, AxisMode.FREE)
-    prog = [
-        ins(Approach((0.0, 0.0, -0.0254)), kind=Kind.APPROACH, line=1,
-            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=0.5, travel_m=0.05)),
-        ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=1, duration_s=0.2),
-        ins(spec=free_xy, phase=Phase.FORCE, kind=Kind.FREE, line=2,
-            F_d=(0, 0, -1.0, 0, 0, 0), duration_s=0.5),
-    ]
+    prog = _impact_then_free_xy(0.0254, 0.2, 0.5)
     dec = Decoder(prog)
     res = sim.run(dec, max_time_s=3.0)
     assert res.ok, res.fault
@@ -928,14 +936,7 @@ def test_an_unloading_takeover_starts_the_integral_afresh() -> None:
     from runtime.plant import PlantConfig
     from runtime.simulation import SimConfig, Simulation
 
-    free_xy = FORCE_Z.with_mode(0, AxisMode.FREE).with_mode(1, AxisMode.FREE)
-    prog = [
-        ins(Approach((0.0, 0.0, -0.0508)), kind=Kind.APPROACH, line=3,
-            contact=ContactGuard((0.0, 0.0, -1.0), threshold_N=0.5, travel_m=0.05)),
-        ins(spec=FORCE_Z, phase=Phase.IMPACT, kind=Kind.IMPACT, line=3, duration_s=0.1),
-        ins(spec=free_xy, phase=Phase.FORCE, kind=Kind.FREE, line=4,
-            F_d=(0, 0, -1.0, 0, 0, 0), duration_s=0.4),
-    ]
+    prog = _impact_then_free_xy(0.0508, 0.1, 0.4, line=3)
     ends = {}
     for reset in (True, False):
         sim = Simulation(SimConfig(servo_rate_hz=250.0,
