@@ -328,7 +328,16 @@ motion kp 400 kv 40`` and ``move joints (5, 45, -180, 0, -45, 0) deg``: 10.8 mm 
 them at home along z."""
 MOTION_PROBE_M = 0.0127
 """The move the motion advice simulates: ½ in, the campaign's small move (the hardest for
-an integral, which has the least time to build)."""
+an integral, which has the least time to build) ..."""
+MOTION_PROBES_M = (MOTION_PROBE_M, 0.0254, 0.0508)
+"""... and 1 and 2 in: a longer move winds the integral up and overshoots, where friction
+may then hold it (campaign seed 1 #1784: a 5 cm Panda move at 20 Hz ended 10.9 mm off, the
+½ in probe 0.2 mm). The advice takes the worst."""
+MOTION_SLOW_S = 1.0
+"""A position loop whose reach allowance (6/√k_p, ``DecoderSettings.reach_allowance_s``)
+is over this is too slow for the 1-D probe to vouch for: a few-cm move winds its integral
+up, overshoots and may stop off its target (campaign seed 1 #1784: the Panda at 20 Hz,
+10.9 mm off where the probe said 9 mm). The advice says so (servo rates under 25 Hz)."""
 MOTION_INTEGRAL_LIMIT_M_S2 = 4.0
 """The servo's clamp on the motion integral (``runtime.servo.ServoSettings.
 motion_integral_limit_m_s2``; a test checks they agree: runtime.servo loads pinocchio)."""
@@ -421,20 +430,30 @@ def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
                       overrides=Gains(kp_pos=kp_pos, kv_pos=kv_pos))
     friction = MOTION_FRICTION_MARGIN * robot.friction_at_tool_N
     ki = getattr(g, "ki_pos", 0.0)
-    err = _probe_error_m(g.kp_pos, g.kv_pos, ki, 1.0 / servo_rate_hz, m, friction,
-                         MOTION_PROBE_M, DEFAULT_SPEED_M_S, ds.accel_m_s2, ds.reach_tol_m,
-                         ds.reach_settle_s, ds.reach_allowance_s(g.kp_pos),
-                         MOTION_INTEGRAL_LIMIT_M_S2)
+    errs = [(_probe_error_m(g.kp_pos, g.kv_pos, ki, 1.0 / servo_rate_hz, m, friction,
+                            d, DEFAULT_SPEED_M_S, ds.accel_m_s2, ds.reach_tol_m,
+                            ds.reach_settle_s, ds.reach_allowance_s(g.kp_pos),
+                            MOTION_INTEGRAL_LIMIT_M_S2), d) for d in MOTION_PROBES_M]
+    err, probe_m = max(errs)
     problem = None
     if err > fault_m:
         what = (f"the motion gain kp {g.kp_pos:g}" if kp_pos is not None else
                 f"at {servo_rate_hz:g} Hz the derived motion gains (kp {g.kp_pos:.4g}"
                 + (f", ki {ki:.4g}" if ki else "") + ")")
-        problem = (f"{what} cannot bring a small move to its target against the joints' "
+        problem = (f"{what} cannot bring a move to its target against the joints' "
                    f"{robot.friction_at_tool_N:.3g} N friction at the tool of the "
                    f"{robot.title} in the decoder's {ds.reach_allowance_s(g.kp_pos):.3g} s: a "
-                   f"{MOTION_PROBE_M * 1000:.1f} mm move may end {err * 1000:.1f} mm off, "
+                   f"{probe_m * 1000:.1f} mm move may end {err * 1000:.1f} mm off, "
                    f"over the {fault_m * 1000:g} mm at which a move faults as not reached")
+    allowance_s = ds.reach_allowance_s(g.kp_pos)
+    if problem is None and allowance_s > MOTION_SLOW_S:
+        what = (f"the motion gain kp {g.kp_pos:g}" if kp_pos is not None else
+                f"at {servo_rate_hz:g} Hz the derived motion gains (kp {g.kp_pos:.4g})")
+        problem = (f"{what} make a slow position loop (ω_m {math.sqrt(g.kp_pos):.2g} rad/s): a "
+                   f"move may take {allowance_s:.2g} s after its trajectory to settle, and one "
+                   f"of a few cm winds up the integral, overshoots and may stop over "
+                   f"{fault_m * 1000:g} mm off its target against the {robot.title}'s joint "
+                   "friction (not_reached); use a faster servo rate")
     kp_reaching = 2.0 * friction / (m * fault_m)
     return MotionAdvice(g.kp_pos, ki, err, fault_m, problem, kp_reaching)
 

@@ -267,3 +267,17 @@ def test_the_paper_law_is_not_called_undamped_for_its_missing_integral() -> None
     for sensor in Sensor:
         b = force_gains_advice(500, sensor, ROBOT, Gains(kf=3.0, kv_force=150.0, ki_force=0.0))
         assert b is not None and b.problem is None
+
+
+def test_a_position_loop_too_slow_to_vouch_for_is_named_on_every_arm() -> None:
+    """Campaign seed 1, script 1784: `robot panda; rates servo 20Hz; move to (266.9, 40,
+    460.3) mm` ended 10.9 mm off (not_reached) and the ½ in probe said 0.2 mm. Under 25 Hz
+    (a reach allowance over 1 s) the advice warns on every arm; longer probes are taken."""
+    from runtime.advisor import MOTION_PROBES_M, motion_advice
+
+    assert max(MOTION_PROBES_M) >= 0.05
+    for arm in ("puma560", "panda", "ur5"):
+        for sensor in Sensor:
+            for hz in (10, 16, 20):
+                assert motion_advice(hz, sensor, get(arm)).problem is not None, (arm, hz)
+            assert motion_advice(100, sensor, get(arm)).problem is None, arm
