@@ -77,6 +77,12 @@ ZETA_SUGGESTED = 0.3
 """The damping ratio a suggested k_v aims for (the default's own is 0.25–0.45)."""
 
 
+def contact_stiffness_N_m(sensor: Sensor) -> float:
+    """k_e (N/m) the advice assumes: the sensor's stiffness in series with the table's."""
+    k_s = sensor_spec(Sensor(sensor)).k_sensor_N_m
+    return 1.0 / (1.0 / k_s + 1.0 / TABLE_STIFFNESS_N_M)
+
+
 @dataclass(frozen=True)
 class Advice:
     """The force loop at one servo rate with one sensor (see the module docstring)."""
@@ -139,8 +145,7 @@ def force_loop_advice(
     if not servo_rate_hz > 0 or latency_periods < 0:
         raise ValueError("force_loop_advice needs a positive servo rate and latency >= 0")
     sensor = Sensor(sensor)
-    spec = sensor_spec(sensor)
-    k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+    k_e = contact_stiffness_N_m(sensor)
     T = 1.0 / servo_rate_hz
     name = sensor.value
     m = robot.effective_mass_home_kg.get(name)
@@ -236,8 +241,7 @@ def force_gains_advice(
     if gains.kf is None and gains.kv_force is None and gains.ki_force is None:
         return None
     sensor = Sensor(sensor)
-    spec = sensor_spec(sensor)
-    k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+    k_e = contact_stiffness_N_m(sensor)
     T = 1.0 / servo_rate_hz
     T_eff = T * (1 + latency_periods)
     m = robot.effective_mass_home_kg.get(sensor.value)
@@ -280,8 +284,7 @@ def force_gains_advice(
                    "rad/s (the prototype diverged near 1.3, and the contact's own modes are "
                    f"not in this model); kf {kf_max:.2g} or less keeps it (docs/servo.md)")
     elif fric > (MAX_FRICTION_ERROR_N if preload_N is None else preload_N) and \
-            g.kf < kf_default(servo_rate_hz, k_e, m, latency_periods):
-        kf_d = kf_default(servo_rate_hz, k_e, m, latency_periods)
+            g.kf < (kf_d := kf_default(servo_rate_hz, k_e, m, latency_periods)):
         held = "" if preload_N is None else (
             f", more than the contact's {preload_N:g} N preload (a slide there may lose "
             "the contact)")
@@ -312,8 +315,7 @@ def impact_peak_bound_N(approach_speed_m_s: float, sensor: Sensor,
     F_peak ≈ |v| √(k_e m), N. The servo's reaction within the first quarter period
     (π/2 √(m/k_e), 2–4 ms) and the joints' friction lower it: measured peaks are
     ``IMPACT_PEAK_MEASURED`` of it. NaN when the description has no mass for the tool."""
-    spec = sensor_spec(Sensor(sensor))
-    k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+    k_e = contact_stiffness_N_m(sensor)
     m = robot.effective_mass_home_kg.get(Sensor(sensor).value)
     if m is None or not m > 0:
         return float("nan")
@@ -421,8 +423,7 @@ def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
     sensor = Sensor(sensor)
     ds = DecoderSettings()
     fault_m = ds.reach_fault_m
-    spec = sensor_spec(sensor)
-    k_e = 1.0 / (1.0 / spec.k_sensor_N_m + 1.0 / TABLE_STIFFNESS_N_M)
+    k_e = contact_stiffness_N_m(sensor)
     m = robot.effective_mass_home_kg.get(sensor.value)
     if m is None or not m > 0:
         return MotionAdvice(float("nan"), 0.0, float("nan"), fault_m, None)
@@ -430,25 +431,23 @@ def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
                       overrides=Gains(kp_pos=kp_pos, kv_pos=kv_pos))
     friction = MOTION_FRICTION_MARGIN * robot.friction_at_tool_N
     ki = getattr(g, "ki_pos", 0.0)
-    errs = [(_probe_error_m(g.kp_pos, g.kv_pos, ki, 1.0 / servo_rate_hz, m, friction,
-                            d, DEFAULT_SPEED_M_S, ds.accel_m_s2, ds.reach_tol_m,
-                            ds.reach_settle_s, ds.reach_allowance_s(g.kp_pos),
-                            MOTION_INTEGRAL_LIMIT_M_S2), d) for d in MOTION_PROBES_M]
-    err, probe_m = max(errs)
+    allowance_s = ds.reach_allowance_s(g.kp_pos)
+    err, probe_m = max(
+        (_probe_error_m(g.kp_pos, g.kv_pos, ki, 1.0 / servo_rate_hz, m, friction, d,
+                        DEFAULT_SPEED_M_S, ds.accel_m_s2, ds.reach_tol_m, ds.reach_settle_s,
+                        allowance_s, MOTION_INTEGRAL_LIMIT_M_S2), d)
+        for d in MOTION_PROBES_M)
+    what = (f"the motion gain kp {g.kp_pos:g}" if kp_pos is not None else
+            f"at {servo_rate_hz:g} Hz the derived motion gains (kp {g.kp_pos:.4g}"
+            + (f", ki {ki:.4g}" if ki else "") + ")")
     problem = None
     if err > fault_m:
-        what = (f"the motion gain kp {g.kp_pos:g}" if kp_pos is not None else
-                f"at {servo_rate_hz:g} Hz the derived motion gains (kp {g.kp_pos:.4g}"
-                + (f", ki {ki:.4g}" if ki else "") + ")")
         problem = (f"{what} cannot bring a move to its target against the joints' "
                    f"{robot.friction_at_tool_N:.3g} N friction at the tool of the "
-                   f"{robot.title} in the decoder's {ds.reach_allowance_s(g.kp_pos):.3g} s: a "
+                   f"{robot.title} in the decoder's {allowance_s:.3g} s: a "
                    f"{probe_m * 1000:.1f} mm move may end {err * 1000:.1f} mm off, "
                    f"over the {fault_m * 1000:g} mm at which a move faults as not reached")
-    allowance_s = ds.reach_allowance_s(g.kp_pos)
-    if problem is None and allowance_s > MOTION_SLOW_S:
-        what = (f"the motion gain kp {g.kp_pos:g}" if kp_pos is not None else
-                f"at {servo_rate_hz:g} Hz the derived motion gains (kp {g.kp_pos:.4g})")
+    elif allowance_s > MOTION_SLOW_S:
         problem = (f"{what} make a slow position loop (ω_m {math.sqrt(g.kp_pos):.2g} rad/s): a "
                    f"move may take {allowance_s:.2g} s after its trajectory to settle, and one "
                    f"of a few cm winds up the integral, overshoots and may stop over "

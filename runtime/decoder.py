@@ -588,13 +588,7 @@ class Decoder:
         if s.smooth_takeover and self._takeover(instr):
             F0 = self._takeover_force(sim, instr, gains)
             ramp_s = self._takeover_ramp_s(sim, frc, a.force_axis_F_d, F0)
-            a.unloading = ramp_s > s.force_ramp_s
-            a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), ramp_s)
-            a.ramp_from = tuple(float(f) for f in F0)
-            a.ramp.sample(0.0, a.F_d)
-            # whole ticks covering the ramp: with round() a ramp of 2.5 ticks (20 ms at
-            # 125 Hz, 33 ms at 250 Hz) stopped at its 2nd, F_d left 1–3 % short for good
-            a.ramp_done_k = max(1, math.ceil(ramp_s / T - 1e-9))
+            self._begin_ramp(a, F0, ramp_s, unloading=ramp_s > s.force_ramp_s)
         elif (s.smooth_takeover and self._ramp_left is not None and instr.phase is Phase.FORCE
               and (carried := self._carried_axes(frc, instr))):
             # The previous instruction ended inside its takeover ramp (a `wait until force`
@@ -606,12 +600,7 @@ class Decoder:
             F0 = np.array(instr.F_d, dtype=float)
             for u in carried:
                 F0 += (float(u @ F_prev) - float(u @ F0)) * u
-            ramp_s = max(s.force_ramp_s, left_s)
-            a.unloading = unloading
-            a.ramp = ForceRamp(tuple(F0), tuple(instr.F_d), ramp_s)
-            a.ramp_from = tuple(float(f) for f in F0)
-            a.ramp.sample(0.0, a.F_d)
-            a.ramp_done_k = max(1, math.ceil(ramp_s / T - 1e-9))
+            self._begin_ramp(a, F0, max(s.force_ramp_s, left_s), unloading=unloading)
         self._ramp_left = None
         if instr.phase is Phase.FREE:
             self._contact_made = False
@@ -688,6 +677,17 @@ class Decoder:
         end = self.settings.impact_hold_end
         down = end + (1.0 - end) * max(0.0, min(1.0, left / n))
         return min(up, down)
+
+    def _begin_ramp(self, a: _Active, F0: np.ndarray, ramp_s: float, *,
+                    unloading: bool) -> None:
+        """The instruction's F_d ramps from F0 (base frame) to its set-point over ramp_s."""
+        a.unloading = unloading
+        a.ramp = ForceRamp(tuple(F0), tuple(a.instr.F_d), ramp_s)
+        a.ramp_from = tuple(float(f) for f in F0)
+        a.ramp.sample(0.0, a.F_d)
+        # whole ticks covering the ramp: with round() a ramp of 2.5 ticks (20 ms at
+        # 125 Hz, 33 ms at 250 Hz) stopped at its 2nd, F_d left 1–3 % short for good
+        a.ramp_done_k = max(1, math.ceil(ramp_s / self._period_s - 1e-9))
 
     def _takeover_ramp_s(self, sim: Any, axes: list[np.ndarray], F_d_axes: list[float],
                          F0: np.ndarray) -> float:

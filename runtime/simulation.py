@@ -600,8 +600,7 @@ class Simulation:
         if free_damper is not None and spec is not None and g.kv_free is not None:
             # Force and free axes share one damper, coupled through Λ (D18): its
             # multiplier over both together, with the free axes scaled by √(kv_free/kv).
-            R6 = np.asarray(spec.task_rotation)
-            is_free = np.array([m.value == "free" for m in spec.modes], dtype=float)
+            # (R6, is_free: the force/free subspace above, which set free_damper)
             Omt = np.asarray(spec.Omega_tilde)
 
             def multiplier(r: float) -> float:
