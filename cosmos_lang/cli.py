@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import importlib
 import json
 import os
@@ -70,6 +71,9 @@ def _compile(args: argparse.Namespace) -> int:
               f"{len(c.diagnostics)} warning{'' if len(c.diagnostics) == 1 else 's'})")  # fmt: skip
         return 0
     program = c.program()
+    if args.robot is not None:  # the listing names the arm it was compiled for
+        program = dataclasses.replace(
+            program, setup=dataclasses.replace(program.setup, robot=args.robot))
     if args.json:
         print(json.dumps(to_json(program), indent=1))
     else:
@@ -88,6 +92,7 @@ def robot_record(r: RobotDescription) -> dict[str, object]:
         "velocity_limit_rad_s": list(r.velocity_limit_rad_s),
         "torque_limit_Nm": list(r.torque_limit_Nm),
         "effective_mass_home_kg": dict(r.effective_mass_home_kg),
+        "damper_mass_home_kg": dict(r.damper_mass_home_kg),
         "friction_at_tool_N": r.friction_at_tool_N,
         "table_gap_m": r.table_gap_m,
         "flange_frame": r.flange_frame,

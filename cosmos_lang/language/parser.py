@@ -28,8 +28,11 @@ from runtime.gains import FORCE_LAWS
 
 STATEMENT_WORDS = S.STATEMENT_WORDS
 
-_SPACED_UNIT = re.compile(r"(?<![A-Za-z_0-9.])(\d+\.?\d*|\.\d+)\s+([A-Za-z][A-Za-z*/]*)(?=\s*$|\s)")
-"""'2 in' (a number, a space, a unit): a common slip, reported as such."""
+_SPACED_UNIT = re.compile(
+    r"(?<![A-Za-z_0-9.])([-+]?(?:\d+\.?\d*|\.\d+))\s+([A-Za-z][A-Za-z*/]*)(?=\s*$|\s)")
+"""'2 in' (a number with its sign, a space, a unit): a common slip, reported as such."""
+_UNIT_WORD = re.compile(r"[A-Za-z][A-Za-z*/]*")
+"""A unit as written (``in/s``: the parser stops at ``in``, the line goes on)."""
 _QUANTITY_RE = re.compile(r"^((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)(.*)$")
 
 
@@ -341,10 +344,13 @@ def _diagnostic(e: UnexpectedInput, src: _Source, chunk: _Chunk | None = None) -
         here = before + ("" if tok.type in ("$END", "_NL") else str(tok.value))
         spaced = _SPACED_UNIT.search(here)
         if spaced and spaced.group(2) in UNITS:
-            n, u = spaced.group(1), spaced.group(2)
+            n = spaced.group(1)
+            # the whole unit as the line writes it (`4 in/s`: the token is `in`)
+            whole = _UNIT_WORD.match(src.line_text(line), spaced.start(2))
+            u = whole.group(0) if whole is not None and whole.group(0) in UNITS else spaced.group(2)
             return error(
                 f"write the unit right after the number, without a space: {n}{u}",
-                src.span(line, spaced.start(1) + 1, line, spaced.end(2) + 1),
+                src.span(line, spaced.start(1) + 1, line, spaced.start(2) + len(u) + 1),
             )
         at_start = prev is not None and re.fullmatch(r"(.*[;{}])?\s*", before[: prev.start(1)])
         if expected <= {"LPAR"} and prev and prev.group(1)[0].isalpha() and at_start:

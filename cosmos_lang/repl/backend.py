@@ -100,8 +100,13 @@ class Backend(Protocol):
     def write_trace(self, path: Path) -> None: ...
 
     def script_header(self) -> str:
-        """Lines that make `cosmos run` set the session up the same way
-        (setup statements and, as comments, the options to pass)."""
+        """The comment lines a ``:save``d script starts with (what saved it, and the
+        ``replay_command``)."""
+        ...
+
+    def replay_command(self, file: str) -> str:
+        """The `cosmos run` command that replays ``file`` as this session ran: with the
+        session's options (the arm, the sensor, the rates, the plant's knobs)."""
         ...
 
     def reset(self) -> None: ...

@@ -1,4 +1,4 @@
-"""`cosmos repl`: a live simulated PUMA 560 at the prompt.
+"""`cosmos repl`: a live simulated arm at the prompt (the PUMA 560 unless ``--robot``).
 
 Each statement typed is compiled and executed at once on one persistent
 session (cosmos_lang.running.session.Session: the incremental Compiler + the live
@@ -261,7 +261,8 @@ class Repl:
         Path(arg).write_text(self.saved_script(), encoding="utf-8")
         n = len(self.saved)
         plural = "s" if n != 1 else ""
-        self.out.line(f"wrote {arg} ({n} statement{plural}); replay: cosmos run {arg}")
+        self.out.line(f"wrote {arg} ({n} statement{plural}); "
+                      f"replay: {self.backend.replay_command(arg)}")
         return True
 
     def saved_script(self) -> str:
@@ -330,17 +331,21 @@ class Repl:
             self.out.line(f"failed: {self.failures} of {self.inputs} inputs")
         return 1 if self.failures else 0
 
+    def banner(self) -> str:
+        """The interactive session's first line: the arm it drives (``--robot``)."""
+        from runtime import robots
+
+        title = robots.get(self.backend.arm_state().robot).title
+        return (f"COSMOS — a live simulated {title}. Type statements; :help for commands, "
+                "Ctrl-D to leave.")
+
     def run_interactive(self, *, pt_input: Any = None, pt_output: Any = None) -> int:
         """The prompt_toolkit front end (history, completion, highlighting,
         multi-line blocks). Ctrl-C at the prompt clears the line; Ctrl-D leaves."""
         session = make_prompt_session(
             self.backend.names, self.backend.status_line, pt_input=pt_input, pt_output=pt_output
         )
-        self.out.line(
-            "COSMOS — a live simulated PUMA 560. Type statements; :help for commands, "
-            "Ctrl-D to leave.",
-            "bold",
-        )
+        self.out.line(self.banner(), "bold")
         while True:
             try:
                 text = session.prompt(PROMPT)
@@ -548,19 +553,14 @@ def _strip_ansi(text: str) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of `cosmos repl` (the session's set-up; see docs/repl.md)."""
-    parser.add_argument(
-        "--sensor", choices=("finger", "wrist"), help="force sensor (default: the script's)"
-    )
-    from cosmos_lang.running.command import add_robot_argument
+    """The options of `cosmos repl` (the session's set-up; see docs/repl.md): every plant
+    knob `cosmos run` takes, spelt, checked and defaulted as there (``runtime.knobs``)."""
+    from cosmos_lang.running.command import add_knob_argument
+    from runtime.knobs import KNOBS
 
-    add_robot_argument(parser)
-    parser.add_argument("--servo-rate", type=float, metavar="HZ", help="servo rate in Hz")
-    parser.add_argument("--dynamics-rate", type=float, metavar="HZ", help="dynamics rate in Hz")
-    parser.add_argument("--friction", choices=("on", "off"), default="on", help="joint friction")
-    parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
-    parser.add_argument("--latency", type=int, default=0, metavar="N",
-                        help="computation latency in servo periods")  # fmt: skip
+    for knob in KNOBS.values():
+        if knob.flag is not None:
+            add_knob_argument(parser, knob)
     parser.add_argument("--realtime", action="store_true",
                         help="pace the simulation to the wall clock")  # fmt: skip
     parser.add_argument("--plain", action="store_true",
@@ -568,15 +568,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Entry point of `cosmos repl` (and of bare `cosmos`)."""
+    """Entry point of `cosmos repl` (and of bare `cosmos`). Options the run would refuse
+    are refused as `cosmos run` refuses them: the same words and exit code."""
     from cosmos_lang.repl.session import SessionBackend
+    from cosmos_lang.running.command import (
+        EXIT_ERROR,
+        EXIT_USAGE,
+        build_error_exit,
+        rates_conflict,
+    )
+    from runtime.instructions import Program, Setup
 
     try:
         backend = SessionBackend.from_args(args)
+        conflict = rates_conflict(args, backend.session, Program(Setup(), ()), "")
+        if conflict is not None:
+            message, usage = conflict
+            print(f"cosmos repl: {message}", file=sys.stderr)
+            return EXIT_USAGE if usage else EXIT_ERROR
         backend.start()
     except CosmosError as e:
         print(f"cosmos repl: {e}", file=sys.stderr)
-        return 1
+        return build_error_exit(args, e)
     interactive = sys.stdin.isatty() and sys.stdout.isatty() and not getattr(args, "plain", False)
     repl = Repl(backend, Output(color=interactive and "NO_COLOR" not in os.environ))
     if interactive:

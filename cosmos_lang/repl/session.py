@@ -9,7 +9,9 @@ names for completion, plot/trace files, reset, and the header that makes a
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
+import shlex
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,7 +25,7 @@ from cosmos_lang.running.session import Session, SessionOptions
 from cosmos_lang.running.session import StatementResult as SessionStatement
 from cosmos_lang.running.summary import off_setpoint_words
 from runtime.errors import CosmosError
-from runtime.instructions import IDENTITY3, AxisMode, Instruction, Program, Sensor
+from runtime.instructions import IDENTITY3, AxisMode, Instruction, Program
 
 
 def rpy_of(R: Any) -> tuple[float, float, float]:
@@ -56,19 +58,11 @@ class SessionBackend:
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> SessionBackend:
-        sensor = getattr(args, "sensor", None)
-        return cls(
-            SessionOptions(
-                servo_rate_hz=getattr(args, "servo_rate", None),
-                dynamics_rate_hz=getattr(args, "dynamics_rate", None),
-                sensor=Sensor(sensor) if sensor else None,
-                robot=getattr(args, "robot", None),
-                friction=getattr(args, "friction", "on") != "off",
-                seed=int(getattr(args, "seed", 0) or 0),
-                latency_periods=int(getattr(args, "latency", 0) or 0),
-                realtime=bool(getattr(args, "realtime", False)),
-            )
-        )
+        """The session `cosmos repl` options ask for (the knobs as `cosmos run` takes them)."""
+        from cosmos_lang.running.command import knob_options
+
+        return cls(SessionOptions(**knob_options(args),
+                                  realtime=bool(getattr(args, "realtime", False))))
 
     def start(self) -> None:
         """Build the live arm now: bad options fail at once (a ``CosmosError``)
@@ -289,30 +283,13 @@ class SessionBackend:
         trace.to_csv(path)
 
     def script_header(self) -> str:
-        o = self.options
-        lines = ["# COSMOS session saved by `cosmos repl`."]
-        setup = []
-        if o.sensor is not None:
-            setup.append(f"sensor {o.sensor.value}")
-        rates = []
-        if o.servo_rate_hz is not None:
-            rates.append(f"servo {o.servo_rate_hz:g}Hz")
-        if o.dynamics_rate_hz is not None:
-            rates.append(f"dynamics {o.dynamics_rate_hz:g}Hz")
-        if rates:
-            setup.append("rates " + " ".join(rates))
-        flags = []
-        if o.robot is not None:
-            flags.append(f"--robot {o.robot}")
-        if not o.friction:
-            flags.append("--friction off")
-        if o.seed:
-            flags.append(f"--seed {o.seed}")
-        if o.latency_periods:
-            flags.append(f"--latency {o.latency_periods}")
-        replay = "cosmos run FILE" + (" " + " ".join(flags) if flags else "")
-        lines.append(f"# Replay: {replay}")
-        return "\n".join(lines + setup)
+        return ("# COSMOS session saved by `cosmos repl`.\n"
+                f"# Replay: {self.replay_command('FILE')}")
+
+    def replay_command(self, file: str) -> str:
+        """`cosmos run FILE` with this session's options: the options override the
+        script's setup in the REPL, and do the same in the replay."""
+        return " ".join(["cosmos", "run", shlex.quote(file), *option_flags(self.options)])
 
     def reset(self) -> None:
         self.session.reset()
@@ -321,6 +298,29 @@ class SessionBackend:
         self.session.length_unit = ("m", 1.0)
         self._last = None
         self._status = "holding"
+
+
+def option_flags(options: SessionOptions) -> list[str]:
+    """The `cosmos run` options (``runtime.knobs``) that give ``options``' knobs, those
+    not at their default, in the knobs' order: ``["--robot", "ur5", "--seed", "3"]``."""
+    from runtime.knobs import KNOBS
+
+    flags: list[str] = []
+    for knob in KNOBS.values():
+        value = getattr(options, knob.field)
+        if knob.flag is None or value == _OPTION_DEFAULTS[knob.field]:
+            continue
+        if knob.kind == "choice":  # the option's word for the configuration's value
+            text = next((c for c in knob.choices if knob.to_config(c) == value), str(value))
+        elif isinstance(value, float) and float(f"{value:g}") == value:
+            text = f"{value:g}"
+        else:
+            text = repr(value)
+        flags += [knob.flag, shlex.quote(text)]
+    return flags
+
+
+_OPTION_DEFAULTS = {f.name: f.default for f in dataclasses.fields(SessionOptions)}
 
 
 # --- the compiler's state (cosmos_lang.language.compiler.State) ------------------------------

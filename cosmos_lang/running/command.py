@@ -275,7 +275,7 @@ class _Display:
         row.append(f"{st.source.line:4d}  ", style="dim")
         row.append(f"{st.source.text.strip()[:40]:<40}  ")
         row.append(f"{st.kind.value:<11} ", style="dim")
-        row.append(f"{st.ended:<9}", style=style)
+        row.append(f"{st.ended:<8} ", style=style)  # (a space after `interrupted` too)
         clipped = instr is not None and instr.kind is Kind.IMPACT and _saturated_during(
             session, st.start_s, st.end_s)
         row.append(statement_figures(st, instr, session.force_unit, session.length_unit,
@@ -446,7 +446,7 @@ def main(args: argparse.Namespace) -> int:
 
     session = Session(options, file=args.file)
     session.compiler = compiler  # the program's own state (units, modes) stays with it
-    conflict = _rates_conflict(args, session, program, text)
+    conflict = rates_conflict(args, session, program, text)
     if conflict is not None:
         message, usage = conflict
         if usage:
@@ -457,23 +457,26 @@ def main(args: argparse.Namespace) -> int:
     try:
         session.simulation  # noqa: B018 - build it now: bad rates fail before anything runs
     except CosmosError as e:
-        usage = not isinstance(e, RobotError) and any(
-            getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate", "k_sensor",
-                                                   "k_env"))
-
-
-        usage = any(getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate",
-                                                          "k_sensor", "k_env")) or bool(
-            args.inject)
         err.print(f"cosmos run: {e}", style="red", markup=False)
-        return EXIT_USAGE if usage else EXIT_ERROR
+        return build_error_exit(args, e)
     return _run(args, session, program, out, err)
 
 
-def _rates_conflict(args: argparse.Namespace, session: Session, program: Any,
-                    text: str) -> tuple[str, bool] | None:
+def build_error_exit(args: argparse.Namespace, e: CosmosError) -> int:
+    """The exit code when the arm cannot be built (``cosmos run``, ``cosmos repl``): bad
+    usage when a simulation option is in it, else the user's error (a bad arm)."""
+    options = ("servo_rate", "dynamics_rate", "k_sensor", "k_env")
+    usage = not isinstance(e, RobotError) and (
+        any(getattr(args, o, None) is not None for o in options)
+        or bool(getattr(args, "inject", None)))
+    return EXIT_USAGE if usage else EXIT_ERROR
+
+
+def rates_conflict(args: argparse.Namespace, session: Session, program: Any,
+                   text: str) -> tuple[str, bool] | None:
     """Rates that cannot run (the options' with the script's): (the message, whether an
-    option is involved — a usage error — else the script's ``rates`` line, located)."""
+    option is involved — a usage error — else the script's ``rates`` line, located).
+    ``cosmos repl`` asks it too, of its options alone (an empty ``program``)."""
     from cosmos_lang.language.errors import Span, error, render
     from runtime.rates import (
         DEFAULT_SERVO_RATE_HZ,
@@ -548,7 +551,8 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
             viewer.sync(float(s.t_s), s.F_s)
 
     if not args.quiet:
-        out.print(f"[bold]{args.file}[/bold]: {len(program.instructions)} instructions, "
+        n = len(program.instructions)
+        out.print(f"[bold]{args.file}[/bold]: {n} instruction{'' if n == 1 else 's'}, "
                   f"{_setup_words(session)}", highlight=False)
     try:
         with display:
