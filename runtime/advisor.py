@@ -267,13 +267,21 @@ def force_gains_advice(
                 f"rings (damping ratio {zeta:.2f}: every step overshoots, a small preload "
                 "bounces")
         what += "; the joints' friction, left out of this model, may hide it on small steps)"
+        # The kv that damp it lie in a band: too little damps too little, too much makes
+        # the sampled damper itself diverge (past ``cap``); the hint points into the band
+        # from the user's kv, up or down.
         cap = 2.0 * m / (m_z * T_eff)  # the sampled damper alone diverges there
-        fix = next((kv for kv in np.geomspace(1.0, cap, 200)
-                    if (r_z := _least_damping(_force_loop(
-                        T, k_e, m, g.kf, float(kv), ki, latency_periods, m_z)[0], T))[0] < 1.0
-                    and r_z[1] >= ZETA_SUGGESTED), None)
-        hint = (f"; kv {math.ceil(float(fix)):d} or more damps it (docs/servo.md)"
-                if fix is not None else "; lower kf or kv (docs/servo.md)")
+        band = [float(kv) for kv in np.geomspace(1.0, cap, 200)
+                if (r_z := _least_damping(_force_loop(
+                    T, k_e, m, g.kf, float(kv), ki, latency_periods, m_z)[0], T))[0] < 1.0
+                and r_z[1] >= ZETA_SUGGESTED]
+        if not band:
+            hint = "; lower kf or kv (docs/servo.md)"
+        elif g.kv_force < band[0]:
+            hint = f"; kv {math.ceil(band[0]):d} or more damps it (docs/servo.md)"
+        else:
+            hint = (f"; a lower kv damps it: {math.ceil(band[0]):d} to "
+                    f"{math.floor(band[-1]):d} (docs/servo.md)")
         problem = f"the force loop with these gains ({which}) at {where} {what}{hint}"
     elif omega_f > omega_ok * 1.001:
         kf_max = max((omega_ok / omega_0) ** 2 - 1.0, 0.0)

@@ -240,11 +240,14 @@ class RobotModel:
         *,
         samples: int = 24,
         sigma_min_m: float = 0.03,
+        q_end: np.ndarray | None = None,
     ) -> str | None:
         """Follow the straight line p0 + f·dp, exp(f[w]×) R0 of the tool tip, f = 1/samples
         … 1, by damped least-squares inverse kinematics from q0 (base frame; m, rad).
         None if every point is reached within the joint limits with ``singularity`` ≥
-        ``sigma_min_m``; otherwise where and why not, in words."""
+        ``sigma_min_m`` (and then the joints at the line's end in ``q_end`` (n,), if
+        given); otherwise where and why not, in words. The rule that asks it, with its
+        samples and margin: ``runtime.rules.LineRule``."""
         q = np.array(q0, dtype=float)
         lam2 = 1e-4 * np.eye(6)
         for i in range(1, samples + 1):
@@ -269,6 +272,8 @@ class RobotModel:
             if sv < sigma_min_m:
                 return (f"passes near a singularity {100 * f:.0f} % of the way "
                         f"(σ_min {sv * 1e3:.1f} mm < {sigma_min_m * 1e3:.0f} mm)")
+        if q_end is not None:
+            q_end[:] = q
         return None
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:

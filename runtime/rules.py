@@ -17,6 +17,9 @@ everything else both sides need is here:
   speed caps the decoder plans with, and the trapezoid it runs;
 - the reach verdict (``ReachRule``): when a move has reached its target, and when it
   faults ``not_reached``, judged as the decoder judges it;
+- the line rule (``LineRule``): whether a straight-line move may start at all (out of
+  reach, past a joint limit, near a singularity), judged by the decoder before the arm
+  moves and by ``cosmos check`` before the run, with the same samples and margin;
 - the position loop's law along one axis (``motion_acceleration``,
   ``motion_integral_step``): eq. 7 with the motion integral, as the servo applies it
   (folded into its W z) and as the advisor simulates it.
@@ -27,6 +30,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
+from typing import Protocol
+
+import numpy as np
 
 from runtime.instructions import Sensor
 from runtime.sensors import sensor_spec
@@ -35,6 +41,7 @@ from runtime.trajectory import (
     DEFAULT_ANGULAR_SPEED_RAD_S,
     DEFAULT_SPEED_M_S,
     TrapezoidProfile,
+    orientation_error,
 )
 
 # --- the language's defaults (docs/language.md) ---------------------------------------
@@ -198,6 +205,54 @@ class ReachRule:
               and speed_m_s < self.speed_m_s and speed_rad_s < self.angular_speed_rad_s)
         ok_ticks = ok_ticks + 1 if ok else 0
         return (Reach.REACHED if ok_ticks * period_s >= self.settle_s else Reach.SETTLING), ok_ticks
+
+
+# --- whether a straight-line move may start -----------------------------------------
+
+
+class LineFollower(Protocol):
+    """The arm's kinematics as the line rule asks them (``runtime.model.RobotModel``)."""
+
+    def follow_line(self, q0: np.ndarray, p0: np.ndarray, R0: np.ndarray, dp: np.ndarray,
+                    w: np.ndarray, *, samples: int = ..., sigma_min_m: float = ...,
+                    q_end: np.ndarray | None = None) -> str | None:
+        """Why the line p0 + f dp, exp(f [w]×) R0 cannot be followed from q0, or None
+        (then the joints at its end in ``q_end``, if given)."""
+        ...
+
+
+@dataclass(frozen=True)
+class LineRule:
+    """Whether a straight-line move may start (SI, base frame): the arm's kinematics follow
+    its line from the joints it starts at, by inverse kinematics at ``samples`` points;
+    it is refused if a point is out of reach, past a joint limit, or where σ_min (the
+    arm's closeness to a singularity) is under ``sigma_min_m``. The decoder asks it before
+    the arm moves (found while moving, the loop's monitors would stop an arm already
+    moving fast: the joint speeds blow up near a singularity), ``cosmos check`` before the
+    run wherever it knows the joints the move starts at."""
+
+    samples: int = 24
+    """Points along the line checked ..."""
+    sigma_min_m: float = 0.03
+    """... each must keep σ_min at least this (1.5 × the loop's 0.02 m fault threshold)."""
+
+    def refusal(self, arm: LineFollower, q0: np.ndarray, p0: np.ndarray, R0: np.ndarray,
+                p1: np.ndarray, R1: np.ndarray, *, q_end: np.ndarray | None = None
+                ) -> str | None:
+        """Why the move from (p0, R0) to (p1, R1) (m; rotation matrices), starting at the
+        joints ``q0`` (rad), may not start — "the move passes near a singularity …" — or
+        None (then the joints at its end in ``q_end``, if given)."""
+        p0, R0 = np.asarray(p0, dtype=float), np.asarray(R0, dtype=float)
+        dp = np.asarray(p1, dtype=float) - p0
+        w = orientation_error(np.asarray(R1, dtype=float), R0)
+        if not (np.any(dp) or np.any(w)):  # no line: nothing to follow
+            if q_end is not None:
+                q_end[:] = q0
+            return None
+        why = arm.follow_line(np.asarray(q0, dtype=float), p0, R0, dp, w,
+                              samples=self.samples, sigma_min_m=self.sigma_min_m,
+                              q_end=q_end)
+        return None if why is None else f"the move {why}"
 
 
 # --- the position loop's law along one axis -------------------------------------------

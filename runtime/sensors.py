@@ -190,6 +190,11 @@ class ToolSpec:
         return (ps.mass_kg * ps.com_z_m + e.mass_kg * e.com_z_m) / (ps.mass_kg + e.mass_kg)
 
 
+def full_range_reading(range_N: float, resolution_N: float) -> float:
+    """The largest reading within ``range_N`` in whole counts of ``resolution_N`` (N)."""
+    return math.floor(range_N / resolution_N) * resolution_N
+
+
 @dataclass(frozen=True)
 class SensorSpec:
     """One force sensor: its resolution, range, stiffness and the tool it carries."""
@@ -200,6 +205,13 @@ class SensorSpec:
     k_sensor_N_m: float
     mass_past_kg: float
     tool: ToolSpec
+
+    @property
+    def full_range_reading_N(self) -> float:
+        """The reading of a force channel at its full range: the largest whole count of
+        the resolution within the range (where the plant clips; the finger's 5.5 lb,
+        24.465 N, reads 24.458 N)."""
+        return full_range_reading(self.range_N, self.resolution_N)
 
     @property
     def torque_resolution_Nm(self) -> float:

@@ -343,6 +343,7 @@ def _held_mode(compiler: Compiler) -> None:
     st.modes = (AxisMode.POSITION,) * 6
     st.f_task = (0.0,) * 6
     st.contact = {}
+    st.check.pose_known = False  # where the safe stop left the arm: the run's to tell
 
 
 def _restore(compiler: Compiler, snap: tuple[State, int]) -> None:

@@ -21,6 +21,7 @@ from runtime.instructions import Approach, Hold, Kind, Phase
 from runtime.instructions import axis_words as _axis_words
 from runtime.robots import DEFAULT_ROBOT
 from runtime.rules import CONTACT_THRESHOLD_N, contact_threshold_N
+from runtime.sensors import full_range_reading
 
 if TYPE_CHECKING:
     from rich.console import RenderableType
@@ -405,7 +406,9 @@ def saturation_words(s: RunSummary, most: int = 3) -> str:
     when = ", ".join(f"{iv.start_s:.3f}–{iv.end_s:.3f} s" for iv in ivs[:most])
     if len(ivs) > most:
         when += f" and {len(ivs) - most} more"
-    rng = s.plant.get("sensor_range_N")
+    rng, res = s.plant.get("sensor_range_N"), s.plant.get("sensor_resolution_N")
+    if rng and res:  # what it reads there: the figure a clipped impact peak gives too
+        rng = full_range_reading(rng, res)
     at = f", {force_text(rng, s.force_unit)}," if rng else ""
     allow = ("" if s.sensor_saturation_allowance_s is None else
              f" (allowed {s.sensor_saturation_allowance_s * 1e3:.0f} ms at a stretch)")

@@ -70,10 +70,11 @@ class Kinematics(Protocol):
         ...
 
     def follow_line(self, q0: np.ndarray, p0: np.ndarray, R0: np.ndarray, dp: np.ndarray,
-                    w: np.ndarray, *, samples: int = ..., sigma_min_m: float = ...
-                    ) -> str | None:
+                    w: np.ndarray, *, samples: int = ..., sigma_min_m: float = ...,
+                    q_end: np.ndarray | None = None) -> str | None:
         """Why the straight line p0 + f dp, exp(f [w]×) R0 cannot be followed from q0 (out
-        of reach, a joint limit, σ_min under ``sigma_min_m``), or None."""
+        of reach, a joint limit, σ_min under ``sigma_min_m``), or None (the joints at its
+        end then in ``q_end``, if given): ``runtime.rules.LineRule``."""
         ...
 
 

@@ -148,17 +148,12 @@ class Motion:
     def _check_reach(self, host: DecoderHost, cart: CartesianTrajectory) -> None:
         """Before a straight-line move starts: the model follows its line by inverse
         kinematics from the measured joints; a TrajectoryError if a point is out of
-        reach, past a joint limit, or near a singularity. Found while moving, the loop's
-        monitors would stop an arm already moving fast (the joint speeds blow up near a
-        singularity): too late to stop short of a table."""
-        if cart.length_m == 0.0 and cart.angle_rad == 0.0:
-            return
-        s = self.settings
-        why = host.model.follow_line(
-            np.array(host.boundary.q, dtype=float), cart.p0, cart.R0, cart.dp, cart.w,
-            samples=s.reach_check_samples, sigma_min_m=s.reach_check_sigma_min_m)
+        reach, past a joint limit, or near a singularity (``runtime.rules.LineRule``, the
+        rule `cosmos check` asks too)."""
+        why = self.settings.line().refusal(host.model, np.array(host.boundary.q, dtype=float),
+                                           cart.p0, cart.R0, cart.p1, cart.R1)
         if why is not None:
-            raise TrajectoryError(f"the move {why}")
+            raise TrajectoryError(why)
 
     def _plan_joints(
         self, host: DecoderHost, q0: np.ndarray, q1: np.ndarray, duration_s: float | None,

@@ -10,6 +10,7 @@ from runtime.rules import (
     MAX_TIMED_ANGULAR_SPEED_RAD_S,
     MAX_TIMED_SPEED_M_S,
     PAYLOAD_INERTIA_MARGIN,
+    LineRule,
     ReachRule,
     contact_threshold_N,
 )
@@ -42,9 +43,9 @@ class DecoderSettings:
     reach_settle_s: float = ReachRule.settle_s
     reach_settle_max_s: float = ReachRule.settle_max_s
     reach_settle_time_constants: float = ReachRule.settle_time_constants
-    reach_check_samples: int = 24
-    """Points along a straight-line move checked for reach before it starts ..."""
-    reach_check_sigma_min_m: float = 0.03
+    reach_check_samples: int = LineRule.samples
+    """Points along a straight-line move checked before it starts (``LineRule``) ..."""
+    reach_check_sigma_min_m: float = LineRule.sigma_min_m
     """... each must keep σ_min at least this (1.5 × the loop's 0.02 m fault threshold)."""
     reach_fault_m: float = ReachRule.fault_m
     reach_fault_rad: float = ReachRule.fault_rad
@@ -110,6 +111,12 @@ class DecoderSettings:
             settle_s=self.reach_settle_s, settle_max_s=self.reach_settle_max_s,
             settle_time_constants=self.reach_settle_time_constants,
             fault_m=self.reach_fault_m, fault_rad=self.reach_fault_rad)
+
+    def line(self) -> LineRule:
+        """Whether a straight-line move may start, with these settings' samples and margin
+        (``runtime.rules.LineRule``: `cosmos check` asks it with the defaults)."""
+        return LineRule(samples=self.reach_check_samples,
+                        sigma_min_m=self.reach_check_sigma_min_m)
 
     def reach_allowance_s(self, kp_pos: float, kp_ori: float | None = None) -> float:
         """How long after its trajectory a move may take to settle before it is judged

@@ -87,8 +87,8 @@ class _Model:
         return np.zeros(6)
 
     def follow_line(self, q0: np.ndarray, p0: np.ndarray, R0: np.ndarray, dp: np.ndarray,
-                    w: np.ndarray, *, samples: int = 24, sigma_min_m: float = 0.03
-                    ) -> str | None:
+                    w: np.ndarray, *, samples: int = 24, sigma_min_m: float = 0.03,
+                    q_end: np.ndarray | None = None) -> str | None:
         return None  # the kinematic stand-in reaches everywhere
 
 

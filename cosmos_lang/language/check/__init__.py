@@ -17,6 +17,9 @@ Its parts, each a module (each imports only those above it):
 - ``evaluate``: expressions and units to SI, in the scopes (``Env``), and ``let``;
 - ``ranges``: the range rules (sensor ranges, joint limits, impact, preload, speeds,
   timed moves, force and torque values) and ``limit``;
+- ``reach``: the straight-line moves the run would refuse before the arm moves (out of
+  reach, a joint limit, near a singularity: ``runtime.rules.LineRule``), where the
+  checker knows where the arm is;
 - ``advice``: the advisor bridge (runtime.advisor's warnings at ``rates`` and ``gains``);
 - ``setup``: the settings statements (``sensor``, ``robot``, ``rates``, ``posture``,
   ``gains``, ``speed``);

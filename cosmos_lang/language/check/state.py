@@ -77,6 +77,14 @@ class CheckState:
     force_gains_span: Span | None = None
     """The last ``gains force`` statement that set kf, kv or ki (advised on once)."""
     force_gains_advised: Span | None = None
+    pose_known: bool = True
+    """The checker knows where the arm is (``check.reach``): from the start, and again
+    after a joint move; not after a contact, a force, a free axis, a conditional ending."""
+    joints_rad: tuple[float, ...] | None = None
+    """Where it is known, the joints the next move starts at (None: the arm's home)."""
+    pose_cmd: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    """... and the tool pose commanded last: (x (3,) m, R (9,) row-major), base frame
+    (None: the pose of those joints)."""
 
     def copy(self) -> CheckState:
         return replace(self, contact=dict(self.contact), bindings=dict(self.bindings),

@@ -20,6 +20,7 @@ from cosmos_lang.language.check.advice import Advice
 from cosmos_lang.language.check.evaluate import Env, Evaluator
 from cosmos_lang.language.check.procedures import Procedures, source
 from cosmos_lang.language.check.ranges import Ranges
+from cosmos_lang.language.check.reach import Lines
 from cosmos_lang.language.check.setup import Settings
 from cosmos_lang.language.check.state import (
     AXIS_INDEX,
@@ -92,6 +93,7 @@ class Walk:
         self.advice = Advice(p)
         self.settings = Settings(p, self.ev, self.ranges, self.advice)
         self.procedures = Procedures(p, self.ev, self.block)
+        self.lines = Lines(p)
         self.nodes: list[C.Node] = []
         """The checked tree so far."""
         self._count = 0
@@ -299,6 +301,9 @@ class Walk:
         if i in s.contact and (d == 0 or math.copysign(1.0, d) != s.contact[i]):
             del s.contact[i]  # moving away from the surface (or holding): no longer pressing
         self.advice.uses_motion(st.span)
+        self.lines.relative(i, d, st.span)
+        if end is not None:
+            self.lines.lost()  # it may end anywhere along the line
         self.nodes.append(C.MoveAxis(self._ctx(st.span), i, d, speed, duration, end))
         if isinstance(end, C.EndUntil) and end.contact:
             if duration is None:  # the speed it touches at (a timed move's is its profile's)
@@ -317,6 +322,7 @@ class Walk:
         speed, duration = self._pace(st.pace, env)
         self.p.state.contact.clear()
         self.advice.uses_motion(st.span)
+        self.lines.absolute(pos, rpy, st.span)  # type: ignore[arg-type]
         self.nodes.append(C.MoveTo(self._ctx(st.span), pos, rpy, speed, duration))  # type: ignore[arg-type]
 
     def _move_joints(self, st: S.MoveJointsStmt, env: Env) -> None:
@@ -334,6 +340,7 @@ class Walk:
         self.p.state.contact.clear()
         self.advice.uses_motion(span)
         target = self.p.arm.home_rad if q_rad is None else q_rad
+        self.lines.joints(q_rad)
         self.nodes.append(C.MoveJointsTo(self._ctx(span), kind, target, duration_s))
 
     # --- contact and force ----------------------------------------------------------
@@ -365,6 +372,7 @@ class Walk:
         self.ranges.impact(abs(v), st.span)
         self.advice.uses_force(st.span)
         ctx = self._ctx(st.span, 2 if st.damping else 1)
+        self.lines.lost()
         self.p.state.contact[i] = math.copysign(1.0, v)
         self.nodes.append(C.MakeContact(ctx, i, v, travel, t_damp, PRELOAD_N))
 
@@ -392,6 +400,7 @@ class Walk:
                 ))  # fmt: skip
         end = self._ending(st.ending, env, directed=not rot and v != 0)
         self.advice.uses_force(st.span)
+        self.lines.lost()
         self.nodes.append(C.SetForce(self._ctx(st.span), i, v, end))
 
     def _torque_warning(self, st: S.ForceStmt) -> Diagnostic:
@@ -412,6 +421,7 @@ class Walk:
             raise fail("an axis is named twice", st.span)
         end = self._ending(st.ending, env, directed=False)
         self.advice.uses_force(st.span)
+        self.lines.lost()
         self.nodes.append(C.Free(self._ctx(st.span), tuple(AXIS_INDEX[a] for a in st.axes), end))
 
     def _wait(self, st: S.WaitStmt, env: Env) -> None:

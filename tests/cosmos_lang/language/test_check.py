@@ -34,10 +34,10 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_the_checker_s_parts_import_only_the_parts_before_them() -> None:
-    """docs/architecture.md: state → evaluate → ranges → advice → setup → procedures → walk
-    (and ``__init__`` re-exports): a part never reaches a later one, so each can be read,
-    and tested, with only what comes before it."""
-    order = ("state", "evaluate", "ranges", "advice", "setup", "procedures", "walk")
+    """docs/architecture.md: state → evaluate → ranges → reach → advice → setup →
+    procedures → walk (and ``__init__`` re-exports): a part never reaches a later one, so
+    each can be read, and tested, with only what comes before it."""
+    order = ("state", "evaluate", "ranges", "reach", "advice", "setup", "procedures", "walk")
     folder = ROOT / "cosmos_lang" / "language" / "check"
     assert {p.stem for p in folder.glob("*.py")} == {*order, "__init__"}
     for k, part in enumerate(order):
@@ -459,3 +459,56 @@ def test_a_force_step_that_may_overshoot_the_limit_or_range_is_a_warning() -> No
     (r,) = _warnings(head + "contact z\nforce z -30lb for 0.5s\n")  # 40 lb range
     assert "sensor's range" in r.message
     assert _warnings(head + "limit force 177N\ncontact z\nforce z -20lb for 0.5s\n") == []
+
+
+# --- straight-line moves the run refuses before moving (check/reach.py) -----------------
+
+
+def test_a_move_through_a_singularity_is_refused_by_check_in_the_runs_words() -> None:
+    """``move x 12in`` from the PUMA's home passes near the stretched-elbow singularity:
+    the decoder refuses it before the arm moves (``LineRule``), and the checker, asking the
+    same rule object from the same joints, refuses it first, in the same words."""
+    import numpy as np
+
+    from cosmos_lang.language.check.reach import LINE_RULE, kinematics
+    from runtime import robots
+    from runtime.decoder.settings import DecoderSettings
+    from runtime.instructions import Sensor
+
+    assert DecoderSettings().line() == LINE_RULE  # one rule: the decoder's defaults
+    (e,) = _errors("move x 12in\n")
+    assert (e.span.line, e.span.column) == (1, 1)
+    arm = kinematics(robots.get("puma560"), Sensor.FINGER)
+    q0 = np.array(arm.q_home_rad)
+    p0, R0 = arm.pose(q0)
+    why = LINE_RULE.refusal(arm, q0, p0, R0, p0 + np.array([12 * 0.0254, 0, 0]), R0)
+    assert why is not None and why.startswith("the move passes near a singularity")
+    assert e.message.startswith(why + ", from home")
+    assert _errors("move x 3in\n") == []
+
+
+def test_the_checker_follows_the_arm_through_moves_and_loses_it_at_a_contact() -> None:
+    """Two moves that are each fine from home, but not one after the other; a joint move
+    puts the arm back where the checker knows it; a contact leaves it where the world
+    stops it (the run alone can tell), so the checker says nothing after one."""
+    (e,) = _errors("move x 6in\nmove x 6in\n")
+    assert e.span.line == 2 and "from where the moves before it end" in e.message
+    assert _errors("move x 6in\nhome\nmove x 6in\n") == []
+    (e,) = _errors("move x 6in\nhome\nmove x 12in\n")
+    assert e.span.line == 3 and "from home" in e.message
+    assert _errors("contact z\nmove x 12in\n") == []
+    (e,) = _errors("move to (0.9, 0, 0.4) m\n")
+    assert "leaves the arm's reach" in e.message
+
+
+def test_a_script_without_a_line_to_check_does_not_load_the_kinematics() -> None:
+    """The arm's model loads on the first line the checker can judge: Figure 5 (its only
+    move follows a contact) checks without it."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from cosmos_lang.language.compiler import compile_file; "
+            "compile_file('examples/figure5.cos'); print('pinocchio' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == "False"
