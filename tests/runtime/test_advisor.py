@@ -285,3 +285,23 @@ def test_a_position_loop_too_slow_to_vouch_for_is_named_on_every_arm() -> None:
             for hz in (10, 16, 20):
                 assert motion_advice(hz, sensor, get(arm)).problem is not None, (arm, hz)
             assert motion_advice(100, sensor, get(arm)).problem is None, arm
+
+
+def test_the_kv_hint_points_into_the_damping_band_from_the_users_kv() -> None:
+    """A user's force loop that is not damped gets one direction for kv: too little kv
+    ("kv N or more"), or too much, where the sampled damper itself diverges ("a lower kv
+    damps it: A to B"); never "or more" for a kv already above the band."""
+    import re
+
+    from runtime.advisor import force_gains_advice
+    from runtime.instructions import Gains
+
+    puma = get("puma560")
+    high = force_gains_advice(100, Sensor.FINGER, puma, Gains(kf=0.2, kv_force=300.0))
+    assert high is not None and high.problem is not None
+    band = re.search(r"a lower kv damps it: (\d+) to (\d+)", high.problem)
+    assert band and int(band.group(1)) <= int(band.group(2)) < 300, high.problem
+    low = force_gains_advice(100, Sensor.FINGER, puma, Gains(kf=0.2, kv_force=10.0))
+    assert low is not None and low.problem is not None
+    more = re.search(r"kv (\d+) or more damps it", low.problem)
+    assert more and int(more.group(1)) > 10, low.problem

@@ -246,8 +246,8 @@ def main(args: Any) -> int:
             progress.stop()
     rows = outcome.results.rows
     out.print(summary_table(rows, spec, rank))
-    out.print(f"results: {outcome.results.csv_path} ({outcome.ran} run now, "
-              f"{outcome.skipped} skipped as done)", style="dim", markup=False)
+    out.print(f"results: {outcome.results.csv_path} ({run_counts(outcome.ran, outcome.skipped)})",
+              style="dim", markup=False)
     if outcome.results.parquet_path is not None:
         out.print(f"results: {outcome.results.parquet_path}", style="dim", markup=False)
     elif outcome.results.note:
@@ -268,3 +268,8 @@ def main(args: Any) -> int:
                   style="yellow", markup=False)
         return EXIT_INTERRUPTED
     return EXIT_OK
+
+
+def run_counts(ran: int, skipped: int) -> str:
+    """``6 runs made now, 2 skipped as done`` (one run: ``1 run made now``)."""
+    return f"{ran} run{'' if ran == 1 else 's'} made now, {skipped} skipped as done"

@@ -7,6 +7,7 @@ import io
 import json
 import os
 import re
+import shlex
 import subprocess
 import sys
 import threading
@@ -596,3 +597,55 @@ def test_a_statement_ending_off_its_setpoint_warns_in_the_repl() -> None:
                         report=lambda _l: None)
     assert r.ok and "line 3 (force z -10N for 1s) ended (duration) with z at" in r.warnings
     assert "not at its set-point" in r.warnings
+
+
+def test_save_prints_a_replay_command_with_every_option_of_the_session() -> None:
+    """``:save``'s replay command carries the session's options (the arm, the sensor, the
+    rates, the plant's knobs), spelt as `cosmos run` takes them: parsed back by the run's
+    own parser they give the session's options again."""
+    import argparse
+
+    from cosmos_lang.repl.session import SessionBackend
+    from cosmos_lang.running.command import add_arguments, knob_options
+    from cosmos_lang.running.session import SessionOptions
+    from runtime.instructions import Sensor
+
+    options = SessionOptions(robot="ur5", sensor=Sensor.WRIST, servo_rate_hz=200.0,
+                             dynamics_rate_hz=50.0, friction=False, seed=3,
+                             latency_periods=1)
+    command = SessionBackend(options).replay_command("my session.cos")
+    assert command.startswith("cosmos run 'my session.cos' ")
+    for flag in ("--robot ur5", "--sensor wrist", "--servo-rate 200", "--dynamics-rate 50",
+                 "--friction off", "--seed 3", "--latency 1"):
+        assert flag in command
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(shlex.split(command)[2:])
+    assert SessionOptions(**knob_options(args)) == options
+    assert SessionBackend(SessionOptions()).replay_command("s.cos") == "cosmos run s.cos"
+
+
+def test_the_banner_names_the_arm_robot_chose() -> None:
+    from cosmos_lang.repl.session import SessionBackend
+    from cosmos_lang.running.session import SessionOptions
+
+    out = Output(io.StringIO(), color=False)
+    assert "a live simulated Franka Emika Panda." in Repl(
+        SessionBackend(SessionOptions(robot="panda")), out).banner()
+    assert "a live simulated PUMA 560." in Repl(SessionBackend(), out).banner()
+
+
+def test_repl_and_run_refuse_a_bad_rate_in_the_same_words_and_exit_code(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    from cosmos_lang import cli
+
+    monkeypatch.setattr("sys.stdin", io.StringIO(""))
+    codes, words = [], []
+    for argv in (["run", str(ROOT / "examples" / "steps.cos")], ["repl", "--plain"]):
+        codes.append(cli.main([*argv, "--servo-rate", "300"]))
+        err = capsys.readouterr().err.strip().splitlines()
+        words.append(err[-1].split(": ", 1))
+    assert codes == [2, 2]
+    assert [w[0] for w in words] == ["cosmos run", "cosmos repl"]
+    assert words[0][1] == words[1][1]
+    assert "divide the 2000 Hz physics rate, got 300 Hz" in words[0][1]

@@ -217,3 +217,45 @@ def test_robot_and_set_together(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert f"{f}:2:" in capsys.readouterr().err
     assert cli.main(["check", "--robot", "panda", "--set", "a=200", str(f)]) == 1
     assert "joint 1 at 200 deg" in capsys.readouterr().err
+
+
+def test_compile_for_another_arm_names_it_in_the_header(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["compile", FIG5, "--robot", "panda"]) == 0
+    assert "; robot panda;" in capsys.readouterr().out.splitlines()[0]
+
+
+def test_robots_json_has_every_key_its_docs_list(capsys: pytest.CaptureFixture[str]) -> None:
+    """docs/robots.md's table of `cosmos robots --json` keys is the record's keys."""
+    import re
+
+    doc = (ROOT / "docs" / "robots.md").read_text(encoding="utf-8")
+    table = doc.split("`cosmos robots --json` prints", 1)[1].split("\n\n", 2)[1]
+    documented = {k for row in table.splitlines()[2:]
+                  for k in re.findall(r"`([a-z_A-Z]+)`", row.split("|")[1])}
+    assert cli.main(["robots", "--json"]) == 0
+    records = json.loads(capsys.readouterr().out)
+    assert "damper_mass_home_kg" in documented
+    assert all(set(r) == documented for r in records)
+
+
+def test_one_instruction_is_singular_in_the_run_s_header(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "one.cos"
+    f.write_text("move z 1in\n")
+    assert cli.main(["run", str(f)]) == 0
+    assert f"{f}: 1 instruction, robot puma560" in capsys.readouterr().out
+
+
+def test_a_spaced_unit_hint_keeps_the_sign_and_the_whole_unit(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "u.cos"
+    for line, fix, carets in (("move z -2 in", "-2in", "^^^^^"),
+                              ("contact z at -4 in/s", "-4in/s", "^^^^^^^"),
+                              ("force z +10 oz", "+10oz", "^^^^^^")):
+        f.write_text(line + "\n")
+        assert cli.main(["check", str(f)]) == 1
+        err = capsys.readouterr().err.splitlines()
+        assert err[0].endswith(f"error: write the unit right after the number, without a "
+                               f"space: {fix}")
+        assert err[2].strip() == carets

@@ -15,6 +15,7 @@ from cosmos_lang.cli import main as cosmos
 from cosmos_lang.language.compiler import Compiler
 from cosmos_lang.running.session import Session, SessionOptions
 from cosmos_lang.running.summary import golden_text, summarize
+from runtime.instructions import Sensor
 
 ROOT = Path(__file__).resolve().parents[3]
 EXAMPLES = ROOT / "examples"
@@ -272,6 +273,7 @@ def test_ctrl_c_stops_cleanly(tmp_path: Path) -> None:
     out = child.before
     assert child.exitstatus == 130, out
     assert "interrupted by the user" in out and "stopped safely" in out
+    assert "interrupted at t = " in out  # the statement's line: the word, then its figures
     assert "Traceback" not in out
 
 
@@ -329,3 +331,22 @@ def test_bad_robot_is_a_user_error_before_anything_runs(
         cap = capsys.readouterr()
         assert "cosmos run:" in cap.err and bad in cap.err and "Traceback" not in cap.err
         assert "instructions" not in cap.out  # refused before the run's header
+
+
+def test_a_saturated_sensor_has_one_full_range_figure(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """An impact the finger clips: the clipped peak and the full-range line give the one
+    reading the sensor has there (5.5 lb in whole 2 g counts, 24.458 N)."""
+    import re
+
+    from runtime.sensors import sensor_spec
+
+    f = tmp_path / "hit.cos"
+    f.write_text("contact z at -4in/s\nfree x for 0.2s\n")
+    assert cosmos(["run", str(f), "--servo-rate", "200"]) == 0
+    out = capsys.readouterr().out
+    peak = re.search(r"impact peak ≥ ([0-9.]+) N \(clipped", out)
+    full = re.search(r"sensor at its full range, ([0-9.]+) N,", out)
+    assert peak and full, out
+    reading = sensor_spec(Sensor.FINGER).full_range_reading_N
+    assert peak.group(1) == full.group(1) == f"{reading:.3f}"

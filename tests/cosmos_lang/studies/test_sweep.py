@@ -330,3 +330,10 @@ def test_parquet_beside_results_csv(tmp_path: Path) -> None:
     assert path is not None
     table = pq.read_table(str(path)).to_pydict()
     assert table == {"run": [0, 1], "press": ["-10oz", "-30oz"], "rise_s": [0.012, None]}
+
+
+def test_the_run_counts_read_as_english() -> None:
+    from cosmos_lang.studies.sweep.cli import run_counts
+
+    assert run_counts(6, 0) == "6 runs made now, 0 skipped as done"
+    assert run_counts(1, 2) == "1 run made now, 2 skipped as done"
