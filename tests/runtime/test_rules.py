@@ -212,7 +212,8 @@ def test_the_checker_refuses_a_timed_move_the_limit_would_stretch(
     the decoder's trajectory longer than it is without the limit."""
     longer = (_decoder_trajectory_ticks(d_m, t_s, limit)[0]
               > _decoder_trajectory_ticks(d_m, t_s, None)[0])
-    errors = _errors(f"limit speed {limit!r}m/s\nmove x {d_m!r}m in {t_s!r}s\n")
+    errors = [e for e in _errors(f"limit speed {limit!r}m/s\nmove x {d_m!r}m in {t_s!r}s\n")
+              if "the run refuses it before the arm moves" not in e]  # (the line rule's)
     assert bool(errors) == longer, errors
 
 

@@ -190,6 +190,9 @@ class FakeBackend:
     def script_header(self) -> str:
         return "# header\nsensor finger"
 
+    def replay_command(self, file: str) -> str:
+        return f"cosmos run {file}"
+
     def reset(self) -> None:
         self.resets += 1
 

@@ -117,7 +117,7 @@ def test_the_header_shows_the_dynamics_rate_used(
     assert cosmos(["run", str(p), "--summary-json", str(js)]) == 0
     out = capsys.readouterr().out
     header, setup = flat(out.split("\n\n")[0]), flat(out.splitlines()[-1])
-    assert "instructions, robot puma560, sensor finger, servo 125 Hz, dynamics 125 Hz" in header
+    assert "1 instruction, robot puma560, sensor finger, servo 125 Hz, dynamics 125 Hz" in header
     assert "servo 125 Hz, dynamics 125 Hz" in setup  # the summary's set-up
     d = json.loads(js.read_text())
     assert (d["plant"]["servo_rate_hz"], d["plant"]["dynamics_rate_hz"]) == (125.0, 125.0)

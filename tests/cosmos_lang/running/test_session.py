@@ -143,9 +143,16 @@ def test_a_move_that_never_gets_there_is_a_fault_not_reached() -> None:
     assert res.fault.source is not None and res.fault.source.line == 2
 
 
-def test_a_move_out_of_reach_faults_before_anything_moves() -> None:
+def test_a_move_out_of_reach_is_refused_by_the_check_and_faults_before_anything_moves(
+) -> None:
+    """From home the checker refuses it (the decoder's rule, ``LineRule``); where the
+    checker cannot know where the arm is, the decoder refuses it before the arm moves."""
     s = Session(SessionOptions(servo_rate_hz=500))
-    res = s.execute("move x 1m", handle_sigint=False)
+    with pytest.raises(LanguageError, match="leaves the arm's reach"):
+        s.execute("move x 1m", handle_sigint=False)
+    blind = s.new_compiler()
+    blind.state.check.pose_known = False
+    res = s.execute(blind.compile("move x 1m"), handle_sigint=False)
     assert res.fault is not None and res.fault.kind == "trajectory"
     assert "reach" in res.fault.message and res.fault.t_s == 0.0
 
