@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -273,7 +274,8 @@ def test_ctrl_c_stops_cleanly(tmp_path: Path) -> None:
     out = child.before
     assert child.exitstatus == 130, out
     assert "interrupted by the user" in out and "stopped safely" in out
-    assert "interrupted at t = " in out  # the statement's line: the word, then its figures
+    plain = re.sub(r"\x1b\[[0-9;]*m", "", out)  # (the colours split the words)
+    assert re.search(r"\binterrupted at t = ", plain), plain  # the word, then its figures
     assert "Traceback" not in out
 
 
