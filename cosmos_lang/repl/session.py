@@ -71,10 +71,23 @@ class SessionBackend:
 
     # -- running ------------------------------------------------------------------
 
+    def _from_the_live_arm(self, compiler: Compiler) -> None:
+        """The checker judges the next input's moves from where the live arm is, as the
+        decoder will (``check.reach``): its joints and the pose last commanded, where
+        every axis is position-controlled; where a force or a free axis holds it, the
+        checker cannot tell. Before anything has moved, the checker's home is the arm's."""
+        if not self.session.has_simulation or len(self.session.simulation.trace) == 0:
+            return
+        st = compiler.state.check
+        st.pose_known = all(m is AxisMode.POSITION for m in compiler.state.modes)
+        if st.pose_known:
+            st.joints_rad, st.pose_cmd = _live_pose(self.session.simulation)
+
     def execute(
         self, text: str, *, file: str, first_line: int, report: Callable[[str], None]
     ) -> StatementResult:
         compiler = self.session.compiler
+        self._from_the_live_arm(compiler)
         before = _snapshot(compiler)
         # Leading newlines make the compiler's line numbers (diagnostics, the
         # trace's 'line' column) those of the user's input.
@@ -298,6 +311,14 @@ class SessionBackend:
         self.session.length_unit = ("m", 1.0)
         self._last = None
         self._status = "holding"
+
+
+def _live_pose(sim: Any) -> tuple[tuple[float, ...], tuple[tuple[float, ...], tuple[float, ...]]]:
+    """The live arm's joints (rad) and the pose its servo was last commanded to (x m,
+    R row-major): where the decoder starts the next move."""
+    x, R = sim.setpoint.x_d, sim.setpoint.R_d
+    return (tuple(float(v) for v in sim.boundary.q),
+            (tuple(float(v) for v in x), tuple(float(v) for r in R for v in r)))
 
 
 def option_flags(options: SessionOptions) -> list[str]:

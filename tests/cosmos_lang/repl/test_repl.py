@@ -652,3 +652,18 @@ def test_repl_and_run_refuse_a_bad_rate_in_the_same_words_and_exit_code(
     assert [w[0] for w in words] == ["cosmos run", "cosmos repl"]
     assert words[0][1] == words[1][1]
     assert "divide the 2000 Hz physics rate, got 300 Hz" in words[0][1]
+
+
+def test_the_repl_checks_a_move_from_where_the_live_arm_is() -> None:
+    """After a contact and a move off the surface, the checker of a script cannot tell
+    where the arm is; the REPL's can (the live arm's joints and commanded pose), so a
+    move the run would refuse before moving is refused before it runs."""
+    from cosmos_lang.repl.session import SessionBackend
+
+    backend = SessionBackend()
+    for i, text in enumerate(("contact z", "move z 1in"), 1):
+        assert backend.execute(text, file="<t>", first_line=i, report=lambda _l: None).ok
+    r = backend.execute("move x 12in", file="<t>", first_line=3, report=lambda _l: None)
+    assert r.outcome is Outcome.COMPILE_ERROR
+    assert "passes near a singularity" in _plain(r.message)
+    assert backend.execute("move x 2in", file="<t>", first_line=4, report=lambda _l: None).ok
