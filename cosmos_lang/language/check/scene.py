@@ -175,7 +175,8 @@ class SceneChecks:
         p.state.placed = key
         if why is None:
             return
-        at = p.state.scene_span or p.state.tool_span
+        spans = [sp for sp in (p.state.scene_span, p.state.tool_span) if sp is not None]
+        at = max(spans, key=lambda sp: (sp.line, sp.column)) if spans else None
         words = self._options_words()
         p.diags.append(error(f"{words}: {why}" if at is None and words else why, at))
 

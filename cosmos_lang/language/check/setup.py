@@ -39,6 +39,15 @@ GAINS: dict[str, dict[str, str]] = {
 """``gains GROUP NAME VALUE``: the group's gain names → ``Gains`` fields."""
 
 
+def _number(e: S.Expr) -> str:
+    """The text of a bare number as written (for a hint), else a placeholder."""
+    if isinstance(e, S.Number):
+        return f"{e.value:g}"
+    if isinstance(e, S.Neg) and isinstance(e.operand, S.Number):
+        return f"-{e.operand.value:g}"
+    return "2"
+
+
 class Settings:
     """The settings statements, against the pass's settings."""
 
@@ -149,7 +158,14 @@ class Settings:
                 if g.name in out:
                     raise fail(f"the parameter {g.name} is given twice", g.name_span)
                 dim = U.LENGTH if q.dimension == "length" else U.ANGLE
-                v = self.ev.need(g.value, dim, env, f"the scene's {g.name}")
+                try:
+                    v = self.ev.need(g.value, dim, env, f"the scene's {g.name}")
+                except StatementError as f:  # a bare number: the hint in its own unit
+                    d = f.diagnostic
+                    if d is not None and d.message.endswith("got a bare number"):
+                        raise fail(d.message, d.span, f"write its unit right after the "
+                                   f"number, e.g. {g.name} {_number(g.value)}{q.unit}") from None
+                    raise
                 if (why := q.outside(v)) is not None:
                     raise fail(f"scene {kind.name}: parameter {why}", g.value.span,
                                f"{q.name}: {q.doc}")
