@@ -42,7 +42,8 @@ def test_the_statements_parse_to_their_nodes() -> None:
     assert [(p.name, p.name_span.column) for p in sc.params] == [("dx", 12), ("dy", 19)]
     assert isinstance(sc.params[1].value, S.Neg)
     assert isinstance(tool, S.ToolStmt) and tool.tool == "face"
-    assert isinstance(sc_file, S.SceneStmt) and sc_file.is_path and sc_file.scene == "parts/step.toml"
+    assert isinstance(sc_file, S.SceneStmt) and sc_file.is_path
+    assert sc_file.scene == "parts/step.toml"
     assert isinstance(sc_quoted, S.SceneStmt) and sc_quoted.scene == "my scene.toml"
     # a parameter's value is an expression (a name, a difference), and 'scene' a let's name
     (_, sc2) = parse("let d = 1mm\nscene hole dx d - 0.5mm dy d\n").statements

@@ -217,3 +217,78 @@ def test_robot_and_set_together(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert f"{f}:2:" in capsys.readouterr().err
     assert cli.main(["check", "--robot", "panda", "--set", "a=200", str(f)]) == 1
     assert "joint 1 at 200 deg" in capsys.readouterr().err
+
+
+def test_scenes_lists_every_scene_and_tool_as_a_table_and_as_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str],
+) -> None:
+    from runtime import scenes
+
+    assert cli.main(["scenes"]) == 0
+    out = capsys.readouterr().out
+    for name in scenes.names():
+        assert name in out and scenes.get(name).title in out
+    assert "round (default)" in out and "peg" in out and "face" in out
+    assert cli.main(["scenes", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["name"] for d in data] == list(scenes.names())
+    assert [d["default"] for d in data].count(True) == 1
+    f = tmp_path / "step.toml"
+    f.write_text('[[body]]\nshape = "box"\nsize_mm = [200, 200, 40]\npos_mm = [0, 0, -20]\n')
+    assert cli.main(["scenes", "--json", "hole", str(f)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert len(data) == 2 and data[0]["name"] == "hole" and not data[1]["default"]
+    assert cli.main(["scenes", "hol"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cosmos scenes: unknown scene 'hol'") and "'hole'" in err
+
+
+BAD_TOML = '[[body]]\nshape = "bx"\nsize_mm = [1, 1, 1]\n'
+
+
+@pytest.mark.parametrize(("script", "options", "words"), [
+    ("scene bad.toml\ncontact z\n", [], ":1:7: error: {dir}/bad.toml: body 1"),
+    ("scene none.toml\ncontact z\n", [], ":1:7: error: {dir}/none.toml: no such scene file"),
+    ("scene hole dx 7mm\ncontact z\n", [], ":1:15: error: scene hole: parameter 'dx' = 7 mm "
+     "is outside its range -5..5 mm"),
+    ("scene slope angle 20mm\ncontact z\n", [], ":1:19: error: the scene's angle: expected an "
+     "angle"),
+    ("scene slope angle 45deg\ntool face\ncontact z\n", [], ":2:1: error: scene slope: the face "
+     "tool touches body 'slope' at home"),
+    ("contact z\n", ["--scene", "slop"], "error: --scene slop: unknown scene 'slop'"),
+    ("contact z\n", ["--scene", "{dir}/bad.toml"], "error: --scene {dir}/bad.toml: "
+     "{dir}/bad.toml: body 1"),
+    ("contact z\n", ["--scene", "hole", "--scene-param", "dx=9mm"],
+     "error: --scene-param dx=9mm: scene hole: parameter 'dx' = 9 mm is outside its range"),
+    ("contact z\n", ["--scene", "hole", "--scene-param", "dx=1"],
+     "error: --scene-param dx=1: expected a length (m, cm, mm, in), got a bare number"),
+    ("contact z\n", ["--scene", "slope", "--scene-param", "angle=1mm"],
+     "error: --scene-param angle=1mm: expected an angle"),
+    ("contact z\n", ["--scene", "slope", "--scene-param", "angle=45deg", "--tool", "face"],
+     "error: --scene slope --scene-param angle=45deg --tool face: scene slope: the face tool "
+     "touches body 'slope' at home"),
+])
+def test_a_scene_mistake_is_the_same_located_error_from_check_and_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], script: str, options: list[str],
+    words: str,
+) -> None:
+    (tmp_path / "bad.toml").write_text(BAD_TOML)
+    f = tmp_path / "t.cos"
+    f.write_text(script)
+    opts = [o.format(dir=tmp_path) for o in options]
+    errs = []
+    for command in ("check", "run"):
+        extra = ["-q"] if command == "run" else []
+        assert cli.main([command, str(f), *opts, *extra]) == 1
+        err = capsys.readouterr().err
+        assert words.format(dir=tmp_path) in err and "Traceback" not in err, err
+        errs.append(err)
+    assert errs[0] == errs[1]
+
+
+def test_a_tool_the_option_does_not_know_is_a_usage_error(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    for command in ("check", "run"):
+        assert cli.main([command, FIG5, "--tool", "fase"]) == 2
+        assert "invalid choice: 'fase'" in capsys.readouterr().err
