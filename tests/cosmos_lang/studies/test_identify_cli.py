@@ -39,3 +39,15 @@ def test_identify_on_another_arm(capsys: pytest.CaptureFixture[str]) -> None:
     assert data["m_eff_kg"] == pytest.approx(data["plant"]["m_eff_kg"], rel=0.1)
     assert cosmos(["identify", "--robot", "nosuch"]) == 1
     assert "unknown robot" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["--scene", "slop"], "--scene slop: unknown scene 'slop'"),
+    (["--scene", "hole", "--scene-param", "dx=9mm"],
+     "--scene-param dx=9mm: scene hole: parameter 'dx' = 9 mm is outside its range"),
+])
+def test_identify_checks_the_scene_options_as_run_does(
+        argv: list[str], words: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cosmos(["identify", *argv]) == 1
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err

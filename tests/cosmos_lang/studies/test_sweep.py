@@ -330,3 +330,35 @@ def test_parquet_beside_results_csv(tmp_path: Path) -> None:
     assert path is not None
     table = pq.read_table(str(path)).to_pydict()
     assert table == {"run": [0, 1], "press": ["-10oz", "-30oz"], "rise_s": [0.012, None]}
+
+
+HOLE = "scene hole\ntool peg\nsensor wrist\ncontact z\nforce z -5N for 0.1s\n"
+
+
+def test_scene_axes_are_the_scene_options_checked_against_the_script(tmp_path: Path) -> None:
+    f = tmp_path / "hole.cos"
+    f.write_text(HOLE)
+    spec = sw.make_spec(str(f), {"scene.dx": "-2mm..2mm:3", "tool": "peg,face"})
+    assert [(a.name, a.values) for a in spec.axes] == [
+        ("scene.dx", ("-2mm", "0mm", "2mm")), ("tool", ("peg", "face"))]
+    _, opts, _ = sw.options_for({"scene": "hole", "scene.dx": "2mm", "scene.dy": "-1mm",
+                                 "tool": "peg", "noslip": "on"})
+    assert (opts.scene, opts.scene_params, opts.tool, opts.friction_noslip) == (
+        "hole", (("dx", "2mm"), ("dy", "-1mm")), "peg", True)
+
+
+@pytest.mark.parametrize(("params", "words"), [
+    ({"scene.dz": "1mm,2mm"}, "scene hole has no parameter 'dz'"),
+    ({"scene.dx": "1mm,9mm"}, "parameter 'dx' = 9 mm is outside its range -5..5 mm"),
+    ({"scene.dx": "1,2"}, "give its unit, e.g. scene.dx=1mm"),
+    ({"scene": "hole,slop"}, "did you mean 'slope'?"),
+    ({"tool": "peg,fase"}, "did you mean 'face'?"),
+])
+def test_a_bad_scene_axis_is_refused_before_anything_runs(tmp_path: Path,
+                                                          params: dict[str, str],
+                                                          words: str) -> None:
+    f = tmp_path / "hole.cos"
+    f.write_text(HOLE)
+    with pytest.raises(sw.SweepError) as e:
+        sw.make_spec(str(f), params)
+    assert words in str(e.value)
