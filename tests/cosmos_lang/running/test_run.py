@@ -133,7 +133,8 @@ def test_every_plant_knob_with_a_flag_is_an_option_of_cosmos_run() -> None:
     add_arguments(p)
     given = {"servo_rate": "250Hz", "dynamics_rate": "125", "sensor": "wrist", "robot": "ur5",
              "friction": "off", "seed": "3", "noise": "0.1N", "k_sensor": "1e5",
-             "k_env": "5e5", "deadband": "0.05", "torque_loop_gain": "10", "latency": "1"}
+             "k_env": "5e5", "deadband": "0.05", "torque_loop_gain": "10", "latency": "1",
+             "scene": "hole", "scene_param": "dx=2mm", "tool": "peg", "noslip": "on"}
     assert set(given) == {k.name for k in KNOBS.values() if k.flag is not None}
     argv = ["x.cos", *(w for n, v in given.items() for w in (KNOBS[n].flag or "", v))]
     o = SessionOptions(**knob_options(p.parse_args(argv)))
@@ -141,6 +142,8 @@ def test_every_plant_knob_with_a_flag_is_an_option_of_cosmos_run() -> None:
         250.0, 125.0, Sensor.WRIST, "ur5", False, 3)
     assert (o.noise_N, o.k_sensor_N_m, o.k_env_N_m, o.deadband_fraction, o.torque_loop_gain,
             o.latency_periods) == (0.1, 1e5, 5e5, 0.05, 10.0, 1)
+    assert (o.scene, o.scene_params, o.tool, o.friction_noslip) == (
+        "hole", (("dx", "2mm"),), "peg", True)
     assert knob_options(p.parse_args(["x.cos"])) == {}  # not given: the session's defaults
 
 
