@@ -208,12 +208,38 @@ def shell_output(commands: list[str], directory: Path) -> str:
     return "\n".join(ln.rstrip() for ln in "\n".join(parts).splitlines())
 
 
-def shell() -> None:
-    """Regenerate a ```console block of `$ ` commands (see the module docstring)."""
+def shell(files: dict[str, str] | None = None) -> None:
+    """Regenerate a ```console block of `$ ` commands (see the module docstring); ``files``
+    (name → text) are written to the working directory first (the inputs a doc does not
+    show)."""
     previous = _previous()
     info, lines = _fence(previous)
+    for name, text in (files or {}).items():
+        (workdir() / name).write_text(text)
     commands = joined(lines, prefix="$ ")
     _emit(info, shell_output(commands, workdir()), previous)
+
+
+def figure5_impact_peaks() -> None:
+    """decoder.md's *Known limits*: Figure 5's impact peak at 200 Hz and at 1 kHz."""
+    from cosmos_lang import api
+
+    parts = []
+    for rate in (200, 1000):
+        with chdir(ROOT):
+            r = api.run("examples/figure5.cos", servo_rate=rate)
+        peak = float(r.figures["impact_peak_N"])
+        clipped = " (the sensor saturated: a lower bound)" if r.summary.impact_peak_is_lower_bound \
+            else ""
+        parts.append(f"{peak:.1f} N at {rate if rate < 1000 else 1} {'Hz' if rate < 1000 else 'kHz'}"
+                     f"{clipped}")
+    _emit_text(
+        "- The impact peak is physics, not the decoder's: at the paper's 4 in/s the\n"
+        "  finger sensor's 24.5 N range is near (examples/figure5.cos: peak "
+        f"{parts[0]},\n  {parts[1]}); the Simulation faults if the\n"
+        "  sensor stays saturated over its window.\n",
+        _previous(),
+    )
 
 
 def joined(lines: list[str], *, prefix: str) -> list[str]:
