@@ -14,7 +14,9 @@ normalisation; CONTRIBUTING.md, "The docs", the rules).
 
 from __future__ import annotations
 
+import re
 import shlex
+import unittest
 from pathlib import Path
 from typing import Any
 
@@ -26,12 +28,12 @@ from docs import regen
 
 ROOT = regen.ROOT
 DOCS = [p.relative_to(ROOT).as_posix() for p in regen.DOCS]
+GENERATED = [d for d in DOCS if "[[[cog" in (ROOT / d).read_text()]
 
 NOT_RUN: dict[str, int] = {
     "README.md": 1,
     "docs/decoder.md": 1,
-    "docs/repl.md": 2,
-    "docs/robots.md": 1,
+    "docs/repl.md": 1,
     "docs/scenes.md": 1,
     "docs/sweep.md": 1,
 }
@@ -66,8 +68,8 @@ class CosmosParser(CodeBlockParser):
             info = str(region.lexemes["arguments"]).split()
             if info and info[0] == self.language:
                 region.parsed = region.lexemes["source"]
-                region.evaluator = self.evaluate_run if info[1:] != ["check-only"] else (
-                    self.evaluate_check)
+                check_only = info[1:] == ["check-only"]
+                region.evaluator = self.evaluate_check if check_only else self.evaluate_run
                 yield region
 
     def evaluate_check(self, example: Example) -> None:
@@ -105,10 +107,13 @@ class TomlParser(CodeBlockParser):
         path = d / f"block.{kind}.toml"
         path.write_text(str(source))
         if kind == "sweep":
-            from cosmos_lang import cli
-            from cosmos_lang.studies.sweep.cli import spec_from_args
+            import argparse
 
-            spec, _conf = spec_from_args(cli.build_parser().parse_args(["sweep", str(path)]))
+            from cosmos_lang.studies.sweep.cli import add_arguments, spec_from_args
+
+            parser = argparse.ArgumentParser(prog="cosmos sweep")
+            add_arguments(parser)
+            spec, _conf = spec_from_args(parser.parse_args([str(path)]))
             assert spec.axes, "a sweep file with no axis"
         elif kind == "robot":
             from runtime.robots import descriptor
@@ -128,12 +133,11 @@ class ShellParser(CodeBlockParser):
     language = "sh"
 
     def evaluate(self, example: Example) -> None:
-        lines = _source(example).splitlines()
-        commands = regen.joined([f"$ {ln}" for ln in lines], prefix="$ ")
+        commands = _source(example).replace("\\\n", " ").splitlines()
         d = _workdir(example)
         ran = 0
         for command in commands:
-            words = shlex.split(command.replace("\\\n", " "), comments=True)
+            words = shlex.split(command, comments=True)
             if not words:
                 continue
             assert words[0] == "cosmos", (
@@ -166,23 +170,18 @@ def test_executed_blocks_run(doc: str) -> None:
         for example in document.examples():
             try:
                 example.evaluate()
-            except pytest.skip.Exception:
+            except unittest.SkipTest:  # Sybil's `skip: next "REASON"`
                 skipped += 1
             except Exception as e:
-                if type(e).__name__ == "SkipTest":
-                    skipped += 1
-                    continue
                 raise AssertionError(f"{doc}:{example.line}: {e}") from e
     assert skipped == NOT_RUN.get(doc, 0), (
         f"{doc}: {skipped} blocks marked not-run, NOT_RUN says {NOT_RUN.get(doc, 0)}")
 
 
-@pytest.mark.parametrize("doc", DOCS)
+@pytest.mark.parametrize("doc", GENERATED)
 def test_generated_blocks_are_current(doc: str) -> None:
     """The doc's generated blocks are what `python docs/regen.py` prints now."""
     text = (ROOT / doc).read_text()
-    if "[[[cog" not in text:
-        pytest.skip("no generated block")  # counted by test_every_block_is_accounted_for
     new = regen.process(ROOT / doc)
     if new != text:
         import difflib
@@ -200,6 +199,9 @@ def test_every_block_is_accounted_for() -> None:
         for line, lang, kind in regen.classify((ROOT / doc).read_text()):
             if kind == "unclassified":
                 problems.append(f"{doc}:{line}: a block ```{lang} that nothing runs")
+        for n, text in enumerate((ROOT / doc).read_text().splitlines(), 1):
+            if "skip:" in text and not re.search(r'<!-- skip: next "[^"]+" -->', text):
+                problems.append(f'{doc}:{n}: a skip without its reason: <!-- skip: next "WHY" -->')
     assert not problems, "\n".join(problems)
     marked = {doc: regen.counts(ROOT / doc).get("not run", 0) for doc in DOCS}
     assert {d: n for d, n in marked.items() if n} == NOT_RUN
