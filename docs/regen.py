@@ -4,6 +4,7 @@
     python docs/regen.py --check     # exit 5 with a diff if a block is not what runs now
     python docs/regen.py --count     # per doc: blocks regenerated, executed, not run, text
     python docs/regen.py docs/repl.md   # one doc
+    python docs/regen.py --long      # and the measured docs (bench/robots.py, reproduction.py)
 
 A generated block sits between two cog markers (HTML comments, invisible on GitHub). The
 marker's code calls a helper of this module, and the helper reads its *inputs* from the
@@ -524,8 +525,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("files", nargs="*", type=Path, help="default: README.md and docs/*.md")
     ap.add_argument("--check", action="store_true", help="fail (exit 5) if a block is stale")
     ap.add_argument("--count", action="store_true", help="count the blocks of each doc")
+    ap.add_argument("--long", action="store_true",
+                    help="also the measured docs (minutes): bench/robots.py --write "
+                         "(docs/robots.md's tables), bench/reproduction.py (docs/reproduction.md)")
     ns = ap.parse_args(argv)
     files = ns.files or DOCS
+    if ns.long and not ns.check:
+        import subprocess
+
+        for bench in (["bench/robots.py", "--write"], ["bench/reproduction.py"]):
+            subprocess.run([sys.executable, *bench], cwd=ROOT, check=True)
     if ns.count:
         for f in files:
             c = counts(f)
