@@ -58,6 +58,7 @@ import argparse
 import atexit
 import code
 import contextlib
+import functools
 import io
 import os
 import re
@@ -235,14 +236,20 @@ def shell(files: dict[str, str] | None = None) -> None:
     _emit(info, shell_output(commands, workdir()), previous)
 
 
-def figure5_impact_peaks() -> None:
-    """decoder.md's *Known limits*: Figure 5's impact peak at 200 Hz and at 1 kHz."""
+@functools.cache
+def figure5(servo_rate: int) -> Any:
+    """``api.run`` of examples/figure5.cos at ``servo_rate`` (one run for every figure)."""
     from cosmos_lang import api
 
+    with chdir(ROOT):
+        return api.run("examples/figure5.cos", servo_rate=servo_rate)
+
+
+def figure5_impact_peaks() -> None:
+    """decoder.md's *Known limits*: Figure 5's impact peak at 200 Hz and at 1 kHz."""
     parts = []
     for rate in (200, 1000):
-        with chdir(ROOT):
-            r = api.run("examples/figure5.cos", servo_rate=rate)
+        r = figure5(rate)
         peak = float(r.figures["impact_peak_N"])
         lower = r.summary.impact_peak_is_lower_bound
         clipped = " (the sensor saturated: a lower bound)" if lower else ""
@@ -423,6 +430,23 @@ def sweep_axes() -> None:
         target = "every instruction's gains" if info.target == "gains" else "the run's set-up"
         rows.append(f"| `{name}` | {info.help} | {values(info)} | {target} (`{info.field}`) |")
     _emit_text("\n".join(rows) + "\n", _previous())
+
+
+def figure5_takeover_ramps() -> None:
+    """decoder.md's takeover ramp: Figure 5's first force step at 200 and 500 Hz, read from
+    the trace's ``fz_d`` (from its first force-phase tick to the set-point)."""
+    parts = []
+    for rate in (200, 500):
+        r = figure5(rate)
+        phase, fz_d = r.trace["phase"], r.trace["fz_d"]
+        first = next(i for i, p in enumerate(phase) if p == 2)
+        target = float(r.summary.steps[0].setpoint_N)
+        end = next(i for i in range(first, len(fz_d)) if abs(fz_d[i] - target) < 1e-6)
+        ticks = end - first
+        parts.append(f"at {rate} Hz from {fz_d[first]:.2f} to {target:.2f} N in "
+                     f"{1000 * ticks / rate:.0f} ms ({ticks} ticks)")
+    _emit_text(f"Figure 5's takeover ramps (the trace's `fz_d`): {parts[0]}; {parts[1]}.\n",
+               _previous())
 
 
 def _emit_text(new: str, previous: str) -> None:
