@@ -128,17 +128,21 @@ def chdir(directory: Path) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _columns(width: int = COLUMNS) -> Iterator[None]:
-    """A terminal ``width`` columns wide for rich (its tables wrap to the console's width)."""
-    old = os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = str(width)
+def _env(name: str, value: str) -> Iterator[None]:
+    old = os.environ.get(name)
+    os.environ[name] = value
     try:
         yield
     finally:
         if old is None:
-            del os.environ["COLUMNS"]
+            del os.environ[name]
         else:
-            os.environ["COLUMNS"] = old
+            os.environ[name] = old
+
+
+def _columns(width: int = COLUMNS) -> contextlib.AbstractContextManager[None]:
+    """A terminal ``width`` columns wide for rich (its tables wrap to the console's width)."""
+    return _env("COLUMNS", str(width))
 
 
 def _relative(text: str, directory: Path) -> str:
@@ -350,7 +354,9 @@ def repl_output(args: str, inputs: list[str], directory: Path) -> str:
     prompt.add_arguments(parser)
     options = parser.parse_args(shlex.split(args))
     buf = io.StringIO()
-    with chdir(directory), _columns(), create_pipe_input() as pipe:
+    history = directory / "cosmos_history"  # not the user's ~/.cosmos_history
+    with chdir(directory), _env("COSMOS_HISTORY", str(history)), _columns(), \
+            create_pipe_input() as pipe:
         backend = SessionBackend.from_args(options)
         backend.start()
         out = prompt.Output(buf, color=True)
