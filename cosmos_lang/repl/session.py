@@ -331,6 +331,10 @@ def option_flags(options: SessionOptions) -> list[str]:
         value = getattr(options, knob.field)
         if knob.flag is None or value == _OPTION_DEFAULTS[knob.field]:
             continue
+        if knob.kind == "param":  # KEY=VALUE pairs, the option once for each
+            for key, text in value:
+                flags += [knob.flag, shlex.quote(f"{key}={text}")]
+            continue
         if knob.kind == "choice":  # the option's word for the configuration's value
             text = next((c for c in knob.choices if knob.to_config(c) == value), str(value))
         elif isinstance(value, float) and float(f"{value:g}") == value:

@@ -58,15 +58,13 @@ class Lines:
         self.p = p
 
     def _model(self) -> RobotModel:
-        # the tool end a `tool` statement chose, where the setup has one (else the sensor's)
-        tool = str(getattr(self.p.state.setup, "tool", DEFAULT_TOOL))
-        return kinematics(self.p.arm, self.p.sensor, tool)
+        return kinematics(self.p.arm, self.p.sensor, self.p.tool)
 
     def _start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(q0, p0, R0): the joints a move starts at and the pose commanded last (None:
         unknown). At home when nothing has moved (``joints_rad`` None)."""
         s = self.p.state
-        if not s.pose_known or self.p.failed("robot") or self.p.failed("sensor"):
+        if not s.pose_known or any(self.p.failed(k) for k in ("robot", "sensor", "tool")):
             return None
         q0 = np.array(self.p.arm.home_rad if s.joints_rad is None else s.joints_rad)
         if s.pose_cmd is not None:
