@@ -471,15 +471,16 @@ def test_a_move_through_a_singularity_is_refused_by_check_in_the_runs_words() ->
     same rule object from the same joints, refuses it first, in the same words."""
     import numpy as np
 
-    from cosmos_lang.language.check.reach import LINE_RULE, kinematics
+    from cosmos_lang.language.check.reach import LINE_RULE
     from runtime import robots
     from runtime.decoder.settings import DecoderSettings
-    from runtime.instructions import Sensor
+    from runtime.model import RobotModel
+    from runtime.sensors import FINGER_TOOL
 
     assert DecoderSettings().line() == LINE_RULE  # one rule: the decoder's defaults
     (e,) = _errors("move x 12in\n")
     assert (e.span.line, e.span.column) == (1, 1)
-    arm = kinematics(robots.get("puma560"), Sensor.FINGER)
+    arm = RobotModel(robots.get("puma560"), tool=FINGER_TOOL)  # as the loop builds it
     q0 = np.array(arm.q_home_rad)
     p0, R0 = arm.pose(q0)
     why = LINE_RULE.refusal(arm, q0, p0, R0, p0 + np.array([12 * 0.0254, 0, 0]), R0)
@@ -503,13 +504,15 @@ def test_the_checker_follows_the_arm_through_moves_and_loses_it_at_a_contact() -
 
 
 def test_a_script_without_a_line_to_check_does_not_load_the_kinematics() -> None:
-    """The arm's model loads on the first line the checker can judge: Figure 5 (its only
-    move follows a contact) checks without it."""
+    """The checker's process never loads the arm's model (a process of its own judges the
+    lines: runtime.line_check), and Figure 5 (its only move follows a contact) starts none."""
     import subprocess
     import sys
 
     code = ("import sys; from cosmos_lang.language.compiler import compile_file; "
-            "compile_file('examples/figure5.cos'); print('pinocchio' in sys.modules)")
+            "from cosmos_lang.language.check import reach; "
+            "compile_file('examples/figure5.cos'); "
+            "print('pinocchio' in sys.modules, reach.KINEMATICS._proc is not None)")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, check=True).stdout
-    assert out.strip() == "False"
+    assert out.strip() == "False False"
