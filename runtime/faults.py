@@ -9,6 +9,9 @@ passes between the plant and the servo — never the physics inside MuJoCo:
 ``sensor-bias=F``  F newtons added along base z from TIME on
 ``torque-loss=J``  joint J's motor (1-based) delivers no torque from TIME on
 ``latency=N``      N extra servo periods between the servo's torque and the plant
+``stall=MS``       the tick at TIME takes MS milliseconds longer (a late computation:
+                   over a driver a missed deadline; the simulation, on its own
+                   clock, does not notice)
 =================  =========================================================
 
 TIME is simulated time in seconds (``0.8`` or ``0.8s``). The ``Injector`` is
@@ -21,6 +24,7 @@ and cannot detect is in docs/run.md.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from enum import Enum
 
@@ -39,6 +43,7 @@ class FaultKind(str, Enum):
     SENSOR_BIAS = "sensor-bias"
     TORQUE_LOSS = "torque-loss"
     LATENCY = "latency"
+    STALL = "stall"
 
 
 VALUE_WORDS: dict[FaultKind, str] = {
@@ -47,6 +52,7 @@ VALUE_WORDS: dict[FaultKind, str] = {
     FaultKind.SENSOR_BIAS: "=F (N)",
     FaultKind.TORQUE_LOSS: "=J (joint, 1-based)",
     FaultKind.LATENCY: "=N (servo periods)",
+    FaultKind.STALL: "=MS (milliseconds)",
 }
 """What each kind's value is (empty: the kind takes none)."""
 
@@ -118,6 +124,8 @@ def parse_injection(spec: str, n_joints: int | None = None) -> Injection:
         if kind is FaultKind.LATENCY and not (value == int(value) and 1 <= value <= 100):
             raise InjectionError(f"{spec!r}: the latency must be a whole number of servo "
                                  "periods, 1..100")
+        if kind is FaultKind.STALL and not 0 < value <= 10_000:
+            raise InjectionError(f"{spec!r}: the stall must be in (0, 10000] ms")
     return Injection(kind, t_s, value)
 
 
@@ -150,7 +158,10 @@ class Injector:
                               if i.kind is FaultKind.TORQUE_LOSS)
         self._latencies = sorted((tick_of(i), int(i.value)) for i in self.injections
                                  if i.kind is FaultKind.LATENCY)
+        self._stalls = {tick_of(i): i.value * 1e-3 for i in self.injections
+                        if i.kind is FaultKind.STALL}
         self.has_sensor = bool(self._freeze_k is not None or self._spikes or self._biases)
+        self.has_stall = bool(self._stalls)
         self.has_torque = bool(self._losses or self._latencies)
         depth = 1 + max((n for _, n in self._latencies), default=0)
         self._ring = np.zeros((depth, n_joints))
@@ -178,6 +189,12 @@ class Injector:
             if self._frozen is None:
                 self._frozen = F_s.copy()
             F_s[:] = self._frozen
+
+    def stall(self, k: int) -> None:
+        """Tick k takes its stall's time longer (a sleep of the wall clock)."""
+        s = self._stalls.get(k)
+        if s is not None:
+            time.sleep(s)
 
     def torque(self, k: int, tau: np.ndarray) -> np.ndarray:
         """What the motors deliver at tick k when the servo commands ``tau``."""

@@ -868,6 +868,9 @@ class SimulatedPlant:
     def time_s(self) -> float:
         return self.plant.time_s
 
+    latency_periods = 0
+    """The torque acts over the period that follows the reading."""
+
     @property
     def reading_lag_s(self) -> float:
         """The reading refers to the state one physics step before (``Plant.sensed_force``)."""

@@ -77,6 +77,17 @@ class Trace:
     def clear(self) -> None:
         self._n = 0
 
+    def reserve(self, rows: int) -> None:
+        """Room for ``rows`` more rows, its memory touched now: a real-time loop's
+        ``record`` then neither grows the block nor meets a page fault (on a virtual
+        machine, the first touch of a fresh huge page took 2.5 ms)."""
+        need = self._n + int(rows)
+        if need > self._data.shape[0]:
+            new = np.empty((need, self._ncol))
+            new[: self._n] = self._data[: self._n]
+            self._data = new
+        self._data[self._n:].fill(0.0)
+
     def _grow(self) -> None:
         new = np.zeros((2 * self._data.shape[0], self._ncol))
         new[: self._n] = self._data[: self._n]

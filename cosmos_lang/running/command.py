@@ -1,4 +1,5 @@
-"""`cosmos run FILE`: run a task script on the simulated PUMA 560 and show what happened.
+"""`cosmos run FILE`: run a task script on the simulated arm (or, ``--connect``, on a
+real one) and show what happened.
 
 Output: a transient progress bar in simulated time (only on a terminal), one line
 per statement as it ends (line, text, how it ended, key figures), then the
@@ -21,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from runtime import robots
+from runtime.drivers.connect import INSTALL_HINT
 from runtime.errors import CosmosError
 from runtime.instructions import Instruction, Kind, Sensor
 from runtime.knobs import KNOBS, Knob, KnobValueError
@@ -132,7 +134,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     sim.add_argument("--inject", action="append", default=[], metavar="KIND@TIME[=VALUE]",
                      help="inject a sensor or actuator fault at TIME s of simulated time "
                           "(repeatable): sensor-freeze, sensor-spike=F, sensor-bias=F "
-                          "(N, along base z), torque-loss=J (joint), latency=N (periods)")
+                          "(N, along base z), torque-loss=J (joint), latency=N (periods), "
+                          "stall=MS (a late tick)")
+    add_connect_arguments(p)
+
+
+def add_connect_arguments(p: Any) -> None:
+    """``--connect``, ``--ft``, ``--contact`` (run and identify; docs/hardware.md)."""
+    hw = p.add_argument_group("a real arm (docs/hardware.md)")
+    hw.add_argument("--connect", metavar="franka://HOST", default=None,
+                    help="run on a real Franka FR3 over libfranka's torque control instead "
+                         f"of the simulator (needs pylibfranka: {INSTALL_HINT}); the servo "
+                         "rate is the robot's 1000 Hz")
+    hw.add_argument("--ft", metavar="netft://HOST[:PORT]", default=None,
+                    help="with --connect: the ATI Net F/T force sensor (RDT); without it the "
+                         "force is the robot's own estimate (a warning says so)")
+    hw.add_argument("--contact", metavar="FIT.json", default=None,
+                    help="the contact model to design the force loop from: `cosmos "
+                         "identify --json`'s fit (default: the simulated plant's own; over "
+                         "--connect the sensor's rated stiffness in series with --k-env)")
 
 
 def _options(args: argparse.Namespace) -> Any:
@@ -143,7 +163,53 @@ def _options(args: argparse.Namespace) -> Any:
         realtime=bool(args.realtime or args.view),
         max_time_s=args.max_time,
         inject=_injections(args.inject),
+        connect=args.connect,
+        ft=args.ft,
+        contact=read_contact(args.contact),
     )
+
+
+def read_contact(path: str | None) -> dict[str, Any] | None:
+    """``--contact FIT.json``: ``cosmos identify --json``'s fit (a usage error if it is not
+    one); the session makes it the contact model for the run's sensor."""
+    if path is None:
+        return None
+    try:
+        fit = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise UsageError(f"--contact {path}: cannot read a contact model ({e})") from None
+    if not isinstance(fit, dict) or "k_e_N_m" not in fit:
+        raise UsageError(f"--contact {path}: not a contact model (expected `cosmos "
+                         "identify --json`'s output, with k_e_N_m)")
+    fit["where"] = path
+    return fit
+
+
+def _connect_usage(args: argparse.Namespace) -> None:
+    """What the options ask that cannot run over ``--connect`` (usage errors), and
+    ``--ft`` without it."""
+    if args.connect is None:
+        if args.ft is not None:
+            raise UsageError("--ft names the force sensor of a real arm: give --connect too")
+        return
+    from cosmos_lang.running.connect import usage_problems
+    from runtime.drivers.connect import ConnectError, robot_address, sensor_address
+
+    try:
+        address = robot_address(args.connect)
+        if args.ft is not None:
+            sensor_address(args.ft)
+    except ConnectError as e:
+        raise UsageError(str(e)) from None
+    knobs = [k.name for k in KNOBS.values() if k.flag is not None
+             and getattr(args, k.name, None) is not None]
+    flags = [f"--{f}" for f in ("video", "view", "realtime") if getattr(args, f, None)]
+    kinds = [spec.partition("@")[0].strip() for spec in args.inject]
+    problems = usage_problems(address, robot=args.robot, servo_rate_hz=args.servo_rate,
+                              dynamics_rate_hz=args.dynamics_rate, knobs=knobs, flags=flags,
+                              injections=kinds)
+    if problems:
+        raise UsageError("; ".join(problems))
 
 
 def _injections(specs: list[str]) -> tuple[Any, ...]:
@@ -222,11 +288,13 @@ def statement_figures(st: StatementResult, instr: Instruction | None,
 class _Display:
     """The progress bar (terminal only) and the statement lines."""
 
-    def __init__(self, console: Console, program: Any, quiet: bool) -> None:
+    def __init__(self, console: Console, program: Any, quiet: bool, live: bool = True) -> None:
         self.console = console
         self.program = program
         self.quiet = quiet
-        self.live = console.is_terminal and not console.is_dumb_terminal
+        # (over a real arm no progress bar: its refresh thread would compete with the
+        # servo loop for the interpreter)
+        self.live = live and console.is_terminal and not console.is_dumb_terminal
         self._progress: Any = None
         self._task: Any = None
         self._next_update_s = 0.0
@@ -296,7 +364,7 @@ def _saturated_during(session: Session, t0_s: float, t1_s: float) -> bool:
     if not sel.any():
         return False
     F = np.stack([tr.column(c)[sel] for c in ("fx", "fy", "fz")], axis=1)
-    sensor = sim.plant.sensor
+    sensor = sim.boundary.sensor
     return bool(metrics.saturation_intervals(
         t[sel], F, metrics.saturation_level_N(sensor.range_N, sensor.resolution_N)))
 
@@ -357,7 +425,7 @@ def write_plot(path: str | Path, session: Session, result: ExecResult, title: st
             bounds.append(Boundary(st.start_s, st.source.line))
     from runtime import metrics
 
-    sensor = session.simulation.plant.sensor
+    sensor = session.simulation.boundary.sensor
     sat = metrics.saturation_intervals(
         t, F, metrics.saturation_level_N(sensor.range_N, sensor.resolution_N),
         period_s=float(session.simulation.servo_period_s))
@@ -403,6 +471,7 @@ def main(args: argparse.Namespace) -> int:
     out, err = _console(sys.stdout), _console(sys.stderr)
     try:
         _check_outputs(args)
+        _connect_usage(args)
         options = _options(args)
     except UsageError as e:
         err.print(f"cosmos run: {e}", markup=False)
@@ -426,9 +495,14 @@ def main(args: argparse.Namespace) -> int:
             robots.get(args.robot)  # a bad --robot: refused before anything compiles
         overrides = dict(parse_assignment(a) for a in getattr(args, "set", None) or ())
         text = read_script(args.file)
+        robot = args.robot
+        if args.connect is not None and robot is None:  # checked as the arm it runs on
+            from runtime.drivers.connect import robot_address
+
+            robot = robot_address(args.connect).robot
         compiler = compile_with(text, args.file, overrides,
                                 sensor=Sensor(args.sensor) if args.sensor else None,
-                                robot=args.robot, k_env_N_m=args.k_env)
+                                robot=robot, k_env_N_m=args.k_env)
         program = compiler.program()
     except LanguageError as e:
         print(render_all(e.diagnostics, color), file=sys.stderr)
@@ -441,6 +515,17 @@ def main(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     if compiler.diagnostics:
         print(render_all(compiler.diagnostics, color), file=sys.stderr)
+    if args.connect is not None:
+        from cosmos_lang.running.connect import script_problems
+        from runtime.drivers.connect import robot_address
+
+        problems = script_problems(text, args.file, program.setup,
+                                   robot_address(args.connect),
+                                   servo_rate_hz=args.servo_rate,
+                                   dynamics_rate_hz=args.dynamics_rate)
+        if problems:
+            print(render_all(problems, color), file=sys.stderr)
+            return EXIT_ERROR
 
     from cosmos_lang.running.session import Session
 
@@ -457,6 +542,9 @@ def main(args: argparse.Namespace) -> int:
     try:
         session.simulation  # noqa: B018 - build it now: bad rates fail before anything runs
     except CosmosError as e:
+        if args.connect is not None:  # the arm cannot be reached or used
+            err.print(f"cosmos run: {e}", style="red", markup=False)
+            return EXIT_ERROR
         usage = not isinstance(e, RobotError) and any(
             getattr(args, o) is not None for o in ("servo_rate", "dynamics_rate", "k_sensor",
                                                    "k_env"))
@@ -467,7 +555,10 @@ def main(args: argparse.Namespace) -> int:
             args.inject)
         err.print(f"cosmos run: {e}", style="red", markup=False)
         return EXIT_USAGE if usage else EXIT_ERROR
-    return _run(args, session, program, out, err)
+    try:
+        return _run(args, session, program, out, err)
+    finally:
+        session.close()
 
 
 def _rates_conflict(args: argparse.Namespace, session: Session, program: Any,
@@ -517,7 +608,7 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
     from cosmos_lang.running.summary import render_table, summarize
 
     sim = session.simulation
-    display = _Display(out, program, args.quiet)
+    display = _Display(out, program, args.quiet, live=not session.connected)
     recorder: Any = None
     viewer: Any = None
     if args.video:
@@ -585,6 +676,11 @@ def _run(args: argparse.Namespace, session: Session, program: Any, out: Console,
 def _setup_words(session: Session) -> str:
     cfg = session.simulation.config
     pc = cfg.plant
+    if session.connected:
+        o = session.options
+        return (f"robot {session.robot.name} at {o.connect}, sensor {pc.sensor.value} "
+                f"({o.ft if o.ft is not None else 'the robot estimates the force'}), "
+                f"servo {cfg.servo_rate_hz:g} Hz, dynamics {cfg.dynamics_rate_hz:g} Hz")
     return (f"robot {session.robot.name}, sensor {pc.sensor.value}, servo "
             f"{cfg.servo_rate_hz:g} Hz, dynamics {cfg.dynamics_rate_hz:g} Hz, "
             f"friction {'on' if pc.friction else 'off'}"

@@ -1,4 +1,5 @@
-"""The session: one live (simulated) arm, driven by the language.
+"""The session: one live arm — simulated, or a real one over a driver — driven by the
+language.
 
 A ``Session`` holds a cosmos_lang ``Compiler`` (persistent bindings, procedures,
 modes), a runtime ``Simulation`` (persistent arm: the pose, the clock and the
@@ -24,6 +25,11 @@ from where the arm stopped). ``interrupt()`` (thread-safe, or SIGINT during
 The Simulation is built on first use from the script's setup (``sensor``,
 ``rates``) with the command-line options taking precedence; a later setup
 change (the REPL typing ``sensor wrist``) rebuilds it, from home.
+
+With ``SessionOptions.connect`` (``franka://HOST``) the arm is a real one: the loop runs
+over its driver (``runtime.hardware.Hardware``) instead of the simulator, with the same
+decoder, servo, monitors and trace; a setup change reconnects (the arm stays where it
+is). ``close()`` ends the connection.
 """
 
 from __future__ import annotations
@@ -83,6 +89,16 @@ class SessionOptions:
     """Joint torque sensing: the gain of each joint's torque loop (0 = none)."""
     inject: tuple[Any, ...] = ()
     """Injected sensor and actuator faults (``runtime.faults.Injection``; ``--inject``)."""
+    connect: str | None = None
+    """A real arm's address (``franka://HOST``; ``runtime.drivers.connect``): the loop
+    drives it instead of the simulator. None: the simulation."""
+    ft: str | None = None
+    """With ``connect``: its force sensor (``netft://HOST[:PORT]``); None: the robot's own
+    wrench estimate."""
+    contact: Any = None
+    """The contact model the controller designs from (``runtime.loop.boundary
+    .ContactSprings``: declared or identified, ``cosmos run --contact``); None: the
+    simulated plant's own, or over a driver the declared one (sensor and ``--k-env``)."""
 
 
 @dataclass(frozen=True)
@@ -174,8 +190,15 @@ class Session:
         self.force_unit: tuple[str, float] = ("N", 1.0)
         self.length_unit: tuple[str, float] = ("m", 1.0)
         self.history: list[ExecResult] = []
-        self._sim: Simulation | None = None
+        self._sim: Any = None  # a Simulation, or runtime.hardware.Hardware (connect)
         self._setup: EffectiveSetup | None = None
+        self._robot_address: Any = None
+        if self.options.connect is not None:  # a bad address: a ConnectError now
+            from runtime.drivers.connect import robot_address, sensor_address
+
+            self._robot_address = robot_address(self.options.connect)
+            if self.options.ft is not None:
+                sensor_address(self.options.ft)
         self._interrupt = threading.Event()
 
     def new_compiler(self) -> Compiler:
@@ -193,6 +216,15 @@ class Session:
         """The script's ``setup`` (default: the compiler's) with the options on top."""
         s = setup if setup is not None else _compiler_setup(self.compiler)
         o = self.options
+        if self._robot_address is not None:  # the driver's arm at the robot's rate
+            from runtime.drivers.connect import SERVO_RATE_HZ
+
+            return EffectiveSetup(
+                sensor=o.sensor if o.sensor is not None else s.sensor,
+                servo_rate_hz=SERVO_RATE_HZ,
+                dynamics_rate_hz=(o.dynamics_rate_hz if o.dynamics_rate_hz is not None
+                                  else s.dynamics_rate_hz),
+                robot=self._robot_address.robot)
         return EffectiveSetup(
             sensor=o.sensor if o.sensor is not None else s.sensor,
             servo_rate_hz=o.servo_rate_hz if o.servo_rate_hz is not None else s.servo_rate_hz,
@@ -222,11 +254,31 @@ class Session:
         sim_kw["plant"] = PlantConfig(**plant_kw)
         if o.inject:
             sim_kw["inject"] = tuple(o.inject)
+        if o.contact is not None:
+            sim_kw["contact"] = self._contact_model(es)
         return SimConfig(**sim_kw)
+
+    def _contact_model(self, es: EffectiveSetup) -> Any:
+        """``SessionOptions.contact`` as the loop's ``ContactSprings``: a fit (``cosmos
+        identify --json``'s dict) becomes one for the run's sensor."""
+        from runtime.loop.boundary import ContactSprings
+        from runtime.sensors import sensor_spec
+
+        c = self.options.contact
+        if isinstance(c, ContactSprings):
+            return c
+        k_s = sensor_spec(es.sensor, self.options.k_sensor_N_m).k_sensor_N_m
+        return ContactSprings.identified(dict(c), float(k_s), str(c.get("where", "")))
+
+    @property
+    def connected(self) -> bool:
+        """Whether the arm is a real one (``SessionOptions.connect``)."""
+        return self._robot_address is not None
 
     @property
     def simulation(self) -> Simulation:
-        """The live Simulation (built on first use)."""
+        """The live loop (built on first use): the Simulation, or with ``connect`` the
+        ``runtime.hardware.Hardware`` over the real arm (the same loop's interface)."""
         if self._sim is None:
             self._build(self.effective_setup())
         assert self._sim is not None
@@ -245,10 +297,34 @@ class Session:
         return float(self._sim.t_s) if self._sim is not None else 0.0
 
     def _build(self, setup: EffectiveSetup) -> None:
+        if self._robot_address is not None:
+            self._build_hardware(setup)
+            return
         from runtime.simulation import Simulation
 
         self._sim = Simulation(self.sim_config(setup))
         self._setup = setup
+
+    def _build_hardware(self, setup: EffectiveSetup) -> None:
+        from runtime.drivers.connect import sensor_address
+        from runtime.hardware import Hardware
+        from runtime.sensors import sensor_spec
+
+        self.close()
+        o = self.options
+        cfg = self.sim_config(setup)
+        self._sim = Hardware(
+            cfg, self._robot_address,
+            sensor=sensor_spec(setup.sensor, o.k_sensor_N_m),
+            ft=None if o.ft is None else sensor_address(o.ft), contact=cfg.contact)
+        self._setup = setup
+
+    def close(self) -> None:
+        """End a real arm's connection (its control stopped, the arm held by the robot);
+        nothing for a simulation. The session builds anew on its next use."""
+        if self._robot_address is not None and self._sim is not None:
+            sim, self._sim = self._sim, None
+            sim.close()
 
     def reset(self) -> None:
         """The arm back home at rest, the clock at 0, the trace cleared. Bindings
@@ -304,7 +380,9 @@ class Session:
             self._build(es)
         elif self._setup is not None and es != self._setup:
             self._build(es)
-            notes.append(f"setup changed ({_setup_words(es)}): the arm was reset to home")
+            notes.append(f"setup changed ({_setup_words(es)}): " + (
+                "reconnected to the arm where it stands" if self.connected
+                else "the arm was reset to home"))
         sim = self.simulation
 
         from runtime.decoder import Decoder
@@ -338,6 +416,7 @@ class Session:
                 run_kw["max_time_s"] = self.options.max_time_s
             result = sim.run(decoder, **run_kw)
             fault = _fault_of(result)
+            notes.extend(getattr(sim, "warnings_always", ()))
             notes.extend(getattr(result, "warnings", ()))
             if getattr(result, "status", "") == "time_limit":
                 notes.append(f"stopped after {self.options.max_time_s:g} s of simulated time "

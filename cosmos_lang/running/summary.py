@@ -141,8 +141,9 @@ def plant_parameters(session: Session) -> dict[str, Any]:
     sim = session.simulation
     cfg = getattr(sim, "config", None)
     pc = getattr(cfg, "plant", None)
-    plant = sim.plant
-    spec = getattr(plant, "sensor", None)
+    plant = getattr(sim, "plant", None)
+    spec = sim.boundary.sensor
+    report = getattr(sim, "report", None)  # a real arm's driver (runtime.hardware)
     arm = session.robot
     out: dict[str, Any] = {
         "robot": arm.name,
@@ -164,6 +165,14 @@ def plant_parameters(session: Session) -> dict[str, Any]:
         "torque_loop_gain": getattr(pc, "torque_loop_gain", None),
         "seed": getattr(pc, "seed", None),
     }
+    if report is not None:  # no simulator: its knobs mean nothing; the contact declared
+        for key in ("physics_timestep_s", "friction", "noise_N", "deadband_fraction",
+                    "torque_loop_gain", "seed"):
+            out[key] = None
+        out["k_env_N_m"] = float(sim.contact.k_env_N_m)
+        out["k_effective_N_m"] = float(sim.contact.k_effective_N_m)
+        out["contact_model"] = sim.contact.source
+        out["driver"] = report()
     return {k: (float(v) if isinstance(v, np.floating) else v) for k, v in out.items()}
 
 
@@ -249,7 +258,7 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         # An unguarded touch: the payload past the sensor reads m·a while the arm
         # accelerates (the wrist's 1.36 kg), which is no contact; the decoder's floor.
         threshold_N = contact_threshold_N(
-            threshold_N, float(session.simulation.plant.sensor.mass_past_kg))
+            threshold_N, float(session.simulation.boundary.sensor.mass_past_kg))
     f_imp = F @ u_imp if len(t) else np.zeros(0)
     # the impact begins a tick or two before the decoder detects it
     after = t >= t_contact - 0.02 if t_contact is not None else np.ones(len(t), bool)
@@ -257,7 +266,7 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         len(t) and np.max(np.linalg.norm(F, axis=1)) > threshold_N)
     peak, n_bounce = 0.0, 0
     sim = session.simulation
-    sensor = sim.plant.sensor
+    sensor = sim.boundary.sensor
     sat = metrics.saturation_intervals(
         t, F, metrics.saturation_level_N(sensor.range_N, sensor.resolution_N),
         period_s=float(sim.servo_period_s))
@@ -380,11 +389,14 @@ def render_table(s: RunSummary) -> RenderableType:
         facts.append(f"fault at line {s.fault_line}, caused by the contact of line "
                      f"{s.fault_cause_line}: {s.fault_cause_text}\n", style="red")
     facts.append(
-        f"{s.sim_s:.3f} s simulated in {s.wall_s:.2f} s wall "
+        f"{s.sim_s:.3f} s {'on the robot' if s.plant.get('driver') else 'simulated'} in "
+        f"{s.wall_s:.2f} s wall "
         f"(real-time factor {s.real_time_factor:.1f}), {s.ticks} servo ticks\n"
     )
     if s.plant.get("robot") is not None:
         facts.append(_robot_words(s.plant) + "\n", style="dim")
+    if s.plant.get("driver") is not None:
+        facts.append(driver_words(s.plant) + "\n", style="dim")
     facts.append(_setup_line(s.plant), style="dim")
     parts: list[Any] = [table] if s.steps else [Text("no force steps", style="dim")]
     parts.append(facts)
@@ -395,6 +407,29 @@ def _robot_words(p: dict[str, Any]) -> str:
     """``robot puma560 (PUMA 560, 6 joints)``: the table's line above the set-up (not in
     the golden text)."""
     return f"robot {p['robot']} ({p.get('robot_title')}, {p.get('joints')} joints)"
+
+
+def driver_words(p: dict[str, Any]) -> str:
+    """A real arm's run: the robot's cycles, compute per tick, the force's source (the
+    sensor's rate, age at use and datagrams dropped, or the robot's estimate)."""
+    d = p["driver"]
+    c = d.get("compute_us") or {}
+    line = (f"driver {d['robot']}: {d['ticks']} cycles, {d['missed_cycles']} missed (max "
+            f"period {d['max_period_ms']:.2f} ms), compute per tick p50 "
+            f"{c.get('p50', math.nan):.0f} µs p99.9 {c.get('p99.9', math.nan):.0f} µs max "
+            f"{c.get('max', math.nan):.0f} µs, torque clipped on {d['clipped_ticks']} ticks, "
+            f"real-time priority {'yes' if d['realtime_priority'] else 'no'}; contact "
+            f"model {p.get('contact_model')}")
+    sensor = d.get("sensor")
+    if sensor is None:
+        return line + "\nforce: the robot's own estimate (O_F_ext_hat_K), not a sensor's"
+    age = sensor.get("age_ms") or {}
+    return line + (
+        f"\nforce: {d['force_source']} at {sensor['rate_hz']:.0f} Hz, sample age at use p50 "
+        f"{age.get('p50', math.nan):.2f} ms max {age.get('max', math.nan):.2f} ms; "
+        f"{sensor['dropped']} datagrams dropped ({sensor['foreign']} from another address, "
+        f"{sensor['out_of_sequence']} out of sequence, {sensor['malformed']} malformed), "
+        f"{sensor['lost']} lost")
 
 
 def saturation_words(s: RunSummary, most: int = 3) -> str:
@@ -417,6 +452,10 @@ def _setup_line(p: dict[str, Any]) -> str:
         v = p.get(key)
         return "?" if v is None else fmt.format(v)
 
+    if p.get("driver") is not None:  # a real arm: the contact's springs are declared
+        return (f"sensor {p.get('sensor')}, k_s {g('k_sensor_N_m', '{:.3g}')} N/m, k_env "
+                f"{g('k_env_N_m', '{:.3g}')} N/m (the contact model's), servo "
+                f"{g('servo_rate_hz')} Hz, dynamics {g('dynamics_rate_hz')} Hz")
     return (
         f"sensor {p.get('sensor')}, k_s {g('k_sensor_N_m', '{:.3g}')} N/m, "
         f"k_env {g('k_env_N_m', '{:.3g}')} N/m, servo {g('servo_rate_hz')} Hz, "

@@ -106,17 +106,40 @@ def to_counts(wrench: np.ndarray, counts_per_force: float = DEFAULT_COUNTS_PER_U
     return (c[0], c[1], c[2], c[3], c[4], c[5])
 
 
-@dataclass(frozen=True)
 class Sample:
     """One accepted record: the wrench as the box sends it (sensor frame; N, N·m; the
     load on the sensor, torques about its origin, after the box's own bias and tool
-    transform), its numbers, and when it arrived (``time.monotonic()``, s)."""
+    transform), its numbers, and when it arrived (``time.monotonic()``, s). Immutable
+    once made (safe to hand between threads); the wrench is scaled from the counts on
+    first use (a servo tick takes the newest of several)."""
 
-    wrench: np.ndarray
-    rdt_sequence: int
-    ft_sequence: int
-    status: int
-    t_rx_s: float
+    __slots__ = ("_scale", "_wrench", "counts", "ft_sequence", "rdt_sequence", "status",
+                 "t_rx_s")
+
+    def __init__(self, counts: tuple[int, ...], scale: np.ndarray, rdt_sequence: int,
+                 ft_sequence: int, status: int, t_rx_s: float) -> None:
+        self.counts = counts
+        self._scale = scale
+        self._wrench: np.ndarray | None = None
+        self.rdt_sequence = rdt_sequence
+        self.ft_sequence = ft_sequence
+        self.status = status
+        self.t_rx_s = t_rx_s
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """(6,) N, N·m (a read-only array)."""
+        w = self._wrench
+        if w is None:
+            w = np.array(self.counts, dtype=float)
+            w *= self._scale
+            w.flags.writeable = False
+            self._wrench = w
+        return w
+
+    def __repr__(self) -> str:
+        return (f"Sample(rdt_sequence={self.rdt_sequence}, ft_sequence={self.ft_sequence}, "
+                f"status={self.status}, wrench={self.wrench.tolist()})")
 
 
 @dataclass
@@ -181,6 +204,9 @@ class NetFTClient:
         self._last_seq: int | None = None
         self._scale = np.ones(6)
         self._rate_t0, self._rate_n0 = 0.0, 0
+        self._reading = threading.Event()
+        self._reading.set()
+        self._rx = bytearray(64)  # a datagram longer than a record is malformed anyway
 
     # -- life cycle ---------------------------------------------------------------------
 
@@ -217,12 +243,22 @@ class NetFTClient:
         with contextlib.suppress(OSError):  # the sensor may be gone: stopping must not fail
             self._send(Command.STOP, 0)
         self._running = False
+        self._reading.set()  # a paused reader wakes to end
         if self._thread is not None:
             self._thread.join()
         with self._lock:
             if self._sock is not None:
                 self._sock.close()
             self._sock = None
+
+    def pause(self) -> None:
+        """The reader thread waits (holding neither the lock nor the interpreter) until
+        ``resume``: a real-time loop that calls ``poll()`` every tick takes in what arrives
+        itself, and no other thread competes with it for the interpreter."""
+        self._reading.clear()
+
+    def resume(self) -> None:
+        self._reading.set()
 
     def __enter__(self) -> NetFTClient:
         self.start()
@@ -305,6 +341,9 @@ class NetFTClient:
         sock = self._sock
         assert sock is not None
         while self._running:
+            if not self._reading.is_set():
+                self._reading.wait()  # paused: no timeout, no wake-up (stop() sets it)
+                continue
             try:
                 ready, _, _ = select.select([sock], [], [], 0.05)  # 50 ms: stop() is seen
             except (OSError, ValueError):
@@ -318,21 +357,22 @@ class NetFTClient:
         reader thread and ``poll`` never interleave, so arrival order is kept)."""
         sock, st, peer = self._sock, self.stats, self._peer
         assert sock is not None
+        recv, buf, unpack, size = sock.recvfrom_into, self._rx, RECORD.unpack_from, RECORD.size
         while True:
             try:
-                data, addr = sock.recvfrom(64)
+                n, addr = recv(buf)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:
                 return  # closed
             now = time.monotonic()
-            if (addr[0], addr[1]) != peer:
+            if addr[0] != peer[0] or addr[1] != peer[1]:
                 st.foreign += 1
                 continue
-            if len(data) != RECORD.size:
+            if n != size:
                 st.malformed += 1
                 continue
-            rdt, ft, status, *counts = RECORD.unpack(data)
+            rdt, ft, status, *counts = unpack(buf)
             if self._last_seq is not None:
                 step = (rdt - self._last_seq) % _SEQ_MOD
                 if step == 0 or step > self.max_sequence_jump:
@@ -342,8 +382,7 @@ class NetFTClient:
             self._last_seq = rdt
             if status != 0:
                 st.status_errors += 1
-            self._latest = Sample(np.array(counts, dtype=float) * self._scale, rdt, ft,
-                                  status, now)
+            self._latest = Sample(tuple(counts), self._scale, rdt, ft, status, now)
             st.accepted += 1
             if st.accepted == 1:
                 self._first.set()

@@ -130,8 +130,9 @@ class ContactSprings:
                damping: float = 1.0, *, m_eff_kg: float | None = None,
                friction_N: float | None = None) -> ContactSprings:
         """The model off by these factors (k_e: the series and tangential springs the
-        design uses), for the study of a wrong model (docs/servo.md); ``m_eff_kg``/``friction_N``: the values to scale
-        where this model leaves them to the controller."""
+        design uses), for the study of a wrong model (docs/servo.md);
+        ``m_eff_kg``/``friction_N``: the values to scale where this model leaves them to
+        the controller."""
         m = self.m_eff_kg if self.m_eff_kg is not None else m_eff_kg
         f = self.friction_N if self.friction_N is not None else friction_N
         return replace(self, k_effective_N_m=self.k_effective_N_m * k_e,
@@ -197,6 +198,14 @@ class PlantBoundary(Protocol):
     def time_s(self) -> float:
         """The boundary's own clock, s: the simulator's physics time, a driver's robot
         time."""
+        ...
+
+    @property
+    def latency_periods(self) -> int:
+        """Whole servo periods between a reading and the torque written for it taking
+        effect, beyond the zero-order hold: the simulator's 0 (the torque acts over the
+        period that follows the reading), a robot's 1 (it applies a command in the cycle
+        after the state it answers). The gain design allows for it."""
         ...
 
     @property

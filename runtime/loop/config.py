@@ -58,8 +58,11 @@ class SimConfig:
     ``contact``: the contact model the controller designs from (declared or identified,
     ``ContactSprings``); None: the boundary's own (the simulated plant's exact springs,
     a driver's declared ones). ``slow_level``: "inline" computes the slow level whole on
-    its tick; "spread" spreads it over the ticks of its period (``Servo.begin_dynamics``:
-    no tick carries it all, the coefficients come one period later), a driver's choice.
+    its tick and the gains at each instruction's boundary; "spread", a driver's choice,
+    keeps every tick short: the slow level spread over the ticks of its period
+    (``Servo.begin_dynamics``: the coefficients come one period later) and the gains of
+    a run's instructions designed before its first tick (``GainDesign.prepare``, at the
+    pose the run begins in).
     """
 
     servo_rate_hz: float = DEFAULT_SERVO_RATE_HZ

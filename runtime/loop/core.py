@@ -9,10 +9,11 @@ Each servo tick (period T, the boundary's):
    faults);
 2. every ``dyn_every``-th tick: the slow level (``Servo.update_dynamics``) and the slow
    monitors (joint limits, singularity) — or, ``SimConfig.slow_level = "spread"``, the
-   slow level begun there and run a stage a tick over its period, installed on its last
-   tick (``Servo.begin_dynamics``: no tick carries all of it; a driver's choice); at the
-   end of each torque window the torque watchdog (a joint that does not follow its
-   torque);
+   monitors only: the slow level at that tick's q runs a stage a tick over its period
+   after each tick's write (step 6), installed on its last tick for the next
+   (``Servo.begin_dynamics``: no tick carries all of it, none of it delays a torque; a
+   driver's choice); at the end of each torque window the torque watchdog (a joint that
+   does not follow its torque);
 3. the driver (the decoder) writes the set-point and, at boundaries, the task;
 4. the fast level computes Γ; it enters a queue ``latency_periods`` deep;
 5. the torque from ``latency_periods`` ticks ago is written (``PlantBoundary.write``,
@@ -71,7 +72,10 @@ class Driver(Protocol):
     """What the loop calls: the decoder, or a scripted driver in tests.
 
     A driver may also have ``current_limits`` (``runtime.instructions.Limits`` or None):
-    the fast monitors then check its ``force_N`` and ``torque_Nm`` every tick."""
+    the fast monitors then check its ``force_N`` and ``torque_Nm`` every tick; and
+    ``instructions`` (``runtime.instructions.Instruction``, …): a loop that prepares its
+    gains (``SimConfig.slow_level = "spread"``) designs each one's (gains, spec) before
+    the run's first tick."""
 
     current_source: Source | None
 
@@ -156,6 +160,7 @@ class ServoLoop:
         self._injector = inj
         self._inj_sensor = inj is not None and inj.has_sensor
         self._inj_torque = inj is not None and inj.has_torque
+        self._inj_stall = inj is not None and inj.has_stall
         # the parts of their own, and the bound methods the tick calls
         sensor = boundary.sensor
         # Contact onset: above the decoder's floor (the wrist payload's m·a is no contact).
@@ -167,7 +172,10 @@ class ServoLoop:
                                                 self.watch_peak, self.warnings, self.contact)
         self.torque_watchdog = TorqueWatchdog(cfg.watch, boundary, self.servo, self.model,
                                               self.F_s, self.watch_peak, self.lost_joints)
-        self.gain_design = GainDesign(self.servo, self.contact, T, cfg.latency_periods,
+        # The design's delay: the loop's own queue and the boundary's transport (a real
+        # robot applies a command in the cycle after the state it answers).
+        self.design_latency_periods = int(cfg.latency_periods) + int(boundary.latency_periods)
+        self.gain_design = GainDesign(self.servo, self.contact, T, self.design_latency_periods,
                                       self.friction_at_tool_N)
         self._safe_stopper = SafeStopper(cfg, T)
         self._read = boundary.read
@@ -276,19 +284,16 @@ class ServoLoop:
         k = self.tick_count
         if self._inj_sensor:  # between the boundary's reading and the servo
             self._injector.sensor(k, F_s)  # type: ignore[union-attr]
+        if self._inj_stall:  # a late tick (a driver misses the robot's deadline)
+            self._injector.stall(k)  # type: ignore[union-attr]
         watching = self._watching
         window_full = False
         if watching:
             self._check_reading(F_s, driver, k)
             window_full = self._window_reading(F_s)
-        if self._spread:
-            p = k % self.dyn_every
-            if p == 0:
-                servo.begin_dynamics(q)
-                if not self._in_safe_stop:
-                    self._check_slow(q, k, self._driver_source)
-            for _ in range(self._stages_at[p]):
-                servo.step_dynamics()
+        if self._spread:  # the stages run after the write (below)
+            if k % self.dyn_every == 0 and not self._in_safe_stop:
+                self._check_slow(q, k, self._driver_source)
         elif k % self.dyn_every == 0:
             servo.update_dynamics(q)
             if not self._in_safe_stop:
@@ -342,6 +347,12 @@ class ServoLoop:
             )
         if not self._in_safe_stop:
             self._check_fast(driver, qd, sat, k, self._driver_source)
+        if self._spread:  # after the write: not between the reading and the torque
+            p = k % self.dyn_every
+            if p == 0:
+                servo.begin_dynamics(q)
+            for _ in range(self._stages_at[p]):
+                servo.step_dynamics()
         self._advance()
         self.tick_count = k + 1
         return True
@@ -375,6 +386,9 @@ class ServoLoop:
         self.warnings.clear()
         if self.boundary.begin():  # a driver's arm moved on since its latest reading
             self.servo.update_dynamics(np.asarray(self.boundary.q))
+        if self._spread:  # no instruction boundary designs gains inside a tick
+            self.gain_design.prepare((i.gains, i.spec)
+                                     for i in getattr(driver, "instructions", ()))
         self._restart_watch()
         end_tick = (
             None if max_time_s is None else start_tick + round(max_time_s / self.servo_period_s)

@@ -5,6 +5,7 @@ over the whole force/free subspace."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -21,7 +22,12 @@ if TYPE_CHECKING:
 class GainDesign:
     """Designs the default gains of a task (``resolve``) for servo period T (s),
     ``latency_periods`` and the contact ``ContactSprings``; the effective masses come
-    from the servo's slow level at the current pose."""
+    from the servo's slow level at the current pose.
+
+    ``prepare(requests)`` designs a run's tasks before its first tick, at the pose the
+    run begins in, and ``resolve`` then answers them from that table (until the next
+    ``prepare`` or ``forget``): a real arm's instruction boundary must not spend a
+    servo period on the design (a driver's loop, ``SimConfig.slow_level = "spread"``)."""
 
     def __init__(self, servo: Servo, contact: ContactSprings, servo_period_s: float,
                  latency_periods: int, friction_at_tool_N: float) -> None:
@@ -30,6 +36,21 @@ class GainDesign:
         self._T = servo_period_s
         self._latency = latency_periods
         self._friction_at_tool_N = friction_at_tool_N
+        self._prepared: dict[tuple[Gains | None, Spec | None], ResolvedGains] = {}
+
+    def prepare(self, requests: Iterable[tuple[Gains | None, Spec | None]]) -> None:
+        """Design each (gains, spec) of ``requests`` now (and the hold's, ``resolve()``),
+        for ``resolve`` to answer from."""
+        self._prepared = {}
+        table = {}
+        for key in ((None, None), *requests):
+            if key not in table:
+                table[key] = self.resolve(*key)
+        self._prepared = table
+
+    def forget(self) -> None:
+        """Design at each ``resolve`` again."""
+        self._prepared = {}
 
     def resolve(self, gains: Gains | None = None, spec: Spec | None = None) -> ResolvedGains:
         """The default gains for this arm's rates, contact stiffness, current effective
@@ -40,6 +61,10 @@ class GainDesign:
         whole force/free subspace (torque axes included): one k_v multiplies Ω̃ΛΩ̃, and
         along a free ry, say, the sampled damper's factor (uᵀΛu)(uᵀΛ⁻¹u) is 3× z's.
         """
+        if self._prepared:
+            done = self._prepared.get((gains, spec))
+            if done is not None:
+                return done
         servo = self._servo
         u = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
         if spec is not None:
