@@ -99,6 +99,7 @@ class Hardware(ServoLoop):
             "robot": str(self.address),
             "ticks": st.ticks,
             "missed_cycles": st.missed_cycles,
+            "missed_at_start": st.missed_at_start,
             "max_period_ms": st.max_period_s * 1e3,
             "clipped_ticks": st.clipped_ticks,
             "rate_limited_ticks": st.rate_limited_ticks,

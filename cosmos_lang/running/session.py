@@ -95,6 +95,10 @@ class SessionOptions:
     ft: str | None = None
     """With ``connect``: its force sensor (``netft://HOST[:PORT]``); None: the robot's own
     wrench estimate."""
+    driver_limits: Any = None
+    """With ``connect``: what the driver enforces every tick
+    (``runtime.drivers.franka.DriverLimits``); None: its defaults (libfranka's torque
+    rate, the sensor's range × 2 as the force ceiling)."""
     contact: Any = None
     """The contact model the controller designs from (``runtime.loop.boundary
     .ContactSprings``: declared or identified, ``cosmos run --contact``); None: the
@@ -316,7 +320,8 @@ class Session:
         self._sim = Hardware(
             cfg, self._robot_address,
             sensor=sensor_spec(setup.sensor, o.k_sensor_N_m),
-            ft=None if o.ft is None else sensor_address(o.ft), contact=cfg.contact)
+            ft=None if o.ft is None else sensor_address(o.ft), contact=cfg.contact,
+            limits=o.driver_limits)
         self._setup = setup
 
     def close(self) -> None:

@@ -414,10 +414,12 @@ def driver_words(p: dict[str, Any]) -> str:
     sensor's rate, age at use and datagrams dropped, or the robot's estimate)."""
     d = p["driver"]
     c = d.get("compute_us") or {}
-    line = (f"driver {d['robot']}: {d['ticks']} cycles, {d['missed_cycles']} missed (max "
-            f"period {d['max_period_ms']:.2f} ms), compute per tick p50 "
+    line = (f"driver {d['robot']}: {d['ticks']} cycles, {d['missed_cycles']} missed "
+            f"({d.get('missed_at_start', 0)} at the start; max period "
+            f"{d['max_period_ms']:.2f} ms), compute per tick p50 "
             f"{c.get('p50', math.nan):.0f} µs p99.9 {c.get('p99.9', math.nan):.0f} µs max "
             f"{c.get('max', math.nan):.0f} µs, torque clipped on {d['clipped_ticks']} ticks, "
+            f"rate-limited on {d.get('rate_limited_ticks', 0)}, "
             f"real-time priority {'yes' if d['realtime_priority'] else 'no'}; contact "
             f"model {p.get('contact_model')}")
     sensor = d.get("sensor")

@@ -112,6 +112,10 @@ class DriverLimits:
     """A robot period longer than this means a cycle without a command: a missed deadline."""
     missed_allowed: int = 0
     """Missed cycles tolerated before the fault (0: the first one faults)."""
+    start_grace_cycles: int = 1
+    """The first cycles of a control whose lateness is counted, not a fault: the run's
+    first tick also sets up its first instruction (the robot holds the first command
+    meanwhile, as it holds any command it is not sent a new one for)."""
     sensor_max_age_s: float = 5e-3
     """A force sample older than this is stale."""
     still_rad_s: float = 0.01
@@ -190,6 +194,8 @@ class DriverStats:
 
     ticks: int = 0
     missed_cycles: int = 0
+    missed_at_start: int = 0
+    """Of ``missed_cycles``, those in the grace of a control's first cycles."""
     """Robot cycles that passed without a command of ours (period over 1 ms)."""
     max_period_s: float = 0.0
     clipped_ticks: int = 0
@@ -538,7 +544,9 @@ class FrankaDriver:
             if dt > self._max_period and st.ticks > 1:
                 n = round(dt / PERIOD_S) - 1
                 st.missed_cycles += n
-                if st.missed_cycles > self.limits.missed_allowed:
+                if st.ticks <= 1 + self.limits.start_grace_cycles:
+                    st.missed_at_start += n
+                elif st.missed_cycles - st.missed_at_start > self.limits.missed_allowed:
                     raise self._fault("deadline_missed", f"the robot's period was "
                                       f"{dt * 1e3:.1f} ms: {n} cycle(s) without a command")
             self._check_state()
