@@ -137,6 +137,7 @@ class Repl:
             ":reset": self._reset,
             ":units": self._units,
             ":robot": self._robot,
+            ":connect": self._connect,
             ":quit": self._quit,
         }
 
@@ -290,6 +291,27 @@ class Repl:
         self.backend.reset()
         self.saved = []
         self.out.line("fresh arm at home; compiler state cleared")
+        return True
+
+    def _connect(self, arg: str) -> bool:
+        connect = getattr(self.backend, "connect", None)
+        if connect is None:
+            self.out.line("this session cannot drive a real arm", "bold red")
+            return False
+        words = arg.split()
+        if not words or len(words) > 2:
+            self.out.line("usage: :connect franka://HOST [netft://HOST[:PORT]] | :connect off",
+                          "bold red")
+            return False
+        from runtime.errors import CosmosError
+
+        try:
+            message = connect(None if words[0] == "off" else words[0],
+                              words[1] if len(words) == 2 else None)
+        except CosmosError as e:
+            self.out.line(str(e), "bold red")
+            return False
+        self.out.line(message)
         return True
 
     def _units(self, _arg: str) -> bool:

@@ -54,6 +54,8 @@ META_COMMANDS: dict[str, str] = {
     ":reset": "a fresh arm at home and a fresh compiler state",
     ":units": "the units and their SI sizes",
     ":robot": "the arm: its name, joints (now, range, home) and model source",
+    ":connect": "franka://HOST [netft://HOST[:PORT]]  drive a real arm from here on "
+    "(docs/hardware.md); `:connect off`: back to the simulation",
     ":quit": "leave (Ctrl-D does too)",
 }
 """Meta-commands (typed at the start of a line) with their one-line help."""

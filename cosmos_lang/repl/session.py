@@ -314,6 +314,31 @@ class SessionBackend:
         lines.append(f"# Replay: {replay}")
         return "\n".join(lines + setup)
 
+    def connect(self, robot: str | None, ft: str | None = None) -> str:
+        """Drive the real arm at ``robot`` (``franka://HOST``; its sensor ``ft``) from now
+        on, or (None) the simulation again; the compiler's state is kept. A CosmosError
+        (a bad address, no pylibfranka, an unreachable robot) leaves the session as it
+        was. What happened, in words."""
+        from dataclasses import replace
+
+        options = replace(self.options, connect=robot, ft=ft if robot is not None else None)
+        new = Session(options, file=self.file)
+        if robot is not None:
+            new.simulation  # noqa: B018 - connect now: a failure leaves the old session
+        compiler = self.session.compiler
+        units = self.session.force_unit, self.session.length_unit
+        self.session.close()
+        self.options, self.session = options, new
+        new.compiler = compiler
+        new.force_unit, new.length_unit = units
+        self._last = None
+        self._status = "holding"
+        if robot is None:
+            return "back to the simulated arm, at home"
+        warn = "" if ft is not None else (" (no --ft: the force is the robot's own "
+                                          "estimate)")
+        return f"connected to {robot}; the arm is held where it stands{warn}"
+
     def reset(self) -> None:
         self.session.reset()
         self.session.compiler = self.session.new_compiler()

@@ -181,3 +181,26 @@ def test_without_pylibfranka_the_error_names_the_install(tmp_path: Path) -> None
                        timeout=120, env=env)
     assert p.returncode != 0
     assert "pip install -e '.[franka]'" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_the_repl_connects_runs_and_goes_back_to_the_simulation(server: Harness) -> None:
+    import io
+
+    from cosmos_lang.repl.prompt import Output, Repl
+    from cosmos_lang.repl.session import SessionBackend
+
+    stream = io.StringIO()
+    backend = SessionBackend()
+    repl = Repl(backend, Output(stream, color=False))
+    try:
+        assert not repl.handle(":connect franka://127.0.0.254")
+        assert backend.session.options.connect is None  # the old session kept
+        assert repl.handle(f":connect franka://{server.robot_host} "
+                           f"netft://{server.netft_host}:{server.netft_port}")
+        assert backend.session.connected
+        assert repl.handle("move z 1cm")
+        assert repl.handle(":connect off")
+        assert not backend.session.connected
+    finally:
+        backend.session.close()
+    assert "connected to franka://" in stream.getvalue()
