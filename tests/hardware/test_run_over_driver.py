@@ -171,6 +171,14 @@ def test_the_script_checked_for_the_arm_before_connecting() -> None:
     assert "figure5.cos:3:" in p.stderr and "Traceback" not in p.stderr
 
 
+def test_what_check_rejects_is_refused_before_connecting(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.cos"
+    bad.write_text("move z 1furlong\n")
+    p = _cosmos("run", str(bad), "--connect", "franka://127.0.0.254")
+    assert p.returncode != 0 and "bad.cos:1:" in p.stderr
+    assert "cannot connect" not in p.stderr and "Traceback" not in p.stderr
+
+
 def test_without_pylibfranka_the_error_names_the_install(tmp_path: Path) -> None:
     blocker = tmp_path / "pylibfranka.py"
     blocker.write_text("raise ImportError('not installed (test)')\n")
