@@ -212,3 +212,28 @@ def test_the_repl_connects_runs_and_goes_back_to_the_simulation(server: Harness)
     finally:
         backend.session.close()
     assert "connected to franka://" in stream.getvalue()
+
+
+def test_a_silent_sensor_is_a_located_stale_sensor_fault(server: Harness) -> None:
+    import socket
+
+    from runtime.drivers.netft import Command, encode_request
+
+    s = connected(server, UNLIMITED_RATE)
+
+    def silence() -> None:  # the box stops streaming (as a cable pulled would)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.sendto(encode_request(Command.STOP), server.netft)
+
+    try:
+        s.simulation  # noqa: B018
+        threading.Timer(0.4, silence).start()
+        r, _ = step_figures(s, "move z 3cm\nmove z -3cm\n")
+        f = r.fault  # type: ignore[attr-defined]
+        assert f is not None and f.kind == "sensor_fault" and "stale" in f.message, f
+        assert f.source is not None and f.source.line in (1, 2)
+        assert r.trace_end - r.trace_start > 300  # type: ignore[attr-defined]
+        _, qd = s.simulation.driver.observe()
+        assert np.max(np.abs(qd)) < 0.01
+    finally:
+        s.close()
