@@ -41,6 +41,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the arm (a built-in name, `cosmos robots`, or a description file; "
                         "default the PUMA 560)")
     p.add_argument("--json", action="store_true", help="print the fit as JSON")
+    hw = p.add_argument_group("a real arm (docs/hardware.md)")
+    hw.add_argument("--connect", metavar="franka://HOST", default=None,
+                    help="identify on a real arm, from where it stands over the table "
+                         "(the servo rate is the robot's 1000 Hz)")
+    hw.add_argument("--ft", metavar="netft://HOST[:PORT]", default=None,
+                    help="with --connect: the Net F/T force sensor (else the robot's estimate)")
 
 
 def to_dict(ident: Any) -> dict[str, Any]:
@@ -75,12 +81,23 @@ def main(args: argparse.Namespace) -> int:
     from runtime.errors import CosmosError
     from runtime.identify import identify
 
+    session: Any = None
     try:
-        ident = identify(Sensor(args.sensor), servo_rate_hz=args.servo_rate,
-                         friction=args.friction == "on", robot=args.robot)
+        if getattr(args, "connect", None) is not None:
+            from cosmos_lang.running.session import Session, SessionOptions
+
+            session = Session(SessionOptions(connect=args.connect, ft=args.ft,
+                                             sensor=Sensor(args.sensor)))
+            ident = identify(loop=session.simulation)
+        else:
+            ident = identify(Sensor(args.sensor), servo_rate_hz=args.servo_rate,
+                             friction=args.friction == "on", robot=args.robot)
     except CosmosError as e:
         print(f"cosmos identify: {e}", file=sys.stderr)
         return 1
+    finally:
+        if session is not None:
+            session.close()
     if args.json:
         print(json.dumps(to_dict(ident), indent=2))
         return 0

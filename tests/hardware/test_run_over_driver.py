@@ -237,3 +237,17 @@ def test_a_silent_sensor_is_a_located_stale_sensor_fault(server: Harness) -> Non
         assert np.max(np.abs(qd)) < 0.01
     finally:
         s.close()
+
+
+def test_identify_runs_over_the_driver(server: Harness) -> None:
+    from runtime.identify import identify
+
+    s = connected(server, UNLIMITED_RATE)
+    try:
+        ident = identify(loop=s.simulation)
+    finally:
+        s.close()
+    k_s, k_env = 5.0e4, 1.0e6  # the harness's finger sensor and table, in series
+    k_e = 1.0 / (1.0 / k_s + 1.0 / k_env)
+    assert ident.truth == {} or all(v is None for v in dict(ident.truth).values())
+    assert abs(ident.k_e_N_m.value / k_e - 1.0) < 0.3, ident.k_e_N_m
