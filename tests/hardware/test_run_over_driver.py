@@ -165,6 +165,15 @@ def test_a_bad_host_is_a_clear_error_without_a_traceback() -> None:
     assert p.returncode == 2 and "unknown robot kind" in p.stderr
 
 
+def test_options_that_mean_nothing_on_a_real_arm_are_usage_errors() -> None:
+    p = _cosmos("run", "examples/figure5.cos", "--ft", "netft://127.0.0.1")
+    assert p.returncode == 2 and "give --connect too" in p.stderr
+    p = _cosmos("run", "examples/figure5.cos", "--connect", "franka://127.0.0.254",
+                "--servo-rate", "1000", "--friction", "off", "--inject", "torque-loss@1=2")
+    assert p.returncode == 2 and "--friction is the simulator's" in p.stderr
+    assert "--inject torque-loss: not on a real arm" in p.stderr
+
+
 def test_the_script_checked_for_the_arm_before_connecting() -> None:
     p = _cosmos("run", "examples/figure5.cos", "--connect", "franka://127.0.0.254")
     assert p.returncode != 0 and "servo rate is the robot's" in p.stderr
