@@ -206,7 +206,7 @@ def test_a_joint_near_its_limit_is_a_located_fault(driver: FrankaDriver) -> None
     f = e.value
     assert f.kind == "joint_limit" and "joint 4" in f.message
     assert f.source is not None and f.source.line == 7
-    assert f.t_s == pytest.approx(1e-3)
+    assert f.t_s is None  # the loop's clock (t = k T) sets it
     assert str(f).startswith("press.cos:7:3: fault: joint 4 at -9.7° passed -11.7°")
 
 
@@ -219,8 +219,17 @@ def test_a_fast_joint_is_a_fault(driver: FrankaDriver) -> None:
     assert e.value.kind == "velocity_limit"
 
 
+def test_a_late_first_cycle_is_counted_not_a_fault(driver: FrankaDriver) -> None:
+    r = running(driver)
+    driver.read()
+    r.periods = [3e-3]  # the run's first tick sets up its first instruction
+    driver.read()
+    assert driver.stats.missed_cycles == driver.stats.missed_at_start == 2
+
+
 def test_a_missed_cycle_is_a_deadline_fault(driver: FrankaDriver) -> None:
     r = running(driver)
+    driver.read()
     driver.read()
     r.periods = [3e-3]
     with pytest.raises(Fault, match=r"period was 3\.0 ms: 2 cycle\(s\) without a command") as e:
