@@ -199,6 +199,9 @@ def test_a_missed_deadline_is_a_located_fault(harness: Harness, model: RobotMode
     d.connect(harness.robot_host)
     try:
         d.start()
+        for _ in range(2):  # past the first cycle's grace (DriverLimits.start_grace_cycles)
+            _, q, qd, _ = d.read()
+            d.write(hold_torque(model, q, qd, q))
         _, q, qd, _ = d.read()
         time.sleep(0.030)  # the tick overruns: the robot's cycles pass without a command
         d.write(hold_torque(model, q, qd, q))
