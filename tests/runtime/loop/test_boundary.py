@@ -72,6 +72,20 @@ class RobotLike:
     def time_s(self) -> float:
         return self._plant.time_s
 
+    latency_periods = 0
+    """As the simulator: the torque acts over the period after the state it answers."""
+
+    @property
+    def reading_lag_s(self) -> float:
+        return self._sim.reading_lag_s
+
+    def begin(self) -> bool:
+        """The arm stood still since its latest reading (a robot held by its controller)."""
+        return False
+
+    def end(self) -> None:
+        pass
+
     def read(self) -> np.ndarray:
         if self._sent:  # the robot's tick: its state one period on
             self._plant.step(self._sim.n_sub)
