@@ -33,6 +33,7 @@ GENERATED = [d for d in DOCS if "[[[cog" in (ROOT / d).read_text()]
 NOT_RUN: dict[str, int] = {
     "README.md": 1,
     "docs/decoder.md": 1,
+    "docs/hardware.md": 1,
     "docs/repl.md": 1,
     "docs/scenes.md": 1,
     "docs/sweep.md": 1,
