@@ -69,6 +69,13 @@ def script_problems(text: str, file: str, setup: Setup, address: RobotAddress, *
     robot_stmt = next((s for s in stmts if isinstance(s, syntax.RobotStmt)), None)
     rates_stmt = next((s for s in stmts if isinstance(s, syntax.RatesStmt)), None)
     out = []
+    for st in stmts:  # the simulator's world: a real arm touches what is really there
+        if isinstance(st, syntax.SceneStmt | syntax.ToolStmt) and (
+                setup.scene != "table" or setup.tool != "round"):
+            what = "scene" if isinstance(st, syntax.SceneStmt) else "tool"
+            out.append(error(f"over {address} the {what} is the real one: a simulated "
+                             f"{what} cannot be used", st.span,
+                             hint="delete the line to run on the real arm"))
     if robot_stmt is not None and (p := robot_problem(setup.robot, address)):
         out.append(error(p, robot_stmt.name_span,
                          hint=f"delete the line to run on the {address.robot}"))

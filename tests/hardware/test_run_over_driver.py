@@ -186,6 +186,10 @@ def test_what_check_rejects_is_refused_before_connecting(tmp_path: Path) -> None
     p = _cosmos("run", str(bad), "--connect", "franka://127.0.0.254")
     assert p.returncode != 0 and "bad.cos:1:" in p.stderr
     assert "cannot connect" not in p.stderr and "Traceback" not in p.stderr
+    scene = tmp_path / "scene.cos"
+    scene.write_text("scene hole\nmove z 1cm\n")
+    p = _cosmos("run", str(scene), "--connect", "franka://127.0.0.254", "--servo-rate", "1000")
+    assert p.returncode != 0 and "scene.cos:1:1: error: over franka://" in p.stderr
 
 
 def test_without_pylibfranka_the_error_names_the_install(tmp_path: Path) -> None:
