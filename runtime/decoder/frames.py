@@ -149,7 +149,8 @@ def measure_normal(F: np.ndarray, v: np.ndarray, n_ref: np.ndarray | None,
         friction = float(F @ t)  # the tool drags the surface along its motion
         Fp = F - friction * t
         fp = float(np.linalg.norm(Fp))
-        if fp >= settings.min_force_N and 0.0 <= friction <= settings.max_friction * fp:
+        # (against the motion beyond rounding: no friction; none at all: µ = 0, exact)
+        if fp >= settings.min_force_N and -1e-9 * fp <= friction <= settings.max_friction * fp:
             return -Fp / fp, True
     return raw, False
 

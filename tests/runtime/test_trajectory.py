@@ -14,12 +14,14 @@ from runtime.trajectory import (
     CartesianTrajectory,
     ForceRamp,
     JointTrajectory,
+    SpiralPath,
     TrajectoryError,
     TrapezoidProfile,
     matrix_to_rotvec,
     orientation_error,
     rotvec_to_matrix,
     rpy_to_matrix,
+    spiral_arc_length,
 )
 
 DT = 1e-4
@@ -266,3 +268,90 @@ def test_joint_trajectory_respects_the_arms_joint_speed_limits() -> None:
     assert slow.duration_s == 5.0  # a move slow enough is not touched
     with pytest.raises(TrajectoryError):
         JointTrajectory(q0, q1, joint_speed_limits_rad_s=(1.0,) * 6)
+
+
+# --- the search spiral ------------------------------------------------------------------
+
+
+def _run_spiral(sp: SpiralPath) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every step's (x (3,), v (3,), a (3,)) until the spiral is complete (its last row at
+    rest at the end)."""
+    xs, vs, accs = [], [], []
+    x, v, a = np.zeros(3), np.zeros(6), np.zeros(6)
+    while True:
+        sp.sample(x, v, a)
+        xs.append(x.copy())
+        vs.append(v[:3].copy())
+        accs.append(a[:3].copy())
+        if sp.done:
+            break
+        sp.step()
+    return np.array(xs), np.array(vs), np.array(accs)
+
+
+U, V = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+
+
+@settings(max_examples=25, deadline=None)
+@given(radius=st.floats(0.5e-3, 6e-3), pitch=st.floats(0.3e-3, 2e-3),
+       speed=st.floats(0.002, 0.03))
+def test_the_spiral_is_archimedean_within_its_speed(radius: float, pitch: float,
+                                                    speed: float) -> None:
+    """r = P θ/2π in the plane of u, v about the centre (the radius grows by the pitch each
+    turn), out to R; the path speed at most V, the centripetal acceleration within a;
+    the velocity is the positions' derivative; it ends at rest at r = R."""
+    T, acc = 1e-3, 0.5
+    c = np.array([0.4, -0.1, 0.3])
+    sp = SpiralPath(c, U, V, radius, pitch, speed, accel_m_s2=acc, period_s=T)
+    xs, vs, accs = _run_spiral(sp)
+    d = xs - c
+    np.testing.assert_allclose(d[:, 2], 0.0, atol=1e-15)  # in the plane
+    r = np.hypot(d[:, 0], d[:, 1])
+    theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    inside = r > 1e-9  # the angle of the centre itself is none
+    np.testing.assert_allclose(r[inside], pitch * theta[inside] / (2 * math.pi), rtol=1e-9,
+                               atol=1e-12)
+    assert r[-1] == pytest.approx(radius, rel=1e-9)
+    assert np.all(np.diff(r) >= -1e-15)  # outward only
+    sd = np.linalg.norm(vs, axis=1)
+    assert sd.max() <= speed * (1 + 1e-9)
+    np.testing.assert_allclose(vs[-1], 0.0)
+    # the velocity is the derivative of the positions (trapezoid steps)
+    np.testing.assert_allclose(np.diff(xs[:-1], axis=0), 0.5 * (vs[:-2] + vs[1:-1]) * T,
+                               atol=speed * T * 0.05)
+    # centripetal: the acceleration across the path within a (and the tangential too)
+    t_hat = vs[1:-1] / sd[1:-1, None]
+    a_t = np.einsum("ij,ij->i", accs[1:-1], t_hat)
+    a_n = np.linalg.norm(accs[1:-1] - a_t[:, None] * t_hat, axis=1)
+    assert a_n.max() <= acc * 1.01
+    # (the stop √(2a(L − s)) is stepped in whole periods: its deceleration is a few % over
+    # a, and up to 1.6 a over the final 10 ms)
+    assert np.abs(a_t[:-10]).max() <= acc * 1.1 and np.abs(a_t).max() <= 2.0 * acc
+
+
+def test_the_spiral_reaches_its_speed_and_its_length_in_about_its_time() -> None:
+    """A 3 mm spiral of pitch 1 mm at 10 mm/s: its length is the arc length of r = bθ, it
+    travels at V after the slower first turn, in about L/V + V/a."""
+    sp = SpiralPath(np.zeros(3), U, V, 3e-3, 1e-3, 0.01, accel_m_s2=0.5, period_s=1e-3)
+    b = 1e-3 / (2 * math.pi)
+    assert sp.length_m == pytest.approx(spiral_arc_length(b, 6 * math.pi))
+    # the arc length against a fine polyline of the curve
+    th = np.linspace(0.0, 6 * math.pi, 200001)
+    pts = np.c_[b * th * np.cos(th), b * th * np.sin(th)]
+    assert sp.length_m == pytest.approx(float(np.sum(np.linalg.norm(np.diff(pts, axis=0),
+                                                                    axis=1))), rel=1e-6)
+    xs, vs, _ = _run_spiral(sp)
+    sd = np.linalg.norm(vs, axis=1)
+    assert sd.max() == pytest.approx(0.01, rel=1e-9)
+    duration = (len(xs) - 1) * 1e-3
+    assert sp.nominal_duration_s <= duration <= 1.25 * sp.nominal_duration_s
+    # the path travelled is the spiral's length
+    assert float(np.sum(np.linalg.norm(np.diff(xs, axis=0), axis=1))) == pytest.approx(
+        sp.length_m, rel=1e-3)
+
+
+def test_the_spiral_refuses_a_bad_size() -> None:
+    with pytest.raises(TrajectoryError):
+        SpiralPath(np.zeros(3), U, V, 0.0, 1e-3, 0.01, period_s=1e-3)
+    with pytest.raises(TrajectoryError):
+        SpiralPath(np.zeros(3), U, V, 3e-3, -1e-3, 0.01, period_s=1e-3)
