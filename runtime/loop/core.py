@@ -75,7 +75,8 @@ class Driver(Protocol):
     the fast monitors then check its ``force_N`` and ``torque_Nm`` every tick; and
     ``instructions`` (``runtime.instructions.Instruction``, …): a loop that prepares its
     gains (``SimConfig.slow_level = "spread"``) designs each one's (gains, spec) before
-    the run's first tick."""
+    the run's first tick; and ``follows_task_frames`` (True: the trace gains the frame
+    columns, ``runtime.trace.FRAME_COLUMNS``)."""
 
     current_source: Source | None
 
@@ -152,6 +153,7 @@ class ServoLoop:
         self._traced_phase: Phase | None = None
         self._phase_code = 0
         self._trace_on = bool(cfg.trace)
+        self._trace_frames = False
         self._in_safe_stop = False
         self._driver_source: Source | None = None
         self._interrupt: Any = None
@@ -345,6 +347,8 @@ class ServoLoop:
                 sat,
                 q,
             )
+            if self._trace_frames:
+                self.trace.record_frames(servo.spec.task_rotation)
         if not self._in_safe_stop:
             self._check_fast(driver, qd, sat, k, self._driver_source)
         if self._spread:  # after the write: not between the reading and the torque
@@ -383,6 +387,9 @@ class ServoLoop:
         trace_start = len(self.trace)
         self._driver_source = None
         self.fast_monitors.begin(driver)
+        if getattr(driver, "follows_task_frames", False):
+            self.trace.enable_frames()
+        self._trace_frames = self.trace.frames
         self.warnings.clear()
         if self.boundary.begin():  # a driver's arm moved on since its latest reading
             self.servo.update_dynamics(np.asarray(self.boundary.q))
