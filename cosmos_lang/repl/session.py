@@ -9,7 +9,9 @@ names for completion, plot/trace files, reset, and the header that makes a
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
+import shlex
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,7 +25,7 @@ from cosmos_lang.running.session import Session, SessionOptions
 from cosmos_lang.running.session import StatementResult as SessionStatement
 from cosmos_lang.running.summary import off_setpoint_words
 from runtime.errors import CosmosError
-from runtime.instructions import IDENTITY3, AxisMode, Instruction, Program, Sensor
+from runtime.instructions import IDENTITY3, AxisMode, Instruction, Program
 
 
 def rpy_of(R: Any) -> tuple[float, float, float]:
@@ -56,24 +58,11 @@ class SessionBackend:
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> SessionBackend:
-        from cosmos_lang.running.command import scene_keywords
+        """The session `cosmos repl` options ask for (the knobs as `cosmos run` takes them)."""
+        from cosmos_lang.running.command import knob_options
 
-        sensor = getattr(args, "sensor", None)
-        scene = scene_keywords(args)
-        return cls(
-            SessionOptions(
-                scene=scene["scene"], scene_params=scene["scene_params"], tool=scene["tool"],
-                friction_noslip=scene["noslip"],
-                servo_rate_hz=getattr(args, "servo_rate", None),
-                dynamics_rate_hz=getattr(args, "dynamics_rate", None),
-                sensor=Sensor(sensor) if sensor else None,
-                robot=getattr(args, "robot", None),
-                friction=getattr(args, "friction", "on") != "off",
-                seed=int(getattr(args, "seed", 0) or 0),
-                latency_periods=int(getattr(args, "latency", 0) or 0),
-                realtime=bool(getattr(args, "realtime", False)),
-            )
-        )
+        return cls(SessionOptions(**knob_options(args),
+                                  realtime=bool(getattr(args, "realtime", False))))
 
     def start(self) -> None:
         """Build the live arm now: bad options fail at once (a ``CosmosError``)
@@ -82,10 +71,23 @@ class SessionBackend:
 
     # -- running ------------------------------------------------------------------
 
+    def _from_the_live_arm(self, compiler: Compiler) -> None:
+        """The checker judges the next input's moves from where the live arm is, as the
+        decoder will (``check.reach``): its joints and the pose last commanded, where
+        every axis is position-controlled; where a force or a free axis holds it, the
+        checker cannot tell. Before anything has moved, the checker's home is the arm's."""
+        if not self.session.has_simulation or len(self.session.simulation.trace) == 0:
+            return
+        st = compiler.state.check
+        st.pose_known = all(m is AxisMode.POSITION for m in compiler.state.modes)
+        if st.pose_known:
+            st.joints_rad, st.pose_cmd = _live_pose(self.session.simulation)
+
     def execute(
         self, text: str, *, file: str, first_line: int, report: Callable[[str], None]
     ) -> StatementResult:
         compiler = self.session.compiler
+        self._from_the_live_arm(compiler)
         before = _snapshot(compiler)
         # Leading newlines make the compiler's line numbers (diagnostics, the
         # trace's 'line' column) those of the user's input.
@@ -294,37 +296,13 @@ class SessionBackend:
         trace.to_csv(path)
 
     def script_header(self) -> str:
-        o = self.options
-        lines = ["# COSMOS session saved by `cosmos repl`."]
-        setup = []
-        if o.sensor is not None:
-            setup.append(f"sensor {o.sensor.value}")
-        rates = []
-        if o.servo_rate_hz is not None:
-            rates.append(f"servo {o.servo_rate_hz:g}Hz")
-        if o.dynamics_rate_hz is not None:
-            rates.append(f"dynamics {o.dynamics_rate_hz:g}Hz")
-        if rates:
-            setup.append("rates " + " ".join(rates))
-        flags = []
-        if o.robot is not None:
-            flags.append(f"--robot {o.robot}")
-        if o.scene is not None:
-            flags.append(f"--scene {o.scene}")
-        flags += [f"--scene-param {k}={v}" for k, v in o.scene_params]
-        if o.tool is not None:
-            flags.append(f"--tool {o.tool}")
-        if o.friction_noslip is not None:
-            flags.append(f"--noslip {'on' if o.friction_noslip else 'off'}")
-        if not o.friction:
-            flags.append("--friction off")
-        if o.seed:
-            flags.append(f"--seed {o.seed}")
-        if o.latency_periods:
-            flags.append(f"--latency {o.latency_periods}")
-        replay = "cosmos run FILE" + (" " + " ".join(flags) if flags else "")
-        lines.append(f"# Replay: {replay}")
-        return "\n".join(lines + setup)
+        return ("# COSMOS session saved by `cosmos repl`.\n"
+                f"# Replay: {self.replay_command('FILE')}")
+
+    def replay_command(self, file: str) -> str:
+        """`cosmos run FILE` with this session's options: the options override the
+        script's setup in the REPL, and do the same in the replay."""
+        return " ".join(["cosmos", "run", shlex.quote(file), *option_flags(self.options)])
 
     def connect(self, robot: str | None, ft: str | None = None) -> str:
         """Drive the real arm at ``robot`` (``franka://HOST``; its sensor ``ft``) from now
@@ -360,6 +338,41 @@ class SessionBackend:
         self._status = "holding"
 
 
+def _live_pose(sim: Any) -> tuple[tuple[float, ...], tuple[tuple[float, ...], tuple[float, ...]]]:
+    """The live arm's joints (rad) and the pose its servo was last commanded to (x m,
+    R row-major): where the decoder starts the next move."""
+    x, R = sim.setpoint.x_d, sim.setpoint.R_d
+    return (tuple(float(v) for v in sim.boundary.q),
+            (tuple(float(v) for v in x), tuple(float(v) for r in R for v in r)))
+
+
+def option_flags(options: SessionOptions) -> list[str]:
+    """The `cosmos run` options (``runtime.knobs``) that give ``options``' knobs, those
+    not at their default, in the knobs' order: ``["--robot", "ur5", "--seed", "3"]``."""
+    from runtime.knobs import KNOBS
+
+    flags: list[str] = []
+    for knob in KNOBS.values():
+        value = getattr(options, knob.field)
+        if knob.flag is None or value == _OPTION_DEFAULTS[knob.field]:
+            continue
+        if knob.kind == "param":  # KEY=VALUE pairs, the option once for each
+            for key, text in value:
+                flags += [knob.flag, shlex.quote(f"{key}={text}")]
+            continue
+        if knob.kind == "choice":  # the option's word for the configuration's value
+            text = next((c for c in knob.choices if knob.to_config(c) == value), str(value))
+        elif isinstance(value, float) and float(f"{value:g}") == value:
+            text = f"{value:g}"
+        else:
+            text = repr(value)
+        flags += [knob.flag, shlex.quote(text)]
+    return flags
+
+
+_OPTION_DEFAULTS = {f.name: f.default for f in dataclasses.fields(SessionOptions)}
+
+
 # --- the compiler's state (cosmos_lang.language.compiler.State) ------------------------------
 
 
@@ -380,6 +393,7 @@ def _held_mode(compiler: Compiler) -> None:
     st.modes = (AxisMode.POSITION,) * 6
     st.f_task = (0.0,) * 6
     st.contact = {}
+    st.check.pose_known = False  # where the safe stop left the arm: the run's to tell
 
 
 def _restore(compiler: Compiler, snap: tuple[State, int]) -> None:
