@@ -75,6 +75,9 @@ from runtime.servo import Setpoint
 from runtime.trajectory import matrix_to_rotvec, rotation_exp, rotvec_to_matrix
 
 _EYE3 = np.eye(3)
+FIRST_SLIDE_FACTOR = 3.0
+"""A first estimate while sliding (no reference yet) needs this multiple of the sliding
+speed (``FrameSettings.slide_speed_m_s``)."""
 
 
 # --- rotations ------------------------------------------------------------------------
@@ -143,8 +146,18 @@ def measure_normal(F: np.ndarray, v: np.ndarray, n_ref: np.ndarray | None,
     # in or bouncing off, the reading carries the contact's dynamics). The velocity itself,
     # not its part in ref's plane, is the friction's direction: with ref's, ref confirmed
     # itself (a tilt of ref left in F′), and the estimate stuck on a curved surface.
-    if (speed >= settings.slide_speed_m_s
-            and abs(v_n) <= math.tan(settings.max_lean_rad) * speed):
+    # Without an estimate, ref is the raw reading, which friction leans by up to
+    # atan(max_friction) toward the velocity: the gate allows that lean besides, and
+    # takes a faster slide (starting to slide, the velocity still carries the contact's
+    # settling along the normal, and a first estimate that leans would stay: every later
+    # one is gated against it).
+    lean = settings.max_lean_rad
+    min_speed = settings.slide_speed_m_s
+    if n_ref is None:
+        lean += math.atan(settings.max_friction)
+        min_speed *= FIRST_SLIDE_FACTOR
+    if (speed >= min_speed
+            and abs(v_n) <= math.tan(min(lean, 0.5 * math.pi - 1e-6)) * speed):
         t = v / math.hypot(speed, v_n)
         friction = float(F @ t)  # the tool drags the surface along its motion
         Fp = F - friction * t
@@ -409,11 +422,16 @@ class FrameTracker:
             G = target.T @ S  # S Gᵀ = target
             return turned(S, bounded(G, max_angle_rad))
         if rule is FrameRule.NORMAL:
-            n, sliding = measure_normal(F, v, None if first else self.normal, self.settings)
+            # an estimate made while sticking carries the friction's lean: no reference
+            n, sliding = measure_normal(F, v, None if first or not self.sliding
+                                        else self.normal, self.settings)
             if n is not None and (first or self.normal is None):
                 self.normal, self.sliding = n, sliding
             elif n is not None and sliding and self.normal is not None:
-                self.normal = smoothed(self.normal, n, self._alpha(host))
+                # the first sliding estimate replaces a sticking one (the frame's rate
+                # bound still turns it gradually)
+                self.normal = (smoothed(self.normal, n, self._alpha(host)) if self.sliding
+                               else n)
                 self.sliding = True
             if self.normal is None:
                 return S
