@@ -78,6 +78,8 @@ _EYE3 = np.eye(3)
 FIRST_SLIDE_FACTOR = 3.0
 """A first estimate while sliding (no reference yet) needs this multiple of the sliding
 speed (``FrameSettings.slide_speed_m_s``)."""
+CANDIDATE_UPDATES = 3
+"""A first sliding estimate waits this many updates at most for one that agrees."""
 
 
 # --- rotations ------------------------------------------------------------------------
@@ -307,6 +309,9 @@ class FrameTracker:
         """The latest estimate of the contact normal (3,) (None: none yet)."""
         self.sliding = False
         """The latest estimate was made while sliding."""
+        self._candidate: np.ndarray | None = None
+        """A first sliding estimate waiting for the next update to agree."""
+        self._candidate_age = 0
         self._avg = _Averages(np.zeros(3), np.zeros(3))
         self._slow = 0
         self._t_update = 0.0
@@ -323,6 +328,7 @@ class FrameTracker:
         self.rules = (None, None)
         self.normal = None
         self.sliding = False
+        self._candidate = None
         self._avg.clear()
         self._slow = int(host.servo.slow_updates)
         self._t_update = float(host.t_s)
@@ -425,9 +431,24 @@ class FrameTracker:
             # an estimate made while sticking carries the friction's lean: no reference
             n, sliding = measure_normal(F, v, None if first or not self.sliding
                                         else self.normal, self.settings)
+            # the first sliding estimate (without a reference) counts once the next
+            # update's agrees with it within max_lean: starting to slide, the contact
+            # still settles along the normal, which one sample cannot tell from sliding
+            # (a stick-slip contact slides every other update: the candidate waits for
+            # the next sliding one, a few updates at most)
+            confirmed = sliding and (self.sliding or self._candidate is not None and float(
+                n @ self._candidate) >= math.cos(self.settings.max_lean_rad))
+            if sliding and not self.sliding:
+                self._candidate, self._candidate_age = n, 0
+            elif self._candidate is not None:
+                self._candidate_age += 1
+                if self._candidate_age > CANDIDATE_UPDATES:
+                    self._candidate = None
             if n is not None and (first or self.normal is None):
-                self.normal, self.sliding = n, sliding
-            elif n is not None and sliding and self.normal is not None:
+                # unconfirmed, the raw reading (sticking, the best there is)
+                self.normal = n if confirmed or not sliding else -F / float(np.linalg.norm(F))
+                self.sliding = confirmed
+            elif n is not None and confirmed and self.normal is not None:
                 # the first sliding estimate replaces a sticking one (the frame's rate
                 # bound still turns it gradually)
                 self.normal = (smoothed(self.normal, n, self._alpha(host)) if self.sliding
