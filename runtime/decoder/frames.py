@@ -436,8 +436,9 @@ class FrameTracker:
             # still settles along the normal, which one sample cannot tell from sliding
             # (a stick-slip contact slides every other update: the candidate waits for
             # the next sliding one, a few updates at most)
-            confirmed = sliding and (self.sliding or self._candidate is not None and float(
-                n @ self._candidate) >= math.cos(self.settings.max_lean_rad))
+            confirmed = sliding and (self.sliding or (
+                self._candidate is not None
+                and float(n @ self._candidate) >= math.cos(self.settings.max_lean_rad)))
             if sliding and not self.sliding:
                 self._candidate, self._candidate_age = n, 0
             elif self._candidate is not None:
