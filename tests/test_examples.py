@@ -166,6 +166,8 @@ def test_contact_made_and_no_bounce(request: pytest.FixtureRequest, run: Run) ->
 def test_force_settles_near_each_setpoint(request: pytest.FixtureRequest, run: Run) -> None:
     known_shortfall(request, run, "settle")
     for st in run.summary.steps:
+        if st.kind == "search" or "until moved" in st.text:
+            continue  # it ends when the contact gives way (a drop, a depth): off its force
         # 'settled' (a force without a duration) ends within the decoder's 10 % band
         frac = 0.1 if st.ended == "settled" else 0.05
         tol = max(frac * abs(st.setpoint_N), 1.0 * OZ_N)
@@ -238,3 +240,76 @@ def test_nocontact_fails_cleanly() -> None:
     r = by_name("nocontact.cos")
     assert r.result.fault is not None and r.result.fault.kind == "no_contact"
     assert "20.0 mm" in r.result.fault.message
+
+
+def _scene_truth(r: Run) -> tuple[object, np.ndarray]:
+    """The run's scene (ground truth, scene frame) and where the plant placed it."""
+    plant = r.session.simulation.plant
+    return plant.scene, np.asarray(plant.scene_origin_m)
+
+
+def test_insert_reaches_depth_in_the_hole() -> None:
+    r = by_name("insert.cos")
+    scene, origin = _scene_truth(r)
+    hole = scene.holes[0]  # type: ignore[attr-defined]
+    top = origin + np.asarray(hole.top_centre_m)
+    tr = r.session.trace
+    deepest = int(np.argmin(tr["z"]))
+    assert top[2] - tr["z"][deepest] > 0.015  # 15 mm into the hole ...
+    xy = np.array([tr["x"][deepest], tr["y"][deepest]])
+    assert float(np.linalg.norm(xy - top[:2])) < 0.5 * hole.diameter_m  # ... inside it
+    assert tr["z"][-1] > top[2]  # and out again
+    search = next(s for s in r.result.statements if s.kind is Kind.SEARCH)
+    assert search.ended == "until"
+
+
+def test_contour_follows_the_cylinder_with_its_normal() -> None:
+    r = by_name("contour.cos")
+    scene, origin = _scene_truth(r)
+    move = next(s for s in r.result.statements if s.source.text.startswith("move x"))
+    tr = r.session.trace
+    t = tr["t"]
+    sel = (t >= move.start_s) & (t < move.end_s)
+    radius = scene.value("radius")  # type: ignore[attr-defined]
+    tip = np.column_stack([tr["x"], tr["y"], tr["z"]])[sel] - origin
+    centre = tip + np.array([0.0, 0.0, 0.005])  # the finger's round tip: 5 mm sphere
+    angle = np.degrees(np.arctan2(centre[:, 0], centre[:, 2] + radius))
+    assert angle[-1] - angle[0] > 85.0
+    zf = np.column_stack([tr["zf_x"], tr["zf_y"], tr["zf_z"]])[sel]
+    truth = np.array([scene.surface_normal(tuple(p)) for p in centre])  # type: ignore[attr-defined]
+    off = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", zf, truth), -1.0, 1.0)))
+    assert float(np.median(off)) < 5.0
+    f = np.column_stack([tr["fx"], tr["fy"], tr["fz"]])[sel]
+    normal_N = -np.einsum("ij,ij->i", f, zf)
+    assert float(np.min(normal_N)) > 5.0  # never lost the surface
+
+
+def test_slope_presses_along_its_normal() -> None:
+    r = by_name("slope.cos")
+    scene, _ = _scene_truth(r)
+    n = np.asarray(scene.surface_normal((0.0, 0.0, 0.0)))  # type: ignore[attr-defined]
+    hold = [s for s in r.result.statements if s.source.text.startswith("force z")][-1]
+    tr = r.session.trace
+    t = tr["t"]
+    sel = (t >= hold.end_s - 0.2) & (t < hold.end_s)
+    f = np.column_stack([tr["fx"], tr["fy"], tr["fz"]])[sel].mean(axis=0)
+    assert float(-f @ n) == pytest.approx(10.0, abs=0.5)
+    zf = np.array([tr["zf_x"][sel][-1], tr["zf_y"][sel][-1], tr["zf_z"][sel][-1]])
+    assert float(np.degrees(np.arccos(min(1.0, float(zf @ n))))) < 1.0
+
+
+def test_align_lies_the_face_flat() -> None:
+    r = by_name("align.cos")
+    scene, _ = _scene_truth(r)
+    n = np.asarray(scene.surface_normal((0.0, 0.0, 0.0)))  # type: ignore[attr-defined]
+    from runtime.model import RobotModel
+
+    plant = r.session.simulation.plant
+    model = RobotModel(plant.description, tool=plant.sensor.tool)
+    hold = [s for s in r.result.statements if s.source.text.startswith("force z")][-1]
+    tr = r.session.trace
+    k = int(np.searchsorted(tr["t"], hold.end_s)) - 1
+    q = np.array([tr[f"q{i + 1}"][k] for i in range(len(plant.q))])
+    _, R = model.pose(q)  # the face's axis at the end of the press
+    tilt = float(np.degrees(np.arccos(min(1.0, float(-np.asarray(R)[:, 2] @ n)))))
+    assert tilt < 1.0  # from 5 degrees
