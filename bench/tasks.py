@@ -358,8 +358,8 @@ def slope_rows(res: list[dict[str, Any]], arms: Sequence[str]) -> list[Row]:
         rows.append(Row(
             "slope 20°", arm,
             f"steady normal-force error: frame normal {nrm['steady_N']:.3f} N (sliding RMS "
-            f"{nrm['slide_rms_N']:.2f} N) | frame base {base['steady_N']:.3f} N (sliding "
-            f"{base['slide_rms_N']:.2f} N) | the table {table['steady_N']:.3f} N",
+            f"{nrm['slide_rms_N']:.2f} N); frame base {base['steady_N']:.3f} N (sliding "
+            f"{base['slide_rms_N']:.2f} N); the table {table['steady_N']:.3f} N",
             f"frame normal ≤ {SLOPE_BOUND_N:.2f} N (the table's bound); base beside it", met,
             "; ".join(why)))
     return rows
@@ -420,8 +420,12 @@ def unchanged_rows(quick: bool) -> list[Row]:
            "golden or figure5 or figure6"]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
                        env={**os.environ, "MPLBACKEND": "Agg"})
-    last = (p.stdout.strip().splitlines() or ["?"])[-1]
-    return [Row("unchanged", "all", f"goldens, Figure 5 on every arm, Figure 6: {last}",
+    progress = "".join(ln.split("[")[0].strip() for ln in p.stdout.splitlines()
+                       if ln.strip().endswith("%]"))
+    counts = ", ".join(f"{progress.count(c)} {word}" for c, word in (
+        (".", "passed"), ("x", "xfailed"), ("F", "failed"), ("E", "errors"))
+        if progress.count(c))
+    return [Row("unchanged", "all", f"goldens, Figure 5 on every arm, Figure 6: {counts}",
                 "Figures 5, 6 and every golden as before", p.returncode == 0,
                 "" if p.returncode == 0 else "see pytest")]
 
@@ -523,6 +527,37 @@ def scene_notes() -> str:
     return "\n".join(lines)
 
 
+FINDINGS = """## What the examples do, and what they ran into
+
+- **insert.cos** searches with the peg pressed 15 N on the top face (spiral 3.5 mm, pitch
+  1.2 mm, 12 mm/s) until it drops 0.4 mm onto the chamfer, centres on the chamfer with x, y
+  under force control at 0 N (their integral beats the joints' friction: `free x y` does
+  not — its gain k_f,free ≤ 1 has no integral, and a peg on the chamfer stays put with
+  7 N sideways), then holds x, y by position where the bore put the peg and presses
+  along the hole. With x, y `free` in the bore (the issue's wording) the peg drifts onto
+  the walls and the wrist sensor saturates (178 N) in every run; under position control
+  the walls' hits stay at 2-8× the search force. The faults left: `contact lost` when the
+  peg falls free down the bore for over 100 ms (the panda: the decoder's contact watchdog
+  takes the task's success for a lost contact), `saturation` while centring on the
+  chamfer (x, y at zero force against 5-8 mouth pieces, each 1e6 N/m), `timeout` when the
+  peg is caught on the bore's edge.
+- **contour.cos** and **slope.cos** need the contact normal's friction removed from a
+  start without an estimate; `runtime/decoder/frames.py` takes a first sliding estimate
+  against the raw reading's friction lean (up to atan of the largest friction), from a
+  slide 3× the sliding speed, confirmed by a later update within 10° (a stick-slip
+  contact slides every other update), and an estimate made while sticking is no
+  reference for the gate. Before that, the first (sticking) estimate, leaned by friction
+  up to 27°, held for good: the cylinder was lost at 60°. The ur5 on the slope still
+  holds its estimate 16° off (its first slide is confirmed off the normal).
+- **align.cos** turns the face with `torque rx 0N*m`, `torque ry 0N*m` and the force
+  axes' damping lowered to kv 10 (`cosmos check` warns that the z force loop's sampled
+  model is then undamped; the run holds): pivoting on its rim the face meets no
+  stiffness, so the damping alone sets the turn (2°/s at the default). `free rx ry` does
+  not turn it at all (the joints' friction).
+"""
+"""What the examples do and met (docs/tasks.md; measured while writing them)."""
+
+
 def write_docs(rows: Sequence[Row], figs: dict[str, str], command: str, n_ins: int) -> None:
     text = f"""# Tasks beyond the flat table: the benchmark
 
@@ -576,6 +611,7 @@ run that missed or faulted).
 
 ![alignment]({figs.get('align', '')})
 
+{FINDINGS}
 ## What the scenes and tools model, and leave out
 
 {scene_notes()}
