@@ -210,8 +210,8 @@ def hybrid_cell(arm: str, rate: int, sensor: str, example: str) -> list[HybridCa
         spec = sim.servo.spec
         if src is None or not spec.has_force_axes or not spec.mask(AxisMode.POSITION)[:3].any():
             return
-        u = spec.task_rotation[[i for i, m in enumerate(spec.modes)
-                                if m.value == "force"][0]]
+        u = spec.task_rotation[next(i for i, m in enumerate(spec.modes)
+                                    if m.value == "force")]
         swing.setdefault(src.line, []).append(float(u @ sim.F_s - u @ sim.servo.F_d))
 
     def on_statement(rec: Any) -> None:

@@ -80,6 +80,13 @@ MIN_ZETA_USER = 0.1
 (overshoot past 70 %) and bounce off a small preload (``force_gains_advice``)."""
 ZETA_SUGGESTED = 0.3
 """The damping ratio a suggested k_v aims for (the default's own is 0.25–0.45)."""
+DAMPER_STEP_MAX = 1.5
+"""User force gains whose damper alone takes k_v T_eff m_z/m over this per tick (its own
+sampled pole 1 − k_v T_eff m_z/m under −0.5; 2 diverges) overcorrect the force axis'
+speed every tick: the 1-D loop still reads damped, but the tool's rocking on the contact
+(the arm's modes, not in that model) grows. Measured on the FR3's wrist at 500 Hz, a
+54.5 N press after a contact: kv 600 (1.65) saturated the actuators with ki 1096, kv 470
+(1.29) held with every integral up to 1500; the derived k_v keeps 0.8."""
 
 
 @dataclass(frozen=True)
@@ -235,7 +242,8 @@ def force_gains_advice(
     or a least damping ratio below ``MIN_ZETA_USER``; the damper acts through m_z =
     ``damper_mass_home_kg``), or when k_f takes the loop past the margin the gains rule
     keeps (ω_f T_eff over ``FORCE_OMEGA_T``, or ω_f over ``FORCE_OMEGA_MAX``: this 1-D
-    model has no payload mode, and the prototype diverged near 1.3); or when a k_f under
+    model has no payload mode, and the prototype diverged near 1.3), or when k_v takes
+    the damper alone past ``DAMPER_STEP_MAX`` per tick; or when a k_f under
     the derived one leaves the joints' friction more than ``preload_N`` (the contact's
     preload, the smallest force a script holds; None: ``MAX_FRICTION_ERROR_N``) through
     the proportional law. None when the script sets no force gain or the arm has no
@@ -270,7 +278,7 @@ def force_gains_advice(
                 f"rings (damping ratio {zeta:.2f}: every step overshoots, a small preload "
                 "bounces")
         what += "; the joints' friction, left out of this model, may hide it on small steps)"
-        cap = 2.0 * m / (m_z * T_eff)  # the sampled damper alone diverges there
+        cap = DAMPER_STEP_MAX * m / (m_z * T_eff)  # (2×: the sampled damper diverges)
         fix = next((kv for kv in np.geomspace(1.0, cap, 200)
                     if (r_z := _least_damping(_force_loop(
                         T, k_e, m, g.kf, float(kv), ki, latency_periods, m_z)[0], T))[0] < 1.0
@@ -285,6 +293,14 @@ def force_gains_advice(
                    f"{omega_f:.0f} rad/s) against {FORCE_OMEGA_T:g} and {FORCE_OMEGA_MAX:g} "
                    "rad/s (the prototype diverged near 1.3, and the contact's own modes are "
                    f"not in this model); kf {kf_max:.2g} or less keeps it (docs/servo.md)")
+    elif (step := g.kv_force * T_eff * m_z / m) > DAMPER_STEP_MAX:
+        kv_max = DAMPER_STEP_MAX * m / (m_z * T_eff)
+        problem = (f"the force loop with these gains ({which}) at {where} has a damper near "
+                   f"its sampled bound: k_v T m_z/m = {step:.2f} per tick against "
+                   f"{DAMPER_STEP_MAX:g} (2 diverges): it overcorrects the tool's speed every "
+                   "tick, which may rock the tool on the contact (the arm's own modes, not "
+                   "in this model) until the actuators saturate, the sooner with a large ki; "
+                   f"kv {math.floor(kv_max):d} or less keeps it (docs/servo.md)")
     elif fric > (MAX_FRICTION_ERROR_N if preload_N is None else preload_N) and \
             g.kf < (kf_d := kf_default(servo_rate_hz, k_e, m, latency_periods)):
         held = "" if preload_N is None else (

@@ -110,7 +110,10 @@ class RunSummary:
 STEP_MIN_FRACTION = 0.1
 """A set-point change smaller than this fraction is no step: no rise time, no overshoot."""
 IMPACT_WINDOW_S = 0.15
-"""The impact peak is the largest force within this long of the first contact."""
+"""The impact peak is the largest force along the approach within this long of the first
+contact, when no impact transition (a contact `with damping`) follows it; after one, the
+transition's own peak along the contact (``StatementResult.peak_force_N``, the number its
+statement line prints)."""
 
 
 def _finite(v: float) -> float | None:
@@ -225,9 +228,10 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
     # the threshold), along that approach's direction.
     u_imp = np.array([0.0, 0.0, -1.0])
     t_contact: float | None = None
+    impact_st: Any = None
     threshold_N = CONTACT_THRESHOLD_N
     # The first guarded statement (a contact's approach, or `… until contact`).
-    for st in result.statements:
+    for i_st, st in enumerate(result.statements):
         if st.index >= len(result.instructions):
             continue
         instr = result.instructions[st.index]
@@ -244,6 +248,9 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
             threshold_N = guard.threshold_N
         if st.ended == "contact":
             t_contact = st.end_s
+            nxt = result.statements[i_st + 1] if i_st + 1 < len(result.statements) else None
+            if nxt is not None and nxt.kind is Kind.IMPACT:
+                impact_st = nxt
         break
     if t_contact is None:
         # An unguarded touch: the payload past the sensor reads m·a while the arm
@@ -263,8 +270,11 @@ def summarize(session: Session, result: ExecResult) -> RunSummary:
         period_s=float(sim.servo_period_s))
     lower_bound = False
     if len(t) and after.any():
-        peak = metrics.impact_peak_N(t[after], f_imp[after], threshold_N=threshold_N,
-                                     window_s=IMPACT_WINDOW_S)
+        # The impact transition's own peak (the decoder's, along the contact: the number
+        # its statement line prints), else (an undamped contact) the trace's.
+        peak = (float(impact_st.peak_force_N) if impact_st is not None else
+                metrics.impact_peak_N(t[after], f_imp[after], threshold_N=threshold_N,
+                                      window_s=IMPACT_WINDOW_S))
         n_bounce = metrics.bounces(f_imp[after], phase[after], contact_N=threshold_N)
         i0 = metrics.first_contact_index(f_imp[after], threshold_N)
         if i0 is not None:  # clipped within the peak's window: the peak is a lower bound

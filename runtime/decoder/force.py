@@ -37,6 +37,24 @@ def force_axes(spec: Spec) -> list[np.ndarray]:
     return [R6[i].copy() for i, m in enumerate(spec.modes) if m is not AxisMode.POSITION]
 
 
+SET_POINT_ROUNDING_N = 1.0e-9
+"""A force axis' set-point below this (N, N·m) is zero: the projection of F_d (base frame)
+back on a rotated task frame's axes leaves 1e-16 N of rounding on an axis given none,
+which would count as a force to hold (and to lose: ``contact_lost``)."""
+
+
+def axis_set_points(spec: Spec, axes: list[np.ndarray], F_d: np.ndarray) -> list[float]:
+    """The set-point (N, N·m) along each of ``force_axes(spec)``: none on a free axis (it
+    holds no force: no contact to lose), the projection of F_d (6,), base frame, on a force
+    axis, its rounding (``SET_POINT_ROUNDING_N``) zero."""
+    modes = [m for m in spec.modes if m is not AxisMode.POSITION]
+    out = []
+    for u, m in zip(axes, modes, strict=True):
+        fd = float(u @ F_d) if m is AxisMode.FORCE else 0.0
+        out.append(fd if abs(fd) >= SET_POINT_ROUNDING_N else 0.0)
+    return out
+
+
 @dataclass(frozen=True)
 class Previous:
     """What the instruction before left for this one: its spec, phase, ending and gains
@@ -94,10 +112,13 @@ class ForceSchedule:
         self.cut_ramp: CutRamp | None = None
         self.contact_dir: np.ndarray | None = None
         """The direction (3,) the last approach made contact along (None: none yet)."""
+        self.last_F_d = np.zeros(6)
+        """The desired force (6,), base frame, the previous instruction ended with."""
 
     def begin(self, host: DecoderHost) -> None:
         self.period_s = float(host.servo_period_s)
         self.cut_ramp = None
+        self.last_F_d = np.array(host.servo.F_d, dtype=float)  # the REPL: what the servo holds
 
     # --- an instruction starts --------------------------------------------------------
 
@@ -107,7 +128,7 @@ class ForceSchedule:
         after an impact or contact, or the rest of a ramp cut short."""
         s = self.settings
         frc = force_axes(instr.spec)
-        f = ForceState(axes=frc, axis_F_d=[float(u @ instr.F_d) for u in frc],
+        f = ForceState(axes=frc, axis_F_d=axis_set_points(instr.spec, frc, instr.F_d),
                        F_d=np.zeros(6))
         f.F_d[:] = instr.F_d
         cut = self.cut_ramp
@@ -127,6 +148,14 @@ class ForceSchedule:
                 F0 += (float(u @ cut.F_d) - float(u @ F0)) * u
             self._begin_ramp(f, instr, F0, max(s.force_ramp_s, cut.left_s),
                              unloading=cut.unloading)
+        elif (s.smooth_takeover and instr.phase is Phase.FORCE and prev.phase is Phase.FORCE
+              and (step := self.unloading_step(host, frc, f.axis_F_d)) is not None):
+            # A step between two force statements that unloads the contact towards a small
+            # force (−45 oz to −4 oz): stepped, the law's first command throws the tool off
+            # the surface, where the joints' friction holds it (contact lost). It ramps as
+            # an unloading takeover does, from the force the previous statement held.
+            dF0, ramp_s = step
+            self._begin_ramp(f, instr, instr.F_d + dF0, ramp_s, unloading=True)
         self.cut_ramp = None
         if instr.phase is Phase.IMPACT:
             self._start_hold(f, instr, gains, n_duration)
@@ -213,8 +242,20 @@ class ForceSchedule:
         if s.unload_ramp_margin <= 0.0 or (
                 prev.phase is not Phase.IMPACT and not s.unload_after_contact):
             return ramp_s
+        return min(max(ramp_s, self._unloading_s(host, axes, F_d_axes, F0)),
+                   s.unload_ramp_max_s)
+
+    def _unloading_s(self, host: DecoderHost, axes: list[np.ndarray], F_d_axes: list[float],
+                     F0: np.ndarray) -> float:
+        """The ramp (s) that unloads the contact from F0 (6,), base frame, to the
+        set-points along ``axes`` without the tool leaving the surface:
+        ``unload_ramp_margin`` × 1.5 ΔF/(ω₀ |F_end|) on the worst translational axis whose
+        force falls towards a smaller one of the same sign (``takeover_ramp_s``); 0 where
+        none does."""
+        s = self.settings
         k_e = host.contact.k_effective_N_m
-        if k_e <= 0.0:
+        ramp_s = 0.0
+        if k_e <= 0.0 or s.unload_ramp_margin <= 0.0:
             return ramp_s
         for u, fd in zip(axes, F_d_axes, strict=True):
             if fd == 0.0 or not np.any(u[:3]):
@@ -228,7 +269,25 @@ class ForceSchedule:
                 continue
             omega0 = math.sqrt(k_e / m_eff)
             ramp_s = max(ramp_s, s.unload_ramp_margin * 1.5 * drop / (omega0 * abs(fd)))
-        return min(ramp_s, s.unload_ramp_max_s)
+        return ramp_s
+
+    def unloading_step(self, host: DecoderHost, axes: list[np.ndarray],
+                       F_d_axes: list[float]) -> tuple[np.ndarray, float] | None:
+        """A force step from the previous statement's set-point (``last_F_d``) that unloads
+        the contact by more than the force loop follows: (the desired force (6,), base
+        frame, to ramp from, the ramp's length s), or None when the unloading bound
+        (``_unloading_s``) is within ``unload_step_min_s`` (the loop takes that step:
+        Figure 5's −40 → −20 oz needs 9 ms) and the step stays a step."""
+        s = self.settings
+        ramp_s = self._unloading_s(host, axes, F_d_axes, self.last_F_d)
+        if not ramp_s > s.unload_step_min_s:
+            return None
+        F0 = np.zeros(6)
+        for u, fd in zip(axes, F_d_axes, strict=True):
+            f0 = float(u @ self.last_F_d)
+            if f0 * fd > 0.0 and abs(f0) > abs(fd):  # an axis that unloads: from f0
+                F0 += (f0 - fd) * u
+        return F0, min(ramp_s, s.unload_ramp_max_s)
 
     @staticmethod
     def _carried_axes(frc: list[np.ndarray], instr: Instruction,
@@ -313,6 +372,7 @@ class ForceSchedule:
         """What the next instruction continues from: a ramp cut short, the contact's
         direction (an approach ended on contact; a free move without a guard leaves it)."""
         self.cut_ramp = None
+        self.last_F_d = f.F_d.copy() if instr.phase is Phase.FORCE else np.zeros(6)
         if f.ramp is not None and k < f.ramp_done_k and instr.phase is Phase.FORCE:
             self.cut_ramp = CutRamp(f.F_d.copy(), (f.ramp_done_k - k) * self.period_s,
                                     f.unloading, instr.spec)

@@ -76,6 +76,10 @@ class DecoderSettings:
     measured best: 128 contacts at the 1 N preload (200/250 Hz, both sensors, 0.5–4
     in/s) lost 70 at 0, 2 at 0.5, 5 at 1.0; Figure 5 at 200 Hz keeps its 20 ms."""
     unload_ramp_max_s: float = 0.25
+    unload_step_min_s: float = 0.020
+    """A force step between two force statements that unloads the contact ramps like an
+    unloading takeover when its bound (``ForceSchedule.unloading_step``) is over this: the
+    loop takes a shorter one as a step (the examples' 2:1 steps need 5–9 ms)."""
     unload_after_contact: bool = True
     """The unloading ramp also right after an undamped contact (not only after IMPACT)."""
     unload_reset_integral: bool = True

@@ -63,6 +63,11 @@ class TermState:
     contact_threshold_N: float = 0.0
     reach_ok_ticks: int = 0
     peak_force_N: float = 0.0
+    """The largest sensed force (N) so far: |F| (3 components), or along ``peak_dir``."""
+    peak_dir: tuple[float, float, float] | None = None
+    """An impact's peak is the force along the contact's direction (the approach's guard),
+    the one number the run's summary gives as its impact peak (the tool's friction on the
+    surface adds a sideways force that is no part of the impact)."""
     contact_time_s: float | None = None
     travel_m: float | None = None
 
@@ -82,9 +87,11 @@ class Termination:
         self.contact_made = host.servo.phase is not Phase.FREE
 
     def start(self, instr: Instruction, prev_ending: Ending | None, n_axes: int,
-              reach_allowance_s: float, t0: float, *, settling: bool = False) -> TermState:
+              reach_allowance_s: float, t0: float, *, settling: bool = False,
+              contact_dir: np.ndarray | None = None) -> TermState:
         """The instruction's counts, and whether contact holds as it starts; ``settling``:
-        a settling move's reach tolerance."""
+        a settling move's reach tolerance; ``contact_dir`` (3,): the direction the last
+        approach made contact along (an impact's peak is measured along it)."""
         T = self.period_s
         term = instr.termination
         t = TermState(
@@ -93,6 +100,9 @@ class Termination:
             reach_allowance_s=reach_allowance_s, settling=settling,
             settle_buf=np.zeros((settle_ticks(T, self.settings), max(1, n_axes))),
             lost_ticks=[0] * n_axes)
+        if instr.phase is Phase.IMPACT and contact_dir is not None:
+            d = [float(v) for v in contact_dir[:3]]
+            t.peak_dir = (d[0], d[1], d[2])
         if instr.phase is Phase.FREE:
             self.contact_made = False
         if instr.phase is Phase.IMPACT or (
@@ -117,7 +127,11 @@ class Termination:
         F_s = host.F_s
         # (Python floats: the same IEEE operations as on numpy scalars, cheaper per tick.)
         f0, f1, f2, _, _, _ = F_s.tolist()
-        f_mag = math.sqrt(f0**2 + f1**2 + f2**2)
+        pd = t.peak_dir
+        if pd is None:
+            f_mag = math.sqrt(f0**2 + f1**2 + f2**2)
+        else:
+            f_mag = abs(f0 * pd[0] + f1 * pd[1] + f2 * pd[2])
         if f_mag > t.peak_force_N:  # = max(peak, f_mag)
             t.peak_force_N = f_mag
         servo = host.servo

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from runtime.advisor import TABLE_STIFFNESS_N_M, Advice, force_loop_advice
-from runtime.gains import default_gains
+from runtime.advisor import MOVE_END_TOL_M, TABLE_STIFFNESS_N_M, Advice, force_loop_advice
+from runtime.gains import default_gains, move_gains
 from runtime.instructions import Sensor
 from runtime.rates import default_dynamics_rate, servo_rate_choices
 from runtime.robots import get
@@ -187,18 +187,24 @@ def test_motion_advice_follows_the_gain_rule_and_the_reach_fault() -> None:
             m = ROBOT.effective_mass_home_kg[sensor.value]
             k_s = sensor_spec(sensor).k_sensor_N_m
             k_e = 1.0 / (1.0 / k_s + 1.0 / TABLE_STIFFNESS_N_M)
-            g = default_gains(1.0 / rate, k_e, m)
+            g = move_gains(default_gains(1.0 / rate, k_e, m), 1.0 / rate)
             a = motion_advice(rate, sensor, ROBOT)
             assert a.kp_pos == pytest.approx(g.kp_pos)
-            assert a.ki_pos == pytest.approx(getattr(g, "ki_pos", 0.0))
-            assert (a.problem is None) == (a.friction_error_m <= fault)
-    # fast rates reach; with the motion integral 40 Hz does; 10-25 Hz settle too slowly
-    assert motion_advice(500, Sensor.FINGER, ROBOT).problem is None
-    assert motion_advice(40, Sensor.FINGER, ROBOT).problem is None
-    assert motion_advice(25, Sensor.FINGER, ROBOT).problem is not None
-    # the docs' old example gains stop 1 cm short (measured 10.8 mm); the new ones reach
-    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=400, kv_pos=40).problem is not None
-    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=900, kv_pos=60).problem is None
+            assert a.ki_pos == pytest.approx(g.ki_pos)
+            if a.friction_error_m > fault:
+                assert a.problem is not None
+            if a.friction_error_m > MOVE_END_TOL_M:  # over the 0.1 mm a move ends within
+                assert a.problem is not None, (rate, sensor)
+    # from 80 Hz up a settling move reaches the 0.05 mm the decoder judges; at 50 Hz and
+    # below the PUMA's does not (measured 0.137 mm at 50 Hz), which the advice says
+    for rate in (500, 200, 80):
+        assert motion_advice(rate, Sensor.FINGER, ROBOT).problem is None
+    for rate in (50, 40, 25):
+        assert motion_advice(rate, Sensor.FINGER, ROBOT).problem is not None
+    # a user's soft gains: the integral designed on them reaches (kp 400 kv 40 ends
+    # 0.27 mm off, the outcome says so); a slow loop (kp 100) is warned
+    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=400, kv_pos=40).problem is None
+    assert motion_advice(500, Sensor.FINGER, ROBOT, kp_pos=100, kv_pos=20).problem is not None
 
 
 
@@ -285,3 +291,34 @@ def test_a_position_loop_too_slow_to_vouch_for_is_named_on_every_arm() -> None:
             for hz in (10, 16, 20):
                 assert motion_advice(hz, sensor, get(arm)).problem is not None, (arm, hz)
             assert motion_advice(100, sensor, get(arm)).problem is None, arm
+
+
+def test_user_force_gains_whose_damper_overcorrects_every_tick_are_named() -> None:
+    """Issue 18 item 4.3: `gains force kv 600 ki 1096` on the FR3 with the wrist at 500 Hz
+    (k_v T m_z/m = 1.65 per tick) saturated the actuators on a 54.5 N press after a
+    contact, and `cosmos check` said nothing: the 1-D loop reads damped (ζ 0.17), the
+    tool's rocking on the contact is not in it. Named at the gains line with the kv that
+    keeps it; kv 470 (1.29, measured to hold) and every derived gain are not."""
+    from runtime.advisor import DAMPER_STEP_MAX, contact_stiffness_N_m, force_gains_advice
+    from runtime.gains import default_gains
+    from runtime.instructions import Gains
+
+    bad = force_gains_advice(500, Sensor.WRIST, get("fr3"), Gains(kv_force=600.0,
+                                                                  ki_force=1096.0))
+    assert bad is not None and bad.problem is not None and "sampled bound" in bad.problem
+    kv = int(bad.problem.split("; kv ")[1].split()[0])
+    assert 470 < kv < 600
+    fixed = force_gains_advice(500, Sensor.WRIST, get("fr3"), Gains(kv_force=float(kv),
+                                                                    ki_force=1096.0))
+    assert fixed is not None and fixed.problem is None
+    for arm in ("puma560", "panda", "ur5", "fr3"):
+        d = get(arm)
+        for sensor in Sensor:
+            for hz in (200, 250, 400, 500, 1000, 2000):
+                m = d.effective_mass_home_kg[sensor.value]
+                m_z = max(m, d.damper_mass_home_kg.get(sensor.value, m))
+                ok = force_gains_advice(hz, sensor, d, Gains(ki_force=1096.0))
+                assert ok is None or "sampled bound" not in str(ok.problem), (arm, sensor, hz)
+                g = default_gains(1.0 / hz, contact_stiffness_N_m(sensor, None), m,
+                                  m_z_kg=m_z, friction_at_tool_N=d.friction_at_tool_N)
+                assert g.kv_force * m_z / (m * hz) < DAMPER_STEP_MAX, (arm, sensor, hz)

@@ -1169,3 +1169,58 @@ def test_a_force_ringing_about_its_set_point_is_off_it() -> None:
     assert off.mean_abs_error > OFF_RINGING * off.tolerance
     noise = [-3.0 + (0.1 if k % 2 else -0.1) for k in range(200)]
     assert _run_forces(noise, 0.005, instr).outcomes[0].off_setpoint == ()
+
+
+def test_a_free_axis_holds_no_force_so_it_cannot_lose_a_contact() -> None:
+    """Issue 18 item 4.2: F_d (base frame) projected back on a rotated frame's free axis
+    leaves 1e-16 N of rounding, which counted as a force to hold: the run faulted "contact
+    lost: force along (0.50, 0.87, 0.00 …) 0.00 N (desired 0.00 N)" at the `free` line. A free
+    axis has no set-point, and a force axis' rounding is none."""
+    from cosmos_lang.running.session import Session, SessionOptions
+    from runtime.decoder.force import axis_set_points, force_axes
+
+    script = ("contact z at -1in/s with damping\nforce z -10oz for 0.3s\n"
+              "frame force rotate z 60deg rotate x 10deg\nfree x for 0.5s\n")
+    s = Session(SessionOptions(servo_rate_hz=500))
+    free = s.compile(script)[-1]
+    axes = force_axes(free.spec)
+    assert any(float(u @ free.F_d) != 0.0 for u, m in zip(
+        axes, [m for m in free.spec.modes if m is not AxisMode.POSITION], strict=True)
+        if m is AxisMode.FREE)  # the rounding is there
+    assert [fd for fd, m in zip(axis_set_points(free.spec, axes, free.F_d),
+                                [m for m in free.spec.modes if m is not AxisMode.POSITION],
+                                strict=True) if m is AxisMode.FREE] == [0.0]
+    r = s.execute(script, handle_sigint=False)
+    assert r.ok, r.fault
+    # a force axis' rounding is no set-point either
+    tilt = rotvec_to_matrix(np.array([0.3, 0.2, 0.1]))
+    tilted = replace(FORCE_Z, S_f=tuple(map(tuple, tilt.T)))  # type: ignore[arg-type]
+    F_d = tilted.task_rotation.T @ np.array([0.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+    spec = tilted.with_mode(0, AxisMode.FORCE)
+    fds = axis_set_points(spec, force_axes(spec), F_d)
+    assert fds[0] == 0.0 and fds[1] == pytest.approx(-2.0)
+
+
+@pytest.mark.parametrize("damping", [" with damping", ""])
+def test_a_large_unloading_step_between_force_statements_ramps_and_keeps_the_contact(
+        damping: str) -> None:
+    """Issue 18 item 4.1: `force z -45oz` then `force z -4oz` at 200 Hz (finger) stepped
+    the set-point: the law's first command threw the tool off the surface and the run
+    faulted "contact lost" at the second line. The step ramps as an unloading takeover
+    does, from the force the previous statement held; a 2:1 step (Figure 5's −40 → −20 oz)
+    stays a step."""
+    from cosmos_lang.running.session import Session, SessionOptions
+
+    s = Session(SessionOptions(servo_rate_hz=200, sensor=Sensor.FINGER))
+    r = s.execute(f"contact z at -1in/s{damping}\nforce z -45oz for 0.5s\n"
+                  "force z -4oz for 0.5s\n", handle_sigint=False)
+    assert r.ok, r.fault
+    small = r.statements[-1].outcome
+    assert small is not None and small.ramp_from_N is not None
+    assert small.ramp_from_N[2] == pytest.approx(-45 * 0.278013851, rel=1e-6)
+    r = Session(SessionOptions(servo_rate_hz=200, sensor=Sensor.FINGER)).execute(
+        "contact z at -1in/s with damping\nforce z -40oz for 0.5s\nforce z -20oz for 0.5s\n",
+        handle_sigint=False)
+    assert r.ok, r.fault
+    half = r.statements[-1].outcome
+    assert half is not None and half.ramp_from_N is None

@@ -403,9 +403,12 @@ def test_an_impact_over_the_force_limit_is_a_warning_at_the_contact() -> None:
 
 
 def test_soft_explicit_motion_gains_are_a_warning_at_the_gains_line() -> None:
-    """D6: the docs' old example, kp 400, leaves the arm ~1 cm short against friction."""
-    (w,) = _warnings("gains motion kp 400 kv 40\nmove joints (5, 45, -180, 0, -45, 0) deg\n")
-    assert not w.is_error and w.span.line == 1 and "not reached" in w.message
+    """D6: soft user gains make a slow position loop: a move may take seconds to settle.
+    (The docs' old kp 400, which left the arm ~1 cm short, now reaches within 0.3 mm: a
+    settling move's integral is designed on the user's gains, and the outcome says it.)"""
+    (w,) = _warnings("gains motion kp 100 kv 20\nmove joints (5, 45, -180, 0, -45, 0) deg\n")
+    assert not w.is_error and w.span.line == 1 and "slow position loop" in w.message
+    assert _warnings("gains motion kp 400 kv 40\nmove x 1in\n") == []
     assert _warnings("gains motion kp 900 kv 60\nmove x 1in\n") == []  # the docs' example now
 
 
@@ -439,7 +442,9 @@ def test_a_servo_rate_whose_motion_gains_cannot_reach_is_a_warning_at_the_rates_
         warned = motion_advice(rate, Sensor.FINGER, robots.get("puma560")).problem
         got = _warnings(f"rates servo {rate}Hz\nmove y 0.5in\n")
         assert len(got) == (warned is not None), rate
-    assert _warnings("rates servo 40Hz\nmove y 0.5in\n") == []  # the motion integral reaches
+    # a settling move reaches its 0.05 mm from 80 Hz up; at 50 Hz the PUMA's may not
+    assert _warnings("rates servo 80Hz\nmove y 0.5in\n") == []
+    assert len(_warnings("rates servo 50Hz\nmove y 0.5in\n")) == 1
 
 
 def test_a_guarded_move_s_impact_is_checked_against_the_force_limit_too() -> None:
@@ -459,3 +464,14 @@ def test_a_force_step_that_may_overshoot_the_limit_or_range_is_a_warning() -> No
     (r,) = _warnings(head + "contact z\nforce z -30lb for 0.5s\n")  # 40 lb range
     assert "sensor's range" in r.message
     assert _warnings(head + "limit force 177N\ncontact z\nforce z -20lb for 0.5s\n") == []
+
+
+def test_user_force_gains_whose_damper_overcorrects_are_warned_at_the_gains_line() -> None:
+    """Issue 18 item 4.3: this script saturated the actuators at line 5 (FR3, wrist, 500 Hz)
+    with no warning from `check`; the warning is at the `gains` line."""
+    script = ("robot fr3\nsensor wrist\ngains force kv 600 ki 1096\n"
+              "contact z at -13mm/s with damping within 65mm\nforce z -54.5N for 300ms\n")
+    diags = check(parse(script, "t.cos"))
+    assert [d.span.line for d in diags if "sampled bound" in d.message] == [3]
+    ok = check(parse(script.replace("kv 600", "kv 470"), "t.cos"))
+    assert not [d for d in ok if "sampled bound" in d.message]
