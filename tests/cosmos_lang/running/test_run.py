@@ -329,3 +329,28 @@ def test_bad_robot_is_a_user_error_before_anything_runs(
         cap = capsys.readouterr()
         assert "cosmos run:" in cap.err and bad in cap.err and "Traceback" not in cap.err
         assert "instructions" not in cap.out  # refused before the run's header
+
+
+def test_the_impact_peak_is_one_number_on_its_line_and_in_the_summary() -> None:
+    """Issue 18 item 4: Figure 5's impact line said "peak 83.46 oz" (‖F‖, with the 18 oz
+    the tool's friction on the surface adds sideways), the summary "impact peak 81.48 oz"
+    (along the approach). Both are now the force along the contact during the impact."""
+    import numpy as np
+
+    from cosmos_lang.language.units import OZ_N
+    from runtime.instructions import Kind
+
+    compiler = Compiler("examples/figure5.cos")
+    compiler.compile((EXAMPLES / "figure5.cos").read_text())
+    session = Session(SessionOptions(), file="examples/figure5.cos")
+    result = session.execute(compiler.program(), handle_sigint=False)
+    (impact,) = [st for st in result.statements if st.kind is Kind.IMPACT]
+    s = summarize(session, result)
+    assert s.impact_peak_N == impact.peak_force_N
+    # along the contact (−z): the norm's sideways part is not in it
+    tr = session.trace.columns("t", "fx", "fy", "fz", "line", start=result.trace_start)
+    during = tr["line"] == impact.source.line
+    fz = np.abs(tr["fz"][during])
+    norm = np.hypot(np.hypot(tr["fx"][during], tr["fy"][during]), tr["fz"][during])
+    assert impact.peak_force_N == pytest.approx(float(np.max(fz)))
+    assert float(np.max(norm)) > impact.peak_force_N + OZ_N
