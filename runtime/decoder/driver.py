@@ -205,7 +205,8 @@ class Decoder:
         n_axes = sum(mo is not AxisMode.POSITION for mo in instr.spec.modes)  # force, free
         allowance_s = s.reach_allowance_s(gains.kp_pos, gains.kp_ori, settling=settling)
         term = self.termination.start(instr, prev.ending, n_axes, allowance_s, t0,
-                                      settling=settling, contact_dir=self.force.contact_dir)
+                                      settling=settling, contact_dir=self.force.contact_dir,
+                                      F_s=host.F_s)
         force = self.force.start(host, instr, gains, prev, term.n_duration)
         servo = host.servo
         try:  # the instruction's null-space posture (None: the arm's home)

@@ -88,10 +88,13 @@ class Termination:
 
     def start(self, instr: Instruction, prev_ending: Ending | None, n_axes: int,
               reach_allowance_s: float, t0: float, *, settling: bool = False,
-              contact_dir: np.ndarray | None = None) -> TermState:
+              contact_dir: np.ndarray | None = None,
+              F_s: np.ndarray | None = None) -> TermState:
         """The instruction's counts, and whether contact holds as it starts; ``settling``:
         a settling move's reach tolerance; ``contact_dir`` (3,): the direction the last
-        approach made contact along (an impact's peak is measured along it)."""
+        approach made contact along (an impact's peak is measured along it, from this
+        tick's reading ``F_s`` (6,) on: the tick the approach met the contact on, which at
+        200 Hz and 4 in/s can be the impact's largest)."""
         T = self.period_s
         term = instr.termination
         t = TermState(
@@ -103,6 +106,8 @@ class Termination:
         if instr.phase is Phase.IMPACT and contact_dir is not None:
             d = [float(v) for v in contact_dir[:3]]
             t.peak_dir = (d[0], d[1], d[2])
+            if F_s is not None:
+                t.peak_force_N = abs(float(np.asarray(F_s[:3], dtype=float) @ contact_dir[:3]))
         if instr.phase is Phase.FREE:
             self.contact_made = False
         if instr.phase is Phase.IMPACT or (
