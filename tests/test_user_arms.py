@@ -76,14 +76,9 @@ def _cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]
     return code, out, err
 
 
-Z1_AT_200 = pytest.mark.xfail(strict=True, reason=(
-    "the last move (move z 1in) ends 13.5 mm, 2.8° off at the script's 200 Hz, which "
-    "cosmos check does not foresee: the URDF's 1–2 N·m joint friction with no armature "
-    "(none is known) on 0.3–1.2 kg links; with 0.03 kg m² it ends (docs/robots.md)"))
 VARIANTS = ("_joint_limited_robot", "_gripper")
 """The UR variants (other limits, a fixed gripper) run at the script's rates only."""
-RUNS = [pytest.param(name, rates, id=f"{name}-{rates}",
-                     marks=[Z1_AT_200] if (name, rates) == ("z1", "script") else [])
+RUNS = [pytest.param(name, rates, id=f"{name}-{rates}")
         for name in (*LOADS, *EXAMPLES) for rates in ("script", "default")
         if rates == "script" or not name.endswith(VARIANTS)]
 
