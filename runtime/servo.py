@@ -48,7 +48,7 @@ from runtime.gains import ResolvedGains
 from runtime.instructions import AxisMode, Phase, Spec, weighted_projector
 from runtime.laws import AxisCommand
 from runtime.laws.pi_fc import FRICTION_FRACTION, FRICTION_SPEED_RAD_S, FRICTION_TORQUE_BAND
-from runtime.model import Coefficients, RobotModel
+from runtime.model import Coefficients, RobotModel, StagedUpdate
 from runtime.rules import MOTION_INTEGRAL_LIMIT_M_S2, MOTION_INTEGRAL_LIMIT_RAD_S2
 from runtime.trajectory import rotation_exp, rotation_log
 
@@ -180,6 +180,9 @@ class Servo:
         self.R_slow = np.eye(3)
         self._R_slow_rows: list[list[float]] = self.R_slow.tolist()
         self.have_dynamics = False
+        self.slow_updates = 0
+        """Slow-level updates so far: a following frame is updated at each
+        (``runtime.decoder.frames``, at the dynamics rate)."""
         # The task (set_task).
         self.spec = Spec.position_everywhere()
         self.spec_mi = self.spec  # the spec the motion integral was accumulated under
@@ -289,19 +292,60 @@ class Servo:
         self._tick_no = 0
         self._R_tick = -1
         self._R_est = np.eye(3)
+        self._staged: StagedUpdate | None = None  # begin_dynamics'
+        self._next_stage: int | None = None  # its next stage (n_stages: the install)
 
     # --- slow level -------------------------------------------------------------
 
     def update_dynamics(self, q: np.ndarray) -> None:
-        """Slow level: the model's coefficients at q, then the fast level's matrices."""
+        """Slow level: the model's coefficients at q, then the fast level's matrices.
+        (A spread slow level in progress, ``begin_dynamics``, is abandoned: it is older.)"""
         c = self.coef
+        self._next_stage = None
         self.model.update(q, c)
+        self._install_slow(q)
+
+    def begin_dynamics(self, q: np.ndarray) -> None:
+        """The slow level at q spread over calls of ``step_dynamics``: each runs one stage
+        of ``RobotModel.update`` into coefficients of its own, the last one installs
+        them as ``update_dynamics`` would. No single call carries it all."""
+        if self._staged is None:
+            self._staged = StagedUpdate(self.model, Coefficients(self.n))
+        self._staged.q[:] = q
+        self._next_stage = 0
+
+    @property
+    def dynamics_stages(self) -> int:
+        """How many ``step_dynamics`` calls a ``begin_dynamics`` takes: the model's
+        stages, then the install."""
+        return self.model.n_update_stages + 1
+
+    def step_dynamics(self) -> bool:
+        """The next stage of the slow level begun by ``begin_dynamics``; True when this
+        call installed it (the fast level then runs on the coefficients at its q). A
+        no-op returning False when none is in progress."""
+        i, st = self._next_stage, self._staged
+        if i is None or st is None:
+            return False
+        if i < st.n_stages:
+            st.run(i)
+            self._next_stage = i + 1
+            return False
+        self._next_stage = None
+        self.coef.copy_from(st.out)
+        self._install_slow(st.q)
+        return True
+
+    def _install_slow(self, q: np.ndarray) -> None:
+        """The fast level takes the coefficients in ``coef``, computed at q."""
+        c = self.coef
         self.q_slow[:] = q
         self.x_slow[:] = c.x
         self.R_slow[:] = c.R
         self._R_slow_rows = self.R_slow.tolist()
         self._dx[:] = 0.0  # the estimate restarts from the new slow pose
         self._tick_no += 1
+        self.slow_updates += 1
         self.have_dynamics = True
         self._rebuild()
 
@@ -446,6 +490,38 @@ class Servo:
                 comp.set_desired(float(comp.u @ self.F_d))
         if not same_W:
             self._rebuild()
+
+    def set_frames(self, spec: Spec, F_d: np.ndarray, gains: ResolvedGains) -> None:
+        """The running task with its force and torque frames turned (a frame that follows
+        the task, at the dynamics rate): ``spec`` has the running spec's modes and the new
+        S_f, S_τ; ``F_d`` (6,) is the desired force re-expressed in them by the decoder
+        (base frame); ``gains`` the gains for them (the decoder redesigns them as the
+        frame turns: the sampled damper's bound depends on the force axes' direction).
+
+        ``set_task`` with the new spec, but nothing restarts: what belongs to the task axes
+        stays with them as they turn. The force integral is kept in task coordinates as it
+        is (an error integrated along the normal stays along the normal); the desired
+        force's pre-filter and the motion integral (base frame) are turned with the
+        frames; an axis command (the compensator) is turned onto its axis' new
+        direction."""
+        if spec.modes != self.spec.modes:
+            raise ValueError("set_frames turns the frames of the running task; its modes "
+                             "change with set_task")
+        turn = spec.task_rotation.T @ self.spec.task_rotation  # old task axes → new, base
+        integral = self.integral_N.copy()
+        prefiltered = turn @ self._Fd_f
+        motion_integral = turn @ self.motion_integral
+        comp = self.compensator
+        if comp is not None:
+            comp.align(turn @ comp.u)
+        self.set_task(spec, self.phase, F_d, gains)
+        if self._integrate:
+            self.integral_N[:] = integral
+        if self._mi_on:
+            self.motion_integral[:] = motion_integral
+        if self._alpha != 0.0:
+            self._Fd_f[:] = prefiltered
+            self._Fd_term[:] = self._kf1 * self._Fd_f
 
     def reset_motion_integral(self) -> None:
         """Zero the motion integral (the decoder calls it at every instruction but a hold
