@@ -76,9 +76,15 @@ class DecoderSettings:
     reach_tol_rad: float = ReachRule.tol_rad
     reach_speed_m_s: float = ReachRule.speed_m_s
     reach_angular_speed_rad_s: float = ReachRule.angular_speed_rad_s
+    reach_move_tol_m: float = ReachRule.move_tol_m
+    reach_move_tol_rad: float = ReachRule.move_tol_rad
+    reach_move_speed_m_s: float = ReachRule.move_speed_m_s
+    reach_move_angular_speed_rad_s: float = ReachRule.move_angular_speed_rad_s
     reach_settle_s: float = ReachRule.settle_s
+    reach_move_settle_min_ticks: int = ReachRule.move_settle_min_ticks
     reach_settle_max_s: float = ReachRule.settle_max_s
     reach_settle_time_constants: float = ReachRule.settle_time_constants
+    reach_move_settle_time_constants: float = ReachRule.move_settle_time_constants
     reach_check_samples: int = LineRule.samples
     """Points along a straight-line move checked before it starts (``LineRule``) ..."""
     reach_check_sigma_min_m: float = LineRule.sigma_min_m
@@ -107,6 +113,10 @@ class DecoderSettings:
     measured best: 128 contacts at the 1 N preload (200/250 Hz, both sensors, 0.5–4
     in/s) lost 70 at 0, 2 at 0.5, 5 at 1.0; Figure 5 at 200 Hz keeps its 20 ms."""
     unload_ramp_max_s: float = 0.25
+    unload_step_min_s: float = 0.020
+    """A force step between two force statements that unloads the contact ramps like an
+    unloading takeover when its bound (``ForceSchedule.unloading_step``) is over this: the
+    loop takes a shorter one as a step (the examples' 2:1 steps need 5–9 ms)."""
     unload_after_contact: bool = True
     """The unloading ramp also right after an undamped contact (not only after IMPACT)."""
     unload_reset_integral: bool = True
@@ -146,8 +156,14 @@ class DecoderSettings:
             tol_m=self.reach_tol_m, tol_rad=self.reach_tol_rad,
             speed_m_s=self.reach_speed_m_s,
             angular_speed_rad_s=self.reach_angular_speed_rad_s,
-            settle_s=self.reach_settle_s, settle_max_s=self.reach_settle_max_s,
+            move_tol_m=self.reach_move_tol_m, move_tol_rad=self.reach_move_tol_rad,
+            move_speed_m_s=self.reach_move_speed_m_s,
+            move_angular_speed_rad_s=self.reach_move_angular_speed_rad_s,
+            settle_s=self.reach_settle_s,
+            move_settle_min_ticks=self.reach_move_settle_min_ticks,
+            settle_max_s=self.reach_settle_max_s,
             settle_time_constants=self.reach_settle_time_constants,
+            move_settle_time_constants=self.reach_move_settle_time_constants,
             fault_m=self.reach_fault_m, fault_rad=self.reach_fault_rad)
 
     def line(self) -> LineRule:
@@ -156,10 +172,11 @@ class DecoderSettings:
         return LineRule(samples=self.reach_check_samples,
                         sigma_min_m=self.reach_check_sigma_min_m)
 
-    def reach_allowance_s(self, kp_pos: float, kp_ori: float | None = None) -> float:
+    def reach_allowance_s(self, kp_pos: float, kp_ori: float | None = None, *,
+                          settling: bool = False) -> float:
         """How long after its trajectory a move may take to settle before it is judged
         (s): ``runtime.rules.ReachRule.allowance_s``."""
-        return self.reach.allowance_s(kp_pos, kp_ori)
+        return self.reach.allowance_s(kp_pos, kp_ori, settling=settling)
 
     def contact_threshold_N(self, threshold_N: float, mass_past_kg: float) -> float:
         """A contact threshold raised, if need be, above the reading of the sensor's own

@@ -67,6 +67,8 @@ class TermState:
     n_timeout: int | None
     reach_allowance_s: float
     """How long its move may settle after the trajectory (``reach_allowance_s``)."""
+    settling: bool
+    """A settling move (or a hold going on settling one): the fine reach tolerance."""
     settle_buf: np.ndarray
     """The force axes' readings of the last ``settle_ticks`` ticks (a ring, per axis)."""
     lost_ticks: list[int]
@@ -77,6 +79,11 @@ class TermState:
     contact_threshold_N: float = 0.0
     reach_ok_ticks: int = 0
     peak_force_N: float = 0.0
+    """The largest sensed force (N) so far: |F| (3 components), or along ``peak_dir``."""
+    peak_dir: tuple[float, float, float] | None = None
+    """An impact's peak is the force along the contact's direction (the approach's guard),
+    the one number the run's summary gives as its impact peak (the tool's friction on the
+    surface adds a sideways force that is no part of the impact)."""
     contact_time_s: float | None = None
     travel_m: float | None = None
     x_start: np.ndarray | None = None
@@ -101,16 +108,27 @@ class Termination:
         self.contact_made = host.servo.phase is not Phase.FREE
 
     def start(self, instr: Instruction, prev_ending: Ending | None, n_axes: int,
-              reach_allowance_s: float, t0: float) -> TermState:
-        """The instruction's counts, and whether contact holds as it starts."""
+              reach_allowance_s: float, t0: float, *, settling: bool = False,
+              contact_dir: np.ndarray | None = None,
+              F_s: np.ndarray | None = None) -> TermState:
+        """The instruction's counts, and whether contact holds as it starts; ``settling``:
+        a settling move's reach tolerance; ``contact_dir`` (3,): the direction the last
+        approach made contact along (an impact's peak is measured along it, from this
+        tick's reading ``F_s`` (6,) on: the tick the approach met the contact on, which at
+        200 Hz and 4 in/s can be the impact's largest)."""
         T = self.period_s
         term = instr.termination
         t = TermState(
             n_duration=None if term.duration_s is None else max(1, round(term.duration_s / T)),
             n_timeout=None if term.timeout_s is None else max(1, round(term.timeout_s / T)),
-            reach_allowance_s=reach_allowance_s,
+            reach_allowance_s=reach_allowance_s, settling=settling,
             settle_buf=np.zeros((settle_ticks(T, self.settings), max(1, n_axes))),
             lost_ticks=[0] * n_axes)
+        if instr.phase is Phase.IMPACT and contact_dir is not None:
+            d = [float(v) for v in contact_dir[:3]]
+            t.peak_dir = (d[0], d[1], d[2])
+            if F_s is not None:
+                t.peak_force_N = abs(float(np.asarray(F_s[:3], dtype=float) @ contact_dir[:3]))
         if instr.phase is Phase.FREE:
             self.contact_made = False
         if instr.phase is Phase.IMPACT or (
@@ -150,7 +168,11 @@ class Termination:
         F_s = host.F_s
         # (Python floats: the same IEEE operations as on numpy scalars, cheaper per tick.)
         f0, f1, f2, _, _, _ = F_s.tolist()
-        f_mag = math.sqrt(f0**2 + f1**2 + f2**2)
+        pd = t.peak_dir
+        if pd is None:
+            f_mag = math.sqrt(f0**2 + f1**2 + f2**2)
+        else:
+            f_mag = abs(f0 * pd[0] + f1 * pd[1] + f2 * pd[2])
         if f_mag > t.peak_force_N:  # = max(peak, f_mag)
             t.peak_force_N = f_mag
         servo = host.servo
@@ -319,7 +341,7 @@ class Termination:
         verdict, t.reach_ok_ticks = s.reach.verdict(
             e_m, e_rad, float(np.linalg.norm(v[:3])), float(np.linalg.norm(v[3:])),
             ok_ticks=t.reach_ok_ticks, ticks_after=k - m.end_k,
-            period_s=self.period_s, allowance_s=t.reach_allowance_s)
+            period_s=self.period_s, allowance_s=t.reach_allowance_s, settling=t.settling)
         if verdict is Reach.NOT_REACHED:
             raise Fault(
                 "not_reached",
