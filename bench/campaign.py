@@ -3,8 +3,12 @@
     python bench/campaign.py --n 2000 --seed 1 --workers 1 --out campaign_out
     python bench/campaign.py --n 500 --start 500 --seed 1 --out campaign_out   # a chunk
     python bench/campaign.py --report-only --out campaign_out                  # re-render
+    python bench/campaign.py --generator both --n 2000 --seed 1 --out camp2    # both generators
 
-Generates valid scripts (tests/campaign/generator.py), checks and runs each
+Generates valid scripts (``--generator first``: tests/campaign/generator.py; ``docs``:
+tests/campaign/generator_docs.py, written from docs/language.md alone, which also picks the
+user arms of examples/robots; ``both``: each into OUT/first and OUT/docs, and OUT/report.md
+with both), checks and runs each
 in-process through ``Session`` (every ``--cli-every``-th also through ``python -m
 cosmos_lang.cli check/run`` as a subprocess), classifies the outcome
 (tests/campaign/classify.py), appends one JSON line per script to
@@ -27,14 +31,22 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from tests.campaign.classify import Result, check, run_cli, run_script, shortest  # noqa: E402
-from tests.campaign.generator import Arm, Script, generate_one  # noqa: E402
+from tests.campaign import generator_docs  # noqa: E402
+from tests.campaign.classify import (  # noqa: E402
+    CampaignScript,
+    Result,
+    check,
+    run_cli,
+    run_script,
+    shortest,
+)
+from tests.campaign.generator import Arm, generate_one  # noqa: E402
 
 FAST_HZ = 200
 """Reproducers are also picked among scripts at this servo rate and above."""
@@ -42,20 +54,33 @@ CYCLE = 32
 """Scripts per arm turn: 16 servo choices (15 documented + the default) × 2 sensors."""
 
 
-def arms(names: str) -> list[str]:
+GENERATORS = ("first", "docs")
+
+
+def arms(names: str, generator: str = "first") -> list[str]:
     from tests.campaign.classify import language_arms
 
-    return list(language_arms()) if names == "all" else names.split(",")
+    if names != "all":
+        return names.split(",")
+    return list(generator_docs.ARMS) if generator == "docs" else list(language_arms())
 
 
-def script_for(seed: int, index: int, arm_names: list[str]) -> Script:
-    arm = Arm.of(arm_names[(index // CYCLE) % len(arm_names)])
-    return generate_one(index, seed, arm)
+def script_for(seed: int, index: int, arm_names: list[str],
+               generator: str = "first") -> CampaignScript:
+    name = arm_names[(index // CYCLE) % len(arm_names)]
+    if generator == "docs":
+        return generator_docs.generate_one(index, seed, name)
+    return generate_one(index, seed, Arm.of(name))
 
 
-def _work(job: tuple[int, int, list[str], float, int]) -> dict[str, Any]:
-    seed, index, arm_names, cap, cli_every = job
-    s = script_for(seed, index, arm_names)
+def arm_label(robot: str) -> str:
+    """A user arm's descriptor path by its file's stem (``xarm7``), a built-in by name."""
+    return Path(robot).stem if robot.endswith(".toml") else robot
+
+
+def _work(job: tuple[int, int, list[str], float, int, str]) -> dict[str, Any]:
+    seed, index, arm_names, cap, cli_every, generator = job
+    s = script_for(seed, index, arm_names, generator)
     r = run_script(s, wall_cap_s=cap)
     if cli_every and index % cli_every == 0 and r.cls != "invalid":
         r.cli = run_cli(s, timeout_s=cap * 2 + 30)
@@ -63,6 +88,7 @@ def _work(job: tuple[int, int, list[str], float, int]) -> dict[str, Any]:
             r.flags.append("cli_mismatch")
     d = r.to_json()
     d["seed"] = seed
+    d["generator"] = generator
     d["features"] = list(s.features)
     return d
 
@@ -88,7 +114,8 @@ def load(out: Path) -> list[dict[str, Any]]:
     return [last[k] for k in sorted(last)]
 
 
-def shrink(script: Script, cls: str, cap: float, budget_s: float = 90.0) -> Script:
+def shrink(script: CampaignScript, cls: str, cap: float,
+           budget_s: float = 90.0) -> CampaignScript:
     """Drop lines one at a time while the script stays valid, sensible (no warning it
     did not have: a `torque` without its contact is not what the user wrote) and in its
     class."""
@@ -101,20 +128,20 @@ def shrink(script: Script, cls: str, cap: float, budget_s: float = 90.0) -> Scri
         for i in range(len(lines) - 1, 0, -1):  # keep the header comment
             if time.perf_counter() - t0 > budget_s:
                 break
-            if "contact" in lines[i]:  # what a force, free or torque presses against
-                continue
+            if "contact" in lines[i] or lines[i].lstrip().startswith(("robot", "sensor")):
+                continue  # what a force presses against; the arm and sensor it is about
             trial = lines[:i] + lines[i + 1:]
-            cand = replace(script, text="\n".join(trial) + "\n")
+            cand = replace(cast(Any, script), text="\n".join(trial) + "\n")
             ok, diags = check(cand)
             if not ok or len(diags) > n_warn:
                 continue
             if run_script(cand, wall_cap_s=cap).cls == cls:
                 lines, changed = trial, True
-    return replace(script, text="\n".join(lines) + "\n")
+    return cast(CampaignScript, replace(cast(Any, script), text="\n".join(lines) + "\n"))
 
 
 def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrink: bool,
-           cap: float, command: str) -> dict[str, Any]:
+           cap: float, command: str, generator: str = "first") -> dict[str, Any]:
     results = [Result.from_json(d) for d in rows]
     seeds = {d["seed"] for d in rows}
     by_cls = collections.Counter(r.cls for r in results)
@@ -129,12 +156,18 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
     for r in results:
         by_rate[str(r.servo_hz or "default")][r.cls] += 1
         by_sensor[r.sensor][r.cls] += 1
-        by_robot[r.robot][r.cls] += 1
+        by_robot[arm_label(r.robot)][r.cls] += 1
+    by_feature: dict[str, collections.Counter[str]] = collections.defaultdict(collections.Counter)
+    for r, d in zip(results, rows, strict=True):
+        for f in d.get("features", ()):
+            by_feature[f][r.cls] += 1
+    violations = [_violation(r, d) for r, d in zip(results, rows, strict=True)
+                  if _violates(r)]
     cli = [r for r in results if r.cli]
     cli_cls = collections.Counter(r.cli.get("cls", "?") for r in cli if r.cli)
     mismatches = [r for r in cli if "cli_mismatch" in r.flags]
     # shortest reproducer per class (scripts regenerated from seed and index)
-    scripts = {(d["seed"], d["index"]): script_for(d["seed"], d["index"], arm_names)
+    scripts = {(d["seed"], d["index"]): script_for(d["seed"], d["index"], arm_names, generator)
                for d in rows if d["cls"] != "ok"}
     repro: dict[str, dict[str, Any]] = {}
     for seed in sorted(seeds):
@@ -152,23 +185,27 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
             if old is None or s.lines < old["lines"]:
                 repro[cls] = {"seed": seed, "index": r.index, "lines": s.lines,
                               "text": s.text, "detail": r.detail, "line": r.line,
-                              "sensor": r.sensor, "servo_hz": r.servo_hz, "robot": r.robot,
+                              "sensor": r.sensor, "servo_hz": r.servo_hz,
+                              "robot": arm_label(r.robot),
                               "flags": r.flags}
     if do_shrink:
         for cls, rp in repro.items():
-            s = script_for(rp["seed"], rp["index"], arm_names)
+            s = script_for(rp["seed"], rp["index"], arm_names, generator)
             small = shrink(s, cls.split(" (")[0], cap)
             again = run_script(small, wall_cap_s=cap)
             rp.update({"shrunk": small.text, "shrunk_detail": again.detail,
                        "shrunk_line": again.line})
     summary = {
-        "command": command, "n": len(results), "seeds": sorted(seeds), "robots": arm_names,
+        "command": command, "generator": generator, "n": len(results),
+        "seeds": sorted(seeds), "robots": [arm_label(a) for a in arm_names],
         "counts": dict(by_cls.most_common()), "flags": dict(flags.most_common()),
         "counts_unwarned": dict(unwarned.most_common()),
         "counts_silent": dict(silent.most_common()),
         "by_servo_rate": {k: dict(v) for k, v in by_rate.items()},
         "by_sensor": {k: dict(v) for k, v in by_sensor.items()},
         "by_robot": {k: dict(v) for k, v in by_robot.items()},
+        "by_feature": {k: dict(v) for k, v in by_feature.items()},
+        "violations": violations,
         "warnings": dict(warns.most_common(30)),
         "cli": {"n": len(cli), "classes": dict(cli_cls), "mismatches": [
             {"index": r.index, "in_process": r.cls, "cli": r.cli} for r in mismatches]},
@@ -180,8 +217,27 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
     return summary
 
 
+TARGET_FAMILIES = ("invalid", "traceback", "hang", "nan", "check_run_disagreement", "unlocated")
+"""Never allowed (issue 18's targets, and the campaign's own rules)."""
+
+
+def _violates(r: Result) -> bool:
+    """Against issue 18's targets: a fault without a warning from `check`, a run off its
+    set-point that did not say so, or a family that must never happen."""
+    if r.family in TARGET_FAMILIES or r.cls.endswith(":unreported"):
+        return True
+    return r.family == "fault" and "check_warned" not in r.flags
+
+
+def _violation(r: Result, d: dict[str, Any]) -> dict[str, Any]:
+    return {"index": r.index, "seed": d["seed"], "cls": r.cls, "line": r.line,
+            "detail": r.detail, "robot": arm_label(r.robot), "sensor": r.sensor,
+            "servo_hz": r.servo_hz, "features": d.get("features", [])}
+
+
 def _markdown(s: dict[str, Any]) -> str:
-    out = [f"# Campaign report ({s['n']} scripts, seeds {s['seeds']}, robots {s['robots']})",
+    out = [f"# Campaign report ({s['n']} scripts, generator {s.get('generator', 'first')}, "
+           f"seeds {s['seeds']}, robots {s['robots']})",
            "", f"Command: `{s['command']}`", "",
            f"Simulated {s['sim_s']:.0f} s in {s['wall_s']:.0f} s of wall time.", "",
            "## Counts by class", "",
@@ -209,6 +265,22 @@ def _markdown(s: dict[str, Any]) -> str:
                 "|---|" + "---:|" * len(classes)]
         for name, c in sorted(tab.items()):
             out.append(f"| {name} | " + " | ".join(str(c.get(k, 0)) for k in classes) + " |")
+    feats = s.get("by_feature", {})
+    if feats:
+        out += ["", "## By feature (a script counts under each of its features)", "",
+                "| feature | n | " + " | ".join(classes) + " |",
+                "|---|---:|" + "---:|" * len(classes)]
+        for name, c in sorted(feats.items()):
+            out.append(f"| {name} | {sum(c.values())} | "
+                       + " | ".join(str(c.get(k, 0)) for k in classes) + " |")
+    viol = s.get("violations", [])
+    out += ["", f"## Against the targets ({len(viol)} scripts)", "",
+            "(a fault `check` gave no warning for, a run off its set-point that did not say so, "
+            "and every traceback, hang, NaN, unlocated error or check/run disagreement)", ""]
+    for v in viol:
+        out.append(f"- script {v['index']} ({v['robot']}, {v['sensor']}, servo "
+                   f"{v['servo_hz'] or 'default'} Hz): {v['cls']} at line {v['line']}: "
+                   f"{v['detail'][:160]}")
     out += ["", "## Checker warnings on generated scripts", ""]
     out += [f"- {v} × {k}" for k, v in s["warnings"].items()] or ["none"]
     cli = s["cli"]
@@ -270,38 +342,60 @@ def main(argv: list[str] | None = None) -> int:
                    help="run FINDINGS.md's shrunk reproducers once each and print a table")
     p.add_argument("--matrix", action="store_true",
                    help="run the rate-probe matrix (every documented rate × both sensors)")
+    p.add_argument("--generator", choices=(*GENERATORS, "both"), default="first",
+                   help="the first generator, the docs generator (written from "
+                        "docs/language.md alone), or both (into OUT/first and OUT/docs)")
     a = p.parse_args(argv)
     if a.repros or a.matrix:
         return _probes(a.repros, a.matrix)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    arm_names = arms(a.robots)
+    gens = list(GENERATORS) if a.generator == "both" else [a.generator]
+    outs = {g: (out / g if a.generator == "both" else out) for g in gens}
+    arm_names = {g: arms(a.robots, g) for g in gens}
     command = "python bench/campaign.py " + " ".join(argv if argv is not None else sys.argv[1:])
     if not a.report_only:
-        jobs = [(a.seed, i, arm_names, a.wall_cap, a.cli_every)
-                for i in range(a.start, a.start + a.n)]
+        # both generators' scripts interleaved: the pool stays busy and each generator's
+        # results grow together
+        jobs = [(a.seed, i, arm_names[g], a.wall_cap, a.cli_every, g)
+                for i in range(a.start, a.start + a.n) for g in gens]
         t0 = time.perf_counter()
-        counts: collections.Counter[str] = collections.Counter()
-        with (out / "results.jsonl").open("a", encoding="utf-8") as fh:
+        counts: dict[str, collections.Counter[str]] = {g: collections.Counter() for g in gens}
+        for o in outs.values():
+            o.mkdir(parents=True, exist_ok=True)
+        handles = {g: (outs[g] / "results.jsonl").open("a", encoding="utf-8") for g in gens}
+        try:
             it: Any
             pool = mp.Pool(a.workers) if a.workers > 1 else None
             it = pool.imap_unordered(_work, jobs) if pool else map(_work, jobs)
             for k, d in enumerate(it, 1):
+                fh = handles[d["generator"]]
                 fh.write(json.dumps(d) + "\n")
                 fh.flush()
-                counts[d["cls"]] += 1
+                counts[d["generator"]][d["cls"]] += 1
                 if k % 50 == 0 or k == len(jobs):
-                    print(f"[{k}/{len(jobs)} {time.perf_counter() - t0:.0f} s] "
-                          + ", ".join(f"{c} {v}" for c, v in counts.most_common()), flush=True)
+                    print(f"[{k}/{len(jobs)} {time.perf_counter() - t0:.0f} s] " + "; ".join(
+                        f"{g}: " + ", ".join(f"{c} {v}" for c, v in counts[g].most_common())
+                        for g in gens), flush=True)
             if pool:
                 pool.close()
                 pool.join()
-    rows = load(out)
-    s = report(out, rows, arm_names, a.shrink, a.wall_cap, command)
-    print(f"\n{s['n']} scripts in {out}/results.jsonl:")
-    for k, v in s["counts"].items():
-        print(f"  {k:32s} {v:5d}")
-    print(f"report: {out}/report.md, {out}/report.json")
+        finally:
+            for fh in handles.values():
+                fh.close()
+    summaries = {}
+    for g in gens:
+        rows = load(outs[g])
+        s = summaries[g] = report(outs[g], rows, arm_names[g], a.shrink, a.wall_cap, command, g)
+        print(f"\n{g}: {s['n']} scripts in {outs[g]}/results.jsonl:")
+        for k, v in s["counts"].items():
+            print(f"  {k:32s} {v:5d}")
+        print(f"  against the targets: {len(s['violations'])}")
+        print(f"report: {outs[g]}/report.md, {outs[g]}/report.json")
+    if a.generator == "both":
+        text = "\n".join((outs[g] / "report.md").read_text(encoding="utf-8") for g in gens)
+        (out / "report.md").write_text(text, encoding="utf-8")
+        print(f"both: {out}/report.md")
     return 0
 
 

@@ -43,11 +43,29 @@ import traceback
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from tests.campaign.generator import Script
+
+class CampaignScript(Protocol):
+    """A generated script as the classifier reads it (either generator's ``Script``)."""
+
+    @property
+    def index(self) -> int: ...
+    @property
+    def text(self) -> str: ...
+    @property
+    def sensor(self) -> str: ...
+    @property
+    def servo_hz(self) -> int | None: ...
+    @property
+    def robot(self) -> str: ...
+    @property
+    def features(self) -> tuple[str, ...]: ...
+    @property
+    def lines(self) -> int: ...
+
 
 CLASSES: tuple[str, ...] = (
     "invalid", "traceback", "hang", "nan", "check_run_disagreement", "unlocated",
@@ -103,7 +121,7 @@ class Result:
 # --- checking ---------------------------------------------------------------------------
 
 
-def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
+def check(script: CampaignScript, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
     """``cosmos check`` in-process: (passes, diagnostics)."""
     from cosmos_lang.language.errors import LanguageError
 
@@ -115,7 +133,7 @@ def check(script: Script, file: str = "campaign.cos") -> tuple[bool, list[Any]]:
     return True, list(c.diagnostics)
 
 
-def _compiler(script: Script, file: str = "campaign.cos") -> Any:
+def _compiler(script: CampaignScript, file: str = "campaign.cos") -> Any:
     """A fresh Compiler (the script picks its arm with a `robot` line)."""
     from cosmos_lang.language.compiler import Compiler
 
@@ -168,7 +186,7 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def session_options(script: Script) -> Any:
+def session_options(script: CampaignScript) -> Any:
     """The Session's options for a script: none (the script says it all, as a user's
     `cosmos run FILE` without options)."""
     from cosmos_lang.running.session import SessionOptions
@@ -176,7 +194,7 @@ def session_options(script: Script) -> Any:
     return SessionOptions()
 
 
-def run_script(script: Script, wall_cap_s: float = 60.0) -> Result:
+def run_script(script: CampaignScript, wall_cap_s: float = 60.0) -> Result:
     """Check and run one script in-process through ``Session``; classify the outcome."""
     from cosmos_lang.language.errors import LanguageError
     from cosmos_lang.running.session import Session
@@ -412,7 +430,8 @@ def _exc(e: BaseException) -> str:
 _LOCATED = re.compile(r"campaign_\d+\.cos:\d+:\d+:")
 
 
-def run_cli(script: Script, timeout_s: float = 120.0, workdir: str | None = None) -> dict[str, Any]:
+def run_cli(script: CampaignScript, timeout_s: float = 120.0,
+            workdir: str | None = None) -> dict[str, Any]:
     """`python -m cosmos_lang.cli check` then `run -q` on the script, as a user would.
 
     Returns ``{"check": code, "run": code, "cls": ..., "stderr": tail}`` where ``cls``
@@ -457,7 +476,7 @@ def run_cli(script: Script, timeout_s: float = 120.0, workdir: str | None = None
     return out
 
 
-def shortest(results: list[Result], scripts: dict[int, Script]) -> dict[str, Result]:
+def shortest(results: list[Result], scripts: dict[int, CampaignScript]) -> dict[str, Result]:
     """One shortest reproducer per class (fewest statement lines, then characters)."""
     best: dict[str, Result] = {}
     for r in results:
