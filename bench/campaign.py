@@ -41,6 +41,7 @@ from tests.campaign import generator_docs  # noqa: E402
 from tests.campaign.classify import (  # noqa: E402
     CampaignScript,
     Result,
+    against_targets,
     check,
     run_cli,
     run_script,
@@ -140,6 +141,43 @@ def shrink(script: CampaignScript, cls: str, cap: float,
     return cast(CampaignScript, replace(cast(Any, script), text="\n".join(lines) + "\n"))
 
 
+def _shrink_job(job: tuple[int, int, list[str], str, str, float, float]) -> dict[str, Any]:
+    seed, index, arm_names, generator, cls, cap, budget = job
+    s = script_for(seed, index, arm_names, generator)
+    small = shrink(s, cls, cap, budget_s=budget)
+    again = run_script(small, wall_cap_s=cap)
+    return {"seed": seed, "index": index, "generator": generator, "cls": cls,
+            "text": s.text, "shrunk": small.text, "shrunk_cls": again.cls,
+            "shrunk_line": again.line, "shrunk_detail": again.detail,
+            "shrunk_flags": again.flags, "robot": arm_label(s.robot), "sensor": s.sensor,
+            "servo_hz": s.servo_hz}
+
+
+def shrink_violations(out: Path, rows: list[dict[str, Any]], arm_names: list[str],
+                      generator: str, cap: float, workers: int, budget_s: float,
+                      indices: set[int] | None = None) -> list[dict[str, Any]]:
+    """Shrink every script against the targets (or those of ``indices``) into
+    OUT/violations.jsonl (one line each: the script, its shrunk form and how that ran)."""
+    results = [Result.from_json(d) for d in rows]
+    jobs = [(d["seed"], r.index, arm_names, generator, r.cls, cap, budget_s)
+            for r, d in zip(results, rows, strict=True)
+            if (r.index in indices if indices is not None else against_targets(r))]
+    done: list[dict[str, Any]] = []
+    pool = mp.Pool(workers) if workers > 1 else None
+    it: Any = pool.imap_unordered(_shrink_job, jobs) if pool else map(_shrink_job, jobs)
+    with (out / "violations.jsonl").open("a", encoding="utf-8") as fh:
+        for k, d in enumerate(it, 1):
+            fh.write(json.dumps(d) + "\n")
+            fh.flush()
+            done.append(d)
+            print(f"[shrunk {k}/{len(jobs)}] script {d['index']} {d['cls']} -> "
+                  f"{d['shrunk_cls']} ({d['shrunk'].count(chr(10))} lines)", flush=True)
+    if pool:
+        pool.close()
+        pool.join()
+    return done
+
+
 def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrink: bool,
            cap: float, command: str, generator: str = "first") -> dict[str, Any]:
     results = [Result.from_json(d) for d in rows]
@@ -162,7 +200,7 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
         for f in d.get("features", ()):
             by_feature[f][r.cls] += 1
     violations = [_violation(r, d) for r, d in zip(results, rows, strict=True)
-                  if _violates(r)]
+                  if against_targets(r)]
     cli = [r for r in results if r.cli]
     cli_cls = collections.Counter(r.cli.get("cls", "?") for r in cli if r.cli)
     mismatches = [r for r in cli if "cli_mismatch" in r.flags]
@@ -215,18 +253,6 @@ def report(out: Path, rows: list[dict[str, Any]], arm_names: list[str], do_shrin
     (out / "report.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
     (out / "report.md").write_text(_markdown(summary), encoding="utf-8")
     return summary
-
-
-TARGET_FAMILIES = ("invalid", "traceback", "hang", "nan", "check_run_disagreement", "unlocated")
-"""Never allowed (issue 18's targets, and the campaign's own rules)."""
-
-
-def _violates(r: Result) -> bool:
-    """Against issue 18's targets: a fault without a warning from `check`, a run off its
-    set-point that did not say so, or a family that must never happen."""
-    if r.family in TARGET_FAMILIES or r.cls.endswith(":unreported"):
-        return True
-    return r.family == "fault" and "check_warned" not in r.flags
 
 
 def _violation(r: Result, d: dict[str, Any]) -> dict[str, Any]:
@@ -345,6 +371,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--generator", choices=(*GENERATORS, "both"), default="first",
                    help="the first generator, the docs generator (written from "
                         "docs/language.md alone), or both (into OUT/first and OUT/docs)")
+    p.add_argument("--shrink-violations", action="store_true",
+                   help="shrink every script against the targets into OUT/violations.jsonl "
+                        "(with --report-only: from the results already there)")
+    p.add_argument("--indices", default="",
+                   help="with --shrink-violations: a comma list of script indices instead")
+    p.add_argument("--shrink-budget", type=float, default=90.0,
+                   help="wall seconds per shrunk script")
     a = p.parse_args(argv)
     if a.repros or a.matrix:
         return _probes(a.repros, a.matrix)
@@ -392,6 +425,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {k:32s} {v:5d}")
         print(f"  against the targets: {len(s['violations'])}")
         print(f"report: {outs[g]}/report.md, {outs[g]}/report.json")
+        if a.shrink_violations:
+            idx = {int(v) for v in a.indices.split(",") if v} or None
+            shrink_violations(outs[g], rows, arm_names[g], g, a.wall_cap, a.workers,
+                              a.shrink_budget, idx)
     if a.generator == "both":
         text = "\n".join((outs[g] / "report.md").read_text(encoding="utf-8") for g in gens)
         (out / "report.md").write_text(text, encoding="utf-8")

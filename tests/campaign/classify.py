@@ -412,6 +412,18 @@ def _force_checks(res: Result, result: Any, session: Any, summary: Any = None) -
                 res.detail += f"; {worst[key][1]}"
 
 
+TARGET_FAMILIES = ("invalid", "traceback", "hang", "nan", "check_run_disagreement", "unlocated")
+"""Never allowed (the campaign's own rules)."""
+
+
+def against_targets(r: Result) -> bool:
+    """Against issue 18's targets: a fault without any warning from `check`, a run off its
+    set-point that did not say so, or a family that must never happen."""
+    if r.family in TARGET_FAMILIES or r.cls.endswith(":unreported"):
+        return True
+    return r.family == "fault" and "check_warned" not in r.flags
+
+
 def _diag_words(d: Any) -> str:
     span = getattr(d, "span", None)
     where = f"{span.line}:{span.column}: " if span is not None else ""
