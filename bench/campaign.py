@@ -4,6 +4,7 @@
     python bench/campaign.py --n 500 --start 500 --seed 1 --out campaign_out   # a chunk
     python bench/campaign.py --report-only --out campaign_out                  # re-render
     python bench/campaign.py --generator both --n 2000 --seed 1 --out camp2    # both generators
+    python bench/campaign.py --n 2000 --features scene_slope,tool_peg --out sc  # a subset
 
 Generates valid scripts (``--generator first``: tests/campaign/generator.py; ``docs``:
 tests/campaign/generator_docs.py, written from docs/language.md alone, which also picks the
@@ -378,6 +379,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="with --shrink-violations: a comma list of script indices instead")
     p.add_argument("--shrink-budget", type=float, default=90.0,
                    help="wall seconds per shrunk script")
+    p.add_argument("--features", default="",
+                   help="a comma list of feature tags (scene_slope, tool_peg, ...): run only "
+                        "the scripts of --start/--n that have one of them")
     a = p.parse_args(argv)
     if a.repros or a.matrix:
         return _probes(a.repros, a.matrix)
@@ -392,6 +396,9 @@ def main(argv: list[str] | None = None) -> int:
         # results grow together
         jobs = [(a.seed, i, arm_names[g], a.wall_cap, a.cli_every, g)
                 for i in range(a.start, a.start + a.n) for g in gens]
+        wanted = {f for f in a.features.split(",") if f}
+        if wanted:
+            jobs = [j for j in jobs if wanted & set(script_for(j[0], j[1], j[2], j[5]).features)]
         t0 = time.perf_counter()
         counts: dict[str, collections.Counter[str]] = {g: collections.Counter() for g in gens}
         for o in outs.values():

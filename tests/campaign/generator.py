@@ -585,7 +585,7 @@ def generate_one(index: int, seed: int, arm: Arm | None = None,
     # statements that land during the session (feature-detected, their own random
     # stream: the scripts above stay the same whether or not the checker knows them)
     extra = random.Random(f"{seed}:{index}:extras")
-    for statement, tag, p in _extras(sensor):
+    for statement, tag, p in _extras(sensor, random.Random(f"{seed}:{index}:scene")):
         if extra.random() < p:
             settings.append(statement)
             g.feature(tag)
@@ -616,14 +616,29 @@ def supported(statement: str) -> bool:
     return _SUPPORTED[statement]
 
 
-def _extras(sensor: str) -> list[tuple[str, str, float]]:
+SCENES: tuple[tuple[str, str], ...] = (
+    ("scene slope angle 5deg", "scene_slope"), ("scene slope angle 10deg", "scene_slope"),
+    ("scene cylinder radius 200mm", "scene_cylinder"),
+    ("scene cylinder radius 150mm", "scene_cylinder"))
+"""docs/language.md, Scenes and tools: the scenes whose surface is where these scripts
+press and slide (a gentle slope, a wide cylinder's top line, each under the tool at
+home); a hole under the tool is an insertion task, not these scripts' pressing."""
+TOOLS: tuple[tuple[str, str], ...] = (("tool peg", "tool_peg"), ("tool face", "tool_face"))
+
+
+def _extras(sensor: str, rng: random.Random | None = None) -> list[tuple[str, str, float]]:
     """(statement, feature tag, probability) of the settings the checker knows today:
     `limit torque` (issue 9.7) within the sensor's torque range and well above the
-    torques the scripts command, `gains force law paper` (the paper's law, ki = 0)."""
+    torques the scripts command, `gains force law paper` (the paper's law, ki = 0), and
+    (issue 16) a `scene` and a `tool` of ``SCENES``/``TOOLS``, picked by ``rng``."""
     out = []
     limit = "limit torque 100oz*in" if sensor == "finger" else "limit torque 5N*m"
-    for stmt, tag, p in ((limit, "limit_torque", 0.1),
-                         ("gains force law paper", "force_law_paper", 0.05)):
+    candidates = [(limit, "limit_torque", 0.1), ("gains force law paper", "force_law_paper", 0.05)]
+    if rng is not None:
+        scene, scene_tag = rng.choice(SCENES)
+        tool, tool_tag = rng.choice(TOOLS)
+        candidates += [(scene, scene_tag, 0.15), (tool, tool_tag, 0.15)]
+    for stmt, tag, p in candidates:
         if supported(stmt):
             out.append((stmt, tag, p))
     return out

@@ -61,6 +61,21 @@ def test_generator_writes_the_documented_statements() -> None:
         assert word in text, word
 
 
+def test_generator_picks_the_scenes_and_tools_the_checker_knows() -> None:
+    """Issue 16: `scene` and `tool` settings (tests/campaign/generator.py, SCENES/TOOLS)
+    once the checker accepts them; every such script passes `check`."""
+    from tests.campaign.generator import SCENES, TOOLS, supported
+
+    known = {tag for stmt, tag in SCENES + TOOLS if supported(stmt)}
+    if not known:
+        pytest.skip("the checker has no `scene`/`tool` statements yet")
+    scripts = generate(SEED, 200)
+    features = collections.Counter(f for s in scripts for f in s.features)
+    assert all(features[tag] > 0 for tag in known), (known, features)
+    failed = [s.text for s in scripts if known & set(s.features) and not check(s)[0]]
+    assert not failed, failed[:3]
+
+
 def test_classifier_names_a_clean_fault_with_its_line() -> None:
     text = "move z -2mm\ncontact x at 1in/s within 20mm\nmove z 1in\n"
     r = run_script(Script(0, 0, text, "finger", None, None, "puma560"))
