@@ -1,11 +1,15 @@
-"""The campaign's shrunk reproducers (FINDINGS.md D1–D9) and the rate-probe matrix, as
-data, so that each can be re-run on any tree (``bench/campaign.py --repros`` and
-``--matrix``)."""
+"""The campaign's shrunk reproducers (FINDINGS.md D1–D18; the docs generator's C1–C8 of
+notes/campaign2-findings.md) and the rate-probe matrix, as data, so that each can be re-run
+on any tree (``bench/campaign.py --repros`` and ``--matrix``)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from tests.campaign.classify import Result, run_script
 from tests.campaign.generator import DOCUMENTED_SERVO_RATES_HZ, Script
+
+ROOT = Path(__file__).resolve().parents[2]
 
 REPROS: dict[str, str] = {
     "D1 wrist free": "sensor wrist\ncontact z at -1.969in/s\nfree x y\n",
@@ -56,6 +60,31 @@ REPROS: dict[str, str] = {
 }
 """Name → script text (a user's file: the script says its sensor, rates and arm)."""
 
+_ARMS = ROOT / "examples" / "robots"
+DOCS_REPROS: dict[str, str] = {
+    "C1 unloading step lifts off": ("rates servo 200Hz\ncontact z at -1in/s\n"
+                                    "force z -45oz for 1s\nforce z -4oz for 1s\n"),
+    "C2 unloading step kicks sideways": ("sensor wrist\nlimit torque 273oz*in\n"
+                                         "contact z at -5cm/s with damping for 0.1s\n"
+                                         "force z -82N for 1s\nforce z -5N for 0.6s\n"),
+    "C3 tilted free axis loses contact": ("contact z at -13mm/s\n"
+                                          "frame force rotate z 30deg rotate x 10deg\n"
+                                          "free x y for 1s\n"),
+    "C4 tilted free axis never settles": ("sensor wrist\ncontact z at -2in/s\n"
+                                          "frame force rotate y 10deg\nfree x for 1000ms\n"
+                                          "force z -4.5lb until settled timeout 2000ms\n"),
+    "C5 ur10 free never settles": (f"sensor wrist\nrobot {_ARMS / 'ur10.toml'}\n"
+                                   "contact z at -0.5in/s\nfree x y until settled timeout 2s\n"),
+    "C6 z1 tool roll stuck": f"robot {_ARMS / 'z1.toml'}\nmove rz 10deg\n",
+    "C7 z1 hold after contact": (f"rates servo 250Hz\nrobot {_ARMS / 'z1.toml'}\n"
+                                 "contact z at -2.5cm/s\nmove\n"),
+    "C8 slide under a press, user gains": ("sensor wrist\ngains motion kp 400 kv 43\n"
+                                           "contact z at -1.5cm/s\nforce z -18.5lb for 0.25s\n"
+                                           "move y -2.5cm at 1.5cm/s\n"),
+}
+"""The docs generator's campaign (notes/campaign2-findings.md): faults `check` gave no
+warning for, shrunk (C1 is issue 18's first kind as the issue wrote it)."""
+
 PROBES: dict[str, str] = {
     "move z 1in": "move z 1in\n",
     "move joints J1+5°": "move joints (5, 45, -180, 0, -45, 0) deg\n",
@@ -79,8 +108,9 @@ def _script(text: str) -> Script:
 
 
 def run_repros() -> dict[str, Result]:
-    """Each reproducer, run once."""
-    return {name: run_script(_script(text)) for name, text in REPROS.items()}
+    """Each reproducer (the first campaign's and the docs generator's), run once."""
+    return {name: run_script(_script(text))
+            for name, text in {**REPROS, **DOCS_REPROS}.items()}
 
 
 def matrix_row(rate: int, sensor: str) -> dict[str, Result]:

@@ -5,8 +5,8 @@ writes passes `check`; a few tens run in-process with no traceback, hang, NaN, u
 error, check/run disagreement, nor a run off its set-point that does not say so.
 
 Faults are counted by ``bench/campaign.py --generator docs`` (the notes' findings), not
-asserted here: the reproducers of those `check` does not warn about are in
-tests/campaign/repros.py (``DOCS_REPROS``, tests/campaign/test_repros_docs.py).
+asserted here: the shrunk reproducers of those `check` did not warn about are
+tests/campaign/repros.py's ``DOCS_REPROS`` (``bench/campaign.py --repros`` runs them).
 """
 
 from __future__ import annotations
@@ -75,6 +75,14 @@ def test_a_large_unloading_step_is_written_as_the_issue_says() -> None:
             steps.append(s.text)
     assert steps
     assert any("force z -4" in t and ("force z -45" in t or "force z -46" in t) for t in steps)
+
+
+def test_the_docs_reproducers_are_valid_scripts() -> None:
+    from tests.campaign.repros import DOCS_REPROS, _script
+
+    for name, text in DOCS_REPROS.items():
+        ok, diags = check(_script(text))
+        assert ok, (name, [d.message for d in diags])
 
 
 # a spread over the cycle: every arm, most rates, both sensors
