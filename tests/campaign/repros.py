@@ -1,4 +1,4 @@
-"""The campaign's shrunk reproducers (FINDINGS.md D1–D18; the docs generator's C1–C8 of
+"""The campaign's shrunk reproducers (FINDINGS.md D1–D18; the docs generator's C1–C10 of
 notes/campaign2-findings.md) and the rate-probe matrix, as data, so that each can be re-run
 on any tree (``bench/campaign.py --repros`` and ``--matrix``)."""
 
@@ -81,6 +81,17 @@ DOCS_REPROS: dict[str, str] = {
     "C8 slide under a press, user gains": ("sensor wrist\ngains motion kp 400 kv 43\n"
                                            "contact z at -1.5cm/s\nforce z -18.5lb for 0.25s\n"
                                            "move y -2.5cm at 1.5cm/s\n"),
+    "C9 z1 2000Hz free then unload": (f"sensor wrist\nrobot {_ARMS / 'z1.toml'}\n"
+                                      "rates servo 2000Hz\n"
+                                      "contact z at -13mm/s with damping for 0.1s\n"
+                                      "force z -10lb for 0.6s\nfree x y for 0.2s\n"
+                                      "force z -2.5lb for 0.75s\n"),
+    "C10 kinova 2000Hz free then press": ("rates servo 2000Hz dynamics 16Hz\nsensor wrist\n"
+                                          f"robot {_ARMS / 'kinova.toml'}\n"
+                                          "contact z at -5cm/s\nframe force rotate z 45deg\n"
+                                          "free y for 800ms\n"
+                                          "force z -89.5N until force z < -36.5N timeout 2000ms\n"
+                                          "wait 600ms\n"),
 }
 """The docs generator's campaign (notes/campaign2-findings.md): faults `check` gave no
 warning for, shrunk (C1 is issue 18's first kind as the issue wrote it)."""
