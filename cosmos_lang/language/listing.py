@@ -11,11 +11,13 @@ from typing import Any
 import numpy as np
 
 from cosmos_lang.language.units import UNITS
+from runtime import scenes
 from runtime.instructions import (
     AXES,
     Approach,
     AxisMode,
     Condition,
+    FrameRule,
     Hold,
     Instruction,
     MoveAbsolute,
@@ -23,10 +25,13 @@ from runtime.instructions import (
     MoveRelative,
     Program,
     Quantity,
+    Setup,
+    Spiral,
     Termination,
 )
 from runtime.rates import DEFAULT_SERVO_RATE_HZ
 from runtime.robots import DEFAULT_ROBOT
+from runtime.sensors import DEFAULT_TOOL
 
 _TORQUE_UNIT = {"oz": "oz*in", "lb": "in*lb", "N": "N*m"}
 """The torque unit that goes with the script's force unit (for ``until torque``)."""
@@ -44,8 +49,8 @@ def ticks(duration_s: float, rate_hz: float) -> int:
 
 
 def condition_quantity(cond: Condition) -> str:
-    """"force", "torque" or "position": a force condition about a rotation axis is a
-    torque (the instruction set has one FORCE quantity for the 6-vector F_s)."""
+    """"force", "torque", "position" or "moved": a force condition about a rotation axis
+    is a torque (the instruction set has one FORCE quantity for the 6-vector F_s)."""
     q = cond.quantity
     if q is Quantity.FORCE and np.any(np.asarray(cond.direction)[3:]):
         return "torque"
@@ -98,6 +103,11 @@ def _motion_text(m: object, program: Program) -> str:
         v = np.asarray(m.velocity_m_s)
         user = f" [{_vec(v / lu[1])} {lu[0]}/s]" if lu[0] != "m" else ""
         return f"approach v = {_vec(v)} m/s{user}"
+    if isinstance(m, Spiral):
+        turns = m.radius_m / m.pitch_m
+        return (f"spiral to radius {_g(m.radius_m)} m, pitch {_g(m.pitch_m)} m "
+                f"({_g(turns)} turns) at {_g(m.speed_m_s)} m/s in the plane of "
+                f"{_vec(m.u)} and {_vec(m.v)}; a fault if complete with no condition met")
     return repr(m)  # pragma: no cover
 
 
@@ -129,7 +139,9 @@ def _termination_text(t: Termination, program: Program) -> list[str]:
         out.append("when settled")
     for cond in t.until:
         q = condition_quantity(cond)
+        rot = bool(np.any(np.asarray(cond.direction)[3:]))
         si, unit = {"force": ("N", fu), "position": ("m", lu),
+                    "moved": ("rad", ("deg", UNITS["deg"].to_si)) if rot else ("m", lu),
                     "torque": ("N*m", (_TORQUE_UNIT.get(fu[0], "N*m"), 1.0))}[q]  # fmt: skip
         if q == "torque":
             unit = (unit[0], UNITS[unit[0]].to_si)
@@ -141,6 +153,39 @@ def _termination_text(t: Termination, program: Program) -> list[str]:
         what = "fault" if t.timeout_is_fault else "end"
         out.append(f"timeout {_g(t.timeout_s)} s ({what})")
     return out or ["immediately"]
+
+
+def scene_words(setup: Setup) -> str:
+    """``scene hole (dx 2 mm, dy -1 mm); tool peg; ``: the header's words for a scene or
+    a tool other than the default (the table, the round tip), empty for those (as the
+    default arm is left out)."""
+    out = ""
+    if setup.scene != scenes.DEFAULT_SCENE or setup.scene_params:
+        out += f"scene {setup.scene}"
+        if setup.scene_params:
+            out += " (" + ", ".join(_param_text(setup.scene, k, v)
+                                    for k, v in setup.scene_params) + ")"
+        out += "; "
+    if setup.tool != DEFAULT_TOOL:
+        out += f"tool {setup.tool}; "
+    return out
+
+
+def scene_record(setup: Setup) -> dict[str, Any] | None:
+    """The scene and the tool as plain data (``name``, ``parameters`` {name: SI value},
+    ``tool``), or None for the default ones."""
+    if not scene_words(setup):
+        return None
+    return {"name": setup.scene, "parameters": dict(setup.scene_params), "tool": setup.tool}
+
+
+def _param_text(scene: str, name: str, v_si: float) -> str:
+    """A parameter's value in its own unit (``dx 2 mm``)."""
+    kind = scenes.BUILTIN.get(scene)
+    q = next((p for p in kind.parameters if p.name == name), None) if kind else None
+    if q is None:
+        return f"{name} {_g(v_si)}"
+    return f"{name} {_g(v_si / q.si_per_unit)} {q.unit}"
 
 
 def _modes_text(ins: Instruction) -> str:
@@ -161,7 +206,7 @@ def render_text(program: Program) -> str:
     n = len(program.instructions)
     lines = [
         f"{program.file}: {n} instruction{'' if n == 1 else 's'}; sensor {s.sensor.value}; "
-        + (f"robot {s.robot}; " if s.robot != DEFAULT_ROBOT else "") +
+        + (f"robot {s.robot}; " if s.robot != DEFAULT_ROBOT else "") + scene_words(s) +
         f"rates {rates}; units {program.force_unit[0]}, {program.length_unit[0]}"
     ]
     fu = program.force_unit
@@ -177,6 +222,12 @@ def render_text(program: Program) -> str:
             lines.append(f"    force frame S_f = {_vec(np.asarray(ins.spec.S_f).reshape(-1))}")
         if not np.allclose(ins.spec.S_tau, np.eye(3)):
             lines.append(f"    torque frame S_tau = {_vec(np.asarray(ins.spec.S_tau).reshape(-1))}")
+        if ins.follow is not None:
+            for which, fol in (("force", ins.follow.force), ("torque", ins.follow.torque)):
+                if fol is not None:
+                    lines.append(f"    {which} frame follows {_FOLLOWS[fol.rule]}, at most "
+                                 f"{_g(float(np.degrees(fol.max_rate_rad_s)))} deg/s "
+                                 "(updated at the dynamics rate)")
         F = np.asarray(ins.force_desired)
         if np.any(F):
             user = f" [{_vec(F[:3] / fu[1])} {fu[0]}]" if np.any(F[:3]) and fu[0] != "N" else ""
@@ -201,6 +252,15 @@ def render_text(program: Program) -> str:
                 parts.append(f"speed {_g(lim.speed_m_s)} m/s")
             lines.append("    limits      " + ", ".join(parts))
     return "\n".join(lines) + "\n"
+
+
+_FOLLOWS = {
+    FrameRule.TOOL: "the tool (S = Rᵀ)",
+    FrameRule.NORMAL: "the contact normal (z from the sensed force, the friction along the "
+                      "sliding velocity removed)",
+    FrameRule.MOTION: "the motion (x along the direction of travel orthogonal to z)",
+}
+"""How the listing says what a frame follows."""
 
 
 def _plain(x: object) -> Any:
@@ -231,7 +291,7 @@ def instruction_dict(ins: Instruction, rate_hz: float = DEFAULT_SERVO_RATE_HZ
     termination = _plain(t)
     for c, d in zip(t.until, termination["until"], strict=True):
         d["quantity"] = condition_quantity(c)
-    return {
+    out = {
         "line": ins.source.line,
         "column": ins.source.column,
         "text": ins.source.text,
@@ -253,9 +313,22 @@ def instruction_dict(ins: Instruction, rate_hz: float = DEFAULT_SERVO_RATE_HZ
         "limits": _plain(ins.limits),
         "posture_rad": _plain(ins.posture_rad),
     }
+    if ins.follow is not None:  # only then: the listings of fixed frames are unchanged
+        out["follow"] = {
+            which: None if fol is None else {
+                "rule": fol.rule.value, "max_rate_rad_s": fol.max_rate_rad_s,
+                "max_rate_deg_s": float(np.degrees(fol.max_rate_rad_s))}
+            for which, fol in (("force", ins.follow.force), ("torque", ins.follow.torque))}
+    return out
 
 
 def to_json(program: Program) -> list[dict[str, Any]]:
-    """The JSON listing: one object per instruction (see docs/language.md)."""
+    """The JSON listing: one object per instruction (see docs/language.md); with a scene
+    or a tool other than the default, each carries it (``scene``: ``scene_record``)."""
     rate = servo_rate_hz(program)
-    return [instruction_dict(i, rate) for i in program.instructions]
+    out = [instruction_dict(i, rate) for i in program.instructions]
+    scene = scene_record(program.setup)
+    if scene is not None:
+        for d in out:
+            d["scene"] = scene
+    return out

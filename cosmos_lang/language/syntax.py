@@ -12,7 +12,8 @@ from cosmos_lang.language.errors import Span
 
 STATEMENT_WORDS: tuple[str, ...] = (
     "sensor", "robot", "rates", "gains", "frame", "limit", "speed", "move", "home", "contact",
-    "force", "torque", "free", "wait", "let", "repeat", "proc", "posture",
+    "force", "torque", "free", "wait", "let", "repeat", "proc", "posture", "scene", "tool",
+    "search",
 )  # fmt: skip
 """The words a statement can start with (for 'did you mean'; no procedure takes one)."""
 
@@ -96,7 +97,8 @@ class CondSettled:
 
 @dataclass(frozen=True)
 class CondCompare:
-    """``force z < -30oz``; quantity is "force", "torque" or "position"."""
+    """``force z < -30oz``; quantity is "force", "torque", "position" or "moved" (the
+    displacement since the statement began)."""
 
     quantity: str
     axis: str
@@ -153,6 +155,36 @@ class RobotStmt:
 
 
 @dataclass(frozen=True)
+class SceneParam:
+    """``dx 2mm`` in a ``scene`` statement: a parameter's name and its value."""
+
+    name: str
+    name_span: Span
+    value: Expr
+
+
+@dataclass(frozen=True)
+class SceneStmt:
+    """``scene NAME [KEY VALUE ...]`` or ``scene FILE.toml``: what the tool touches."""
+
+    scene: str
+    """A built-in scene's name, or a scene file's path as written (quotes removed)."""
+    is_path: bool
+    name_span: Span
+    params: tuple[SceneParam, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class ToolStmt:
+    """``tool round | peg | face``: what the tool touches with."""
+
+    tool: str
+    name_span: Span
+    span: Span
+
+
+@dataclass(frozen=True)
 class PostureStmt:
     """``posture joints (q1, ..., qn) UNIT``: the null-space posture of a redundant arm."""
 
@@ -186,6 +218,12 @@ class FrameStmt:
     """Empty for ``base``."""
     matrix: tuple[Vector, Vector, Vector] | None
     span: Span
+    follow: str | None = None
+    """What the frame follows, as written (``frame force normal``: 'normal'; checked by
+    the checker); None for a fixed frame."""
+    follow_span: Span | None = None
+    rate: Expr | None = None
+    """``at RATE``: the bound on a following frame's rate of rotation."""
 
 
 @dataclass(frozen=True)
@@ -278,6 +316,19 @@ class WaitStmt:
 
 
 @dataclass(frozen=True)
+class SearchStmt:
+    """``search PATTERN R pitch P [at V] until ...`` (the pattern as written: 'spiral')."""
+
+    pattern: str
+    pattern_span: Span
+    radius: Expr
+    pitch: Expr
+    speed: Expr | None
+    until: Until
+    span: Span
+
+
+@dataclass(frozen=True)
 class LetStmt:
     name: str
     name_span: Span
@@ -312,6 +363,8 @@ class CallStmt:
 Stmt = (
     SensorStmt
     | RobotStmt
+    | SceneStmt
+    | ToolStmt
     | PostureStmt
     | RatesStmt
     | GainsStmt
@@ -326,6 +379,7 @@ Stmt = (
     | ForceStmt
     | FreeStmt
     | WaitStmt
+    | SearchStmt
     | LetStmt
     | RepeatStmt
     | ProcStmt

@@ -56,9 +56,14 @@ class SessionBackend:
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> SessionBackend:
+        from cosmos_lang.running.command import scene_keywords
+
         sensor = getattr(args, "sensor", None)
+        scene = scene_keywords(args)
         return cls(
             SessionOptions(
+                scene=scene["scene"], scene_params=scene["scene_params"], tool=scene["tool"],
+                friction_noslip=scene["noslip"],
                 servo_rate_hz=getattr(args, "servo_rate", None),
                 dynamics_rate_hz=getattr(args, "dynamics_rate", None),
                 sensor=Sensor(sensor) if sensor else None,
@@ -304,6 +309,13 @@ class SessionBackend:
         flags = []
         if o.robot is not None:
             flags.append(f"--robot {o.robot}")
+        if o.scene is not None:
+            flags.append(f"--scene {o.scene}")
+        flags += [f"--scene-param {k}={v}" for k, v in o.scene_params]
+        if o.tool is not None:
+            flags.append(f"--tool {o.tool}")
+        if o.friction_noslip is not None:
+            flags.append(f"--noslip {'on' if o.friction_noslip else 'off'}")
         if not o.friction:
             flags.append("--friction off")
         if o.seed:
@@ -313,6 +325,31 @@ class SessionBackend:
         replay = "cosmos run FILE" + (" " + " ".join(flags) if flags else "")
         lines.append(f"# Replay: {replay}")
         return "\n".join(lines + setup)
+
+    def connect(self, robot: str | None, ft: str | None = None) -> str:
+        """Drive the real arm at ``robot`` (``franka://HOST``; its sensor ``ft``) from now
+        on, or (None) the simulation again; the compiler's state is kept. A CosmosError
+        (a bad address, no pylibfranka, an unreachable robot) leaves the session as it
+        was. What happened, in words."""
+        from dataclasses import replace
+
+        options = replace(self.options, connect=robot, ft=ft if robot is not None else None)
+        new = Session(options, file=self.file)
+        if robot is not None:
+            new.simulation  # noqa: B018 - connect now: a failure leaves the old session
+        compiler = self.session.compiler
+        units = self.session.force_unit, self.session.length_unit
+        self.session.close()
+        self.options, self.session = options, new
+        new.compiler = compiler
+        new.force_unit, new.length_unit = units
+        self._last = None
+        self._status = "holding"
+        if robot is None:
+            return "back to the simulated arm, at home"
+        warn = "" if ft is not None else (" (no --ft: the force is the robot's own "
+                                          "estimate)")
+        return f"connected to {robot}; the arm is held where it stands{warn}"
 
     def reset(self) -> None:
         self.session.reset()
