@@ -1,4 +1,4 @@
-"""The campaign's shrunk reproducers (FINDINGS.md D1–D18; the docs generator's C1–C10 of
+"""The campaign's shrunk reproducers (FINDINGS.md D1–D18; the docs generator's C1–C10 and S1–S2 of
 notes/campaign2-findings.md) and the rate-probe matrix, as data, so that each can be re-run
 on any tree (``bench/campaign.py --repros`` and ``--matrix``)."""
 
@@ -92,9 +92,24 @@ DOCS_REPROS: dict[str, str] = {
                                           "free y for 800ms\n"
                                           "force z -89.5N until force z < -36.5N timeout 2000ms\n"
                                           "wait 600ms\n"),
+    "T1 kinova compensator internal error": ("sensor wrist\n"
+                                             f"robot {_ARMS / 'kinova.toml'}\n"
+                                             "rates servo 250Hz dynamics 10Hz\n"
+                                             "gains force law compensator kf 10 kv 300\n"
+                                             "contact z at -1in/s with damping within 1.25in\n"
+                                             "free x y until settled\n"
+                                             "force z -19lb until force z < -13lb\n"),
+    "S1 slope slide a frozen sensor": ("scene slope angle 5deg\n"
+                                       "contact z at -25.4mm/s with damping for 0.05s\n"
+                                       "force z -10oz for 0.8s\nmove y 0.508cm at 0.635cm/s\n"),
+    "S2 slope tilted press a faulty sensor": ("rates servo 2000Hz\nscene slope angle 5deg\n"
+                                              "contact z at -25.4mm/s with damping for 100ms\n"
+                                              "frame force rotate y 20deg\n"
+                                              "force z -5N for 0.4s\n"),
 }
 """The docs generator's campaign (notes/campaign2-findings.md): faults `check` gave no
-warning for, shrunk (C1 is issue 18's first kind as the issue wrote it)."""
+warning for, shrunk (C1 is issue 18's first kind as the issue wrote it); S1, S2: the first
+generator's scripts with a `scene` (issue 16)."""
 
 PROBES: dict[str, str] = {
     "move z 1in": "move z 1in\n",
