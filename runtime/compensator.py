@@ -158,8 +158,11 @@ def plant_contact_model(sim: SimulatedArm, u: np.ndarray | None = None) -> Conta
     k_e = float(plant.k_effective_N_m)
     res: float | None = None
     sensor = plant.sensor
-    if sensor.kind is Sensor.WRIST:
-        m_p = float(sensor.mass_past_kg)
+    m_p = float(sensor.mass_past_kg) if sensor.kind is Sensor.WRIST else 0.0
+    # A light wrist with the payload's centre off the tool point can show less mass at the
+    # tool than the payload's own (1/m_eff = 1/m + r²/I): no arm mass is left to split
+    # off, and the contact moves the one mass m_eff on its spring.
+    if sensor.kind is Sensor.WRIST and m_eff > m_p:
         w_lo, w_hi = _two_mass_modes(m_eff - m_p, m_p, float(sensor.k_sensor_N_m),
                                      float(plant.k_env_N_m))
         m_eff = k_e / w_lo**2

@@ -150,3 +150,20 @@ def test_not_worse_than_the_default_law_on_figures_5_and_6(script: str,
     for name, a, b in zip(("rise", "error", "overshoot"), comp, pi, strict=True):
         assert a <= 1.03 * b, f"{name}: compensator {a:.3f} against pi {b:.3f}"
     assert any(a < 0.97 * b for a, b in zip(comp, pi, strict=True)), (comp, pi)
+
+
+def test_a_tool_lighter_than_its_wrist_payload_gets_a_one_mass_contact_model(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The Kinova's light wrist shows less mass at the tool than the wrist sensor's payload
+    (the payload's centre off the tool point): the two-mass split had a negative arm mass
+    and the run ended in an internal error (the docs campaign's T1). Now a located fault
+    the checker warned about (the gains line)."""
+    from cosmos_lang.cli import main
+    from tests.campaign.repros import DOCS_REPROS
+
+    f = tmp_path / "t1.cos"
+    f.write_text(DOCS_REPROS["T1 kinova compensator internal error"])
+    assert main(["run", "-q", str(f)]) == 1
+    err = capsys.readouterr().err
+    assert "internal error" not in err
+    assert f"{f}:6:1: fault:" in err
