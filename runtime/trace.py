@@ -86,11 +86,15 @@ class Trace:
         self.index: dict[str, int] = {name: i for i, name in enumerate(self.names)}
         self._ncol = len(self.names)
         self._q_end = _Q0 + n_joints
-        self._data = np.zeros((max(capacity, 16), self._ncol))
+        self._f0 = self._q_end
+        # The frames are recorded on every tick and shown from ``enable_frames`` on: a
+        # session that meets its first following frame late (the REPL) then shows the
+        # rows a run of the whole script shows.
+        self._width = self._ncol + len(FRAME_COLUMNS)
+        self._data = np.zeros((max(capacity, 16), self._width))
         self._n = 0
         self.frames = False
-        """The frame columns (``FRAME_COLUMNS``) are recorded (``enable_frames``)."""
-        self._f0 = self._q_end
+        """The frame columns (``FRAME_COLUMNS``) are shown (``enable_frames``)."""
 
     def __len__(self) -> int:
         return self._n
@@ -104,13 +108,13 @@ class Trace:
         machine, the first touch of a fresh huge page took 2.5 ms)."""
         need = self._n + int(rows)
         if need > self._data.shape[0]:
-            new = np.empty((need, self._ncol))
+            new = np.empty((need, self._width))
             new[: self._n] = self._data[: self._n]
             self._data = new
         self._data[self._n:].fill(0.0)
 
     def _grow(self) -> None:
-        new = np.zeros((2 * self._data.shape[0], self._ncol))
+        new = np.zeros((2 * self._data.shape[0], self._width))
         new[: self._n] = self._data[: self._n]
         self._data = new
 
@@ -144,13 +148,11 @@ class Trace:
         self._n += 1
 
     def enable_frames(self) -> None:
-        """Append the frame columns (``FRAME_COLUMNS``); the rows so far hold NaN there."""
+        """Show the frame columns (``FRAME_COLUMNS``), the rows so far included."""
         if self.frames:
             return
         self.names = self.names + FRAME_COLUMNS
         self.index = {name: i for i, name in enumerate(self.names)}
-        extra = np.full((self._data.shape[0], len(FRAME_COLUMNS)), np.nan)
-        self._data = np.hstack([self._data, extra])
         self._ncol = len(self.names)
         self.frames = True
 
@@ -166,7 +168,7 @@ class Trace:
 
     def array(self, start: int = 0) -> np.ndarray:
         """The rows recorded so far from ``start`` (a view, rows × len(self.names))."""
-        return self._data[start : self._n]
+        return self._data[start : self._n, : self._ncol]
 
     def column(self, name: str, start: int = 0) -> np.ndarray:
         """One column by name (a view)."""

@@ -156,7 +156,6 @@ class ServoLoop:
         self._traced_phase: Phase | None = None
         self._phase_code = 0
         self._trace_on = bool(cfg.trace)
-        self._trace_frames = False
         self._in_safe_stop = False
         self._driver_source: Source | None = None
         self._declined_tick: int | None = None
@@ -360,8 +359,7 @@ class ServoLoop:
                 sat,
                 q,
             )
-            if self._trace_frames:
-                self.trace.record_frames(servo.spec.task_rotation)
+            self.trace.record_frames(servo.spec.task_rotation)
         if not self._in_safe_stop:
             self._check_fast(driver, qd, sat, k, self._driver_source)
         if self._spread:  # after the write: not between the reading and the torque
@@ -413,7 +411,6 @@ class ServoLoop:
         self.fast_monitors.begin(driver, continues=resume)
         if getattr(driver, "follows_task_frames", False):
             self.trace.enable_frames()
-        self._trace_frames = self.trace.frames
         self.warnings.clear()
         if self._spread:  # no instruction boundary designs gains inside a tick
             self.gain_design.prepare((i.gains, i.spec)

@@ -357,6 +357,9 @@ def test_the_motion_frame_x_is_the_direction_of_travel_turning_at_its_rate() -> 
     # against the measured travel over the last 10 ms (once turned: 60° at 90°/s, 0.67 s)
     pos = rows[:, ix["x"]:ix["x"] + 3]
     k = 10
-    errs = [angle_deg(xf[i], pos[i] - pos[i - k]) for i in range(len(rows))
-            if rows[0, 0] + 1.0 < rows[i, 0] < rows[-1, 0] - 0.3]  # (not the stop)
+    # while it cruises (not the stop, nor the settling after it: over 10 ticks at 20 mm/s
+    # the tool moves 0.4 mm)
+    errs = [angle_deg(xf[i], pos[i] - pos[i - k]) for i in range(k, len(rows))
+            if rows[0, 0] + 1.0 < rows[i, 0]
+            and float(np.linalg.norm(pos[i] - pos[i - k])) > 0.3e-3]
     assert len(errs) > 200 and max(errs) < 0.5, max(errs)
