@@ -176,7 +176,8 @@ class ServoLoop:
         self.slow_monitors = SlowMonitors(cfg, self.robot, self.servo, T)
         self.fast_monitors = FastMonitors(cfg, self.F_s, sensor, self.onset, T)
         self.reading_watchdog = ReadingWatchdog(cfg.watch, boundary, self.servo, touch_N,
-                                                self.watch_peak, self.warnings, self.contact)
+                                                self.watch_peak, self.warnings, self.contact,
+                                                static_friction=cfg.plant.friction_noslip)
         self.torque_watchdog = TorqueWatchdog(cfg.watch, boundary, self.servo, self.model,
                                               self.F_s, self.watch_peak, self.lost_joints)
         # The design's delay: the loop's own queue and the boundary's transport (a real

@@ -34,8 +34,11 @@ class Watchdogs:
     ``quant_counts`` resolutions, ``ma_factor`` · m_past · |Δẋ|/T (the wrist payload's
     m·a), its ringing (``ring_factor``), the force loop's drive towards F_d
     (``drive_factor``) and ``noise_sigmas`` σ of the sensor noise (and at least
-    ``min_jump_N`` and ``range_fraction`` of the range); a reading past that bound is
-    rejected (the last good one is held) and a warning given; more than
+    ``min_jump_N`` and ``range_fraction`` of the range); on a contact with static
+    friction the jump's part across the last reading F may be 2 ``stick_mu`` · |F| more
+    (a stuck contact's tangential force is a constraint force: it follows the arm's
+    sideways push at once, anywhere in its friction cone), its part along F not. A
+    reading past that bound is rejected (the last good one is held) and a warning given; more than
     ``max_rejected`` in a row end in a fault. The first two readings of a run are
     taken as they come.
 
@@ -71,6 +74,9 @@ class Watchdogs:
     drive_factor: float = 2.0
     """... plus this many times the distance from the last good reading to the desired
     force F_d (the force loop drives it there; overshoot included)."""
+    stick_mu: float = 1.0
+    """The largest friction coefficient of a contact with static friction (its tangential
+    force may swing across the cone, ±µ|F|, within a tick)."""
     max_rejected: int = 2
     freeze_counts: float = 20.0
     torque_window_s: float = 0.015
@@ -131,7 +137,7 @@ class ReadingWatchdog:
 
     def __init__(self, margins: Watchdogs, boundary: PlantBoundary, servo: Servo,
                  touch_N: float, peak: dict[str, float], warnings: list[str],
-                 contact: ContactSprings | None = None) -> None:
+                 contact: ContactSprings | None = None, static_friction: bool = False) -> None:
         w = margins
         self._margins = w
         self._boundary = boundary
@@ -152,6 +158,7 @@ class ReadingWatchdog:
         # the per-tick bound's constants
         self._jump_kT = w.k_factor * max(k_s, k_e) * T
         self._jump_ma = w.ma_factor * m_past / T
+        self._jump_stick = 2.0 * w.stick_mu if static_friction else 0.0
         self._jump_floor = max(w.min_jump_N, w.range_fraction * range_N,
                                w.quant_counts * res_N + w.noise_sigmas * noise * math.sqrt(2.0))
         # The wrist's payload rings on the sensor spring (no contact needed).
@@ -214,9 +221,19 @@ class ReadingWatchdog:
             n = self._n_rejected + 1  # ticks since the last good reading
             bound = n * (self._jump_kT * v_max + self._jump_ma * dv
                          + self._ring_wT * self._env) + drive + self._jump_floor
-            if jump > self._peak["reading"] * bound:
-                self._peak["reading"] = jump / bound
-            if jump > bound:
+            ratio = jump / bound
+            g = math.sqrt(gx * gx + gy * gy + gz * gz)
+            if ratio > 1.0 and self._jump_stick and g > self._touch_N:
+                # Static friction: the part across the last reading may swing within the
+                # cone (±µ|F|); the part along it (the normal's) keeps the bound.
+                ux, uy, uz = gx / g, gy / g, gz / g
+                along = (fx - gx) * ux + (fy - gy) * uy + (fz - gz) * uz
+                ax, ay, az = fx - gx - along * ux, fy - gy - along * uy, fz - gz - along * uz
+                across = math.sqrt(ax * ax + ay * ay + az * az)
+                ratio = max(abs(along) / bound, across / (bound + self._jump_stick * g))
+            if ratio > self._peak["reading"]:
+                self._peak["reading"] = ratio
+            if ratio > 1.0:
                 self._n_rejected = n
                 if n > w.max_rejected:
                     raise located_fault(

@@ -317,3 +317,33 @@ def test_a_contact_sampled_at_20_hz_is_not_a_lost_motor() -> None:
     r = s.execute(UR5_CONTACT_20HZ, handle_sigint=False)
     assert r.ok, r.fault
     assert s.simulation.servo_period_s == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize("scene", ["scene slope angle 5deg\n", ""])
+def test_a_stuck_contact_pushed_sideways_is_not_a_faulty_sensor(scene: str) -> None:
+    """With static friction (a scene; the table with ``noslip on``) a stuck contact's
+    tangential force is the constraint's: it follows the arm's sideways push at once. A
+    press along a force frame tilted 20° pushes sideways; at 2000 Hz the reading's x swings
+    ±2 N a tick, which read "jumped 4.75 N in 3 ticks, more than any contact allows":
+    a faulty sensor (the docs campaign's S2)."""
+    from cosmos_lang.running.session import Session, SessionOptions
+
+    s = Session(SessionOptions(friction_noslip=True))
+    r = s.execute(f"rates servo 2000Hz\n{scene}contact z at -25.4mm/s with damping for 100ms\n"
+                  "frame force rotate y 20deg\nforce z -5N for 0.4s", handle_sigint=False)
+    assert r.ok, r.fault
+    assert s.simulation.plant.config.friction_noslip
+
+
+def test_a_sudden_bias_on_a_stuck_contact_is_still_an_implausible_jump() -> None:
+    """Static friction widens the bound across the reading only: a bias along the
+    pressed normal (base z) is caught as without it (an 8 N one: 3 N is under this
+    press's bound on the slope with or without)."""
+    from cosmos_lang.running.session import Session, SessionOptions
+
+    s = Session(SessionOptions(inject=(parse_injection("sensor-bias@0.8=8"),)))
+    r = s.execute("scene slope angle 5deg\ncontact z at -25.4mm/s with damping for 100ms\n"
+                  "force z -5N for 0.6s", handle_sigint=False)
+    f = r.fault
+    assert f is not None and f.kind == "sensor_fault" and "jumped" in f.message, f
+    assert f.t_s is not None and f.t_s - 0.8 < 0.02
