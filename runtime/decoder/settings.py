@@ -99,6 +99,9 @@ class DecoderSettings:
     at 27 N/s settled 0.9 N off: 3 ticks at least, so the spread sees the trend."""
     settle_spread_N: float = 0.25
     settle_spread_rel: float = 0.05
+    settle_spread_counts: float = 3.0
+    """A force axis' spread may be this many of the sensor's counts (a reading dithering
+    by a count either side of a value: the UR10's wrist free axes, 0.44 N)."""
     settle_error_N: float = 0.25
     settle_error_rel: float = 0.05
     settle_error_Nm: float = 0.0125

@@ -228,7 +228,8 @@ class Termination:
             raise Fault("not_found", not_found_words(instr, m.spiral.radius_m),
                         instr.source, float(host.t_s))
         # settled
-        if term.on_settled and self._settled(instr, k, m, f, t, xdot):
+        if term.on_settled and self._settled(instr, k, m, f, t, xdot,
+                                             float(host.boundary.sensor.resolution_N)):
             return Ending.SETTLED
         # reached
         if term.on_reached and m.done and self._reached(host, instr, k, m, t, x, xdot):
@@ -297,7 +298,12 @@ class Termination:
         return v
 
     def _settled(self, instr: Instruction, k: int, m: MotionState, f: ForceState,
-                 t: TermState, xdot: np.ndarray) -> bool:
+                 t: TermState, xdot: np.ndarray, resolution_N: float) -> bool:
+        """Force axes flat over the window (within the sensor's quantisation too: a
+        reading dithering by a count either side spans ``settle_spread_counts``), a force
+        axis' mean near its set-point — a free axis has none: it yields until still, and
+        one tilted into the contact's normal keeps reading that normal's share, which it
+        cannot yield away — and the position axes still."""
         s = self.settings
         if not m.done:
             return False
@@ -310,13 +316,16 @@ class Termination:
             return False
         if f.axes:
             hi, lo, mean = buf.max(axis=0), buf.min(axis=0), buf.mean(axis=0)
+            modes = [md for md in instr.spec.modes if md is not AxisMode.POSITION]
+            counts_N = s.settle_spread_counts * resolution_N * (1.0 + 1e-9)
             for i, fd in enumerate(f.axis_F_d):
                 rot = not np.any(f.axes[i][:3])
-                spread = max(s.settle_error_Nm if rot else s.settle_spread_N,
+                spread = max(s.settle_error_Nm if rot else max(s.settle_spread_N, counts_N),
                              s.settle_spread_rel * abs(fd))
                 if hi[i] - lo[i] > spread:
                     return False
-                if abs(mean[i] - fd) > settle_tolerance(fd, rot, s):
+                if (modes[i] is not AxisMode.FREE
+                        and abs(mean[i] - fd) > settle_tolerance(fd, rot, s)):
                     return False
         Om = instr.spec.Omega
         v = Om @ xdot
