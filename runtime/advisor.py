@@ -362,6 +362,10 @@ MOTION_PROBES_M = (MOTION_PROBE_M, 0.0254, 0.0508)
 """... and 1 and 2 in: a longer move winds the integral up and overshoots, where friction
 may then hold it (a 5 cm Panda move at 20 Hz ended 10.9 mm off where the ½ in probe
 said 0.2 mm). The advice takes the worst."""
+SLIDE_FRICTION_MARGIN = 2.0
+"""A slide's surface friction (µ · the press) counts this many times: the 1-D probe at the
+effective mass at home is no closer to a slide (the PUMA's wrist, kp 400 kv 43, a 25 mm
+slide under an 82 N press: 4.2 mm predicted at 1×, 10.3 mm measured)."""
 MOTION_SLOW_S = 1.0
 """A position loop whose reach allowance (a settling move's 20/√k_p,
 ``runtime.rules.ReachRule.allowance_s``) is over this is too slow for the 1-D probe to vouch
@@ -439,7 +443,8 @@ def _probe_error_m(kp: float, kv: float, ki: float, T: float, m: float, F: float
 
 def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
                   latency_periods: int = 0, *, kp_pos: float | None = None,
-                  kv_pos: float | None = None, k_env_N_m: float | None = None
+                  kv_pos: float | None = None, k_env_N_m: float | None = None,
+                  surface_friction_N: float = 0.0, distance_m: float | None = None
                   ) -> MotionAdvice:
     """Whether a settling move (``MOTION_PROBES_M``) ends within ``MOVE_END_TOL_M`` of its
     target against the joints' friction (× ``MOTION_FRICTION_MARGIN``) at this rate: the
@@ -451,7 +456,9 @@ def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
     more than ``reach_fault_m`` off faults ``not_reached``). ``problem`` is None when it
     ends within the tolerance the decoder reaches a move within (half of
     ``MOVE_END_TOL_M``: the 1-D probe is no closer than that to the arm). ``k_env_N_m`` as
-    for ``force_loop_advice``."""
+    for ``force_loop_advice``. ``surface_friction_N``: a slide while pressing also pushes
+    against the surface's friction (µ · the pressing force; the feed-forward knows only the
+    joints'); ``distance_m``: that move's own length instead of the probes."""
     sensor = Sensor(sensor)
     rule = ReachRule()
     fault_m = rule.fault_m
@@ -463,7 +470,8 @@ def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
     user = Gains(kp_pos=kp_pos, kv_pos=kv_pos)
     g = move_gains(default_gains(T, k_e, m, latency_periods, overrides=user), T,
                    latency_periods, user)
-    friction = MOTION_FRICTION_MARGIN * robot.friction_at_tool_N
+    friction = (MOTION_FRICTION_MARGIN * robot.friction_at_tool_N
+                + SLIDE_FRICTION_MARGIN * surface_friction_N)
     allowance_s = rule.allowance_s(g.kp_pos, settling=True)
     ff_N = FRICTION_FRACTION * robot.friction_at_tool_N
     ff_speed_m_s = FRICTION_SPEED_RAD_S * robot.characteristic_length_m
@@ -471,15 +479,17 @@ def motion_advice(servo_rate_hz: float, sensor: Sensor, robot: RobotDescription,
     err, probe_m = max(
         (_probe_error_m(g.kp_pos, g.kv_pos, g.ki_pos, T, m, friction, d, rule, allowance_s,
                         ff_N=ff_N, ff_speed_m_s=ff_speed_m_s, ff_band_N=ff_band_N), d)
-        for d in MOTION_PROBES_M)
+        for d in (MOTION_PROBES_M if distance_m is None else (distance_m,)))
     what = (f"the motion gain kp {g.kp_pos:g}" if kp_pos is not None else
             f"at {servo_rate_hz:g} Hz a move's derived motion gains (kp {g.kp_pos:.4g}, "
             f"ki {g.ki_pos:.4g})")
     problem = None
+    surface = (f" and the surface's {surface_friction_N:.3g} N under the press"
+               if surface_friction_N > 0.0 else "")
     if err > fault_m:
         problem = (f"{what} cannot bring a move to its target against the joints' "
                    f"{robot.friction_at_tool_N:.3g} N friction at the tool of the "
-                   f"{robot.title} in the decoder's {allowance_s:.3g} s: a "
+                   f"{robot.title}{surface} in the decoder's {allowance_s:.3g} s: a "
                    f"{probe_m * 1000:.1f} mm move may end {err * 1000:.1f} mm off, "
                    f"over the {fault_m * 1000:g} mm at which a move faults as not reached")
     elif allowance_s > MOTION_SLOW_S:

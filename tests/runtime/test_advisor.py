@@ -342,3 +342,21 @@ def test_user_force_gains_whose_damper_overcorrects_every_tick_are_named() -> No
                 g = default_gains(1.0 / hz, contact_stiffness_N_m(sensor, None), m,
                                   m_z_kg=m_z, friction_at_tool_N=d.friction_at_tool_N)
                 assert g.kv_force * m_z / (m * hz) < DAMPER_STEP_MAX, (arm, sensor, hz)
+
+
+def test_a_slide_counts_the_surface_friction_under_the_press() -> None:
+    """The docs' kp 400 kv 43 on the PUMA's wrist: a 25 mm move reaches in free space, a
+    25 mm slide under an 82 N press on the table (µ 0.5) does not (measured 10.3 mm off,
+    the docs campaign's C8); the error grows with the press."""
+    from runtime.advisor import motion_advice
+
+    def err(surface_N: float) -> tuple[float, str | None]:
+        a = motion_advice(500.0, Sensor.WRIST, get("puma560"), kp_pos=400.0, kv_pos=43.0,
+                          surface_friction_N=surface_N, distance_m=0.025)
+        return a.friction_error_m, a.problem
+
+    free_m, free_problem = err(0.0)
+    light_m, _ = err(0.5 * 20.0)
+    firm_m, firm_problem = err(0.5 * 82.0)
+    assert free_problem is None and free_m < light_m < firm_m
+    assert firm_problem is not None and "surface's 41 N under the press" in firm_problem

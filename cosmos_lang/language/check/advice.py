@@ -29,6 +29,7 @@ from runtime.rates import (
     servo_rate_problem,
 )
 from runtime.rules import PRELOAD_N
+from runtime.scenes.description import DEFAULT_FRICTION as SURFACE_FRICTION
 
 
 class Advice:
@@ -70,6 +71,28 @@ class Advice:
             p.of["robot"].append(warning(
                 advice.problem, span, f"a kp of {_stiff_kp(advice):g} or more reaches "
                 "(docs/language.md, Gains)"))
+
+    def slide(self, distance_m: float, pressed_N: float, span: Span) -> None:
+        """A move while pressing with the user's ``gains motion kp``: a warning when the
+        position loop stops short against the joints' friction and the surface's
+        (µ · the press, ``runtime.advisor.motion_advice``). The derived gains carry a
+        motion integral that wins it."""
+        p = self.p
+        s = p.state
+        if s.gains.kp_pos is None or p.failed("robot") or p.failed("sensor"):
+            return
+        servo = self._servo_rate()
+        if servo is None:
+            return
+        advice = motion_advice(servo, p.sensor, p.arm, kp_pos=s.gains.kp_pos,
+                               kv_pos=s.gains.kv_pos, k_env_N_m=p.k_env_N_m,
+                               surface_friction_N=SURFACE_FRICTION * pressed_N,
+                               distance_m=distance_m)  # fmt: skip
+        if advice.problem is not None:
+            p.diags.append(warning(
+                f"this slide under a {pressed_N:.3g} N press: {advice.problem}", span,
+                f"a kp of {_stiff_kp(advice):g} or more reaches, or the derived motion "
+                "gains (docs/language.md, Gains)"))
 
     def _servo_rate(self) -> float | None:
         """The script's servo rate when the advice can speak for its setup: None after a

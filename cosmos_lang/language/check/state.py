@@ -82,6 +82,9 @@ class CheckState:
     force_axes: set[int] = field(default_factory=set)
     """Task axes that are force-controlled or free (not position-controlled): what a
     statement can move besides its own motion (``until moved``, ``search``)."""
+    press_N: dict[int, float] = field(default_factory=dict)
+    """The last ``force`` set-point's size on a translational axis (N): of the axes in
+    ``force_axes``, what a slide presses with (the surface's friction it pushes against)."""
     bindings: dict[str, U.Quantity] = field(default_factory=dict)
     procs: dict[str, S.ProcStmt] = field(default_factory=dict)
     force_unit: str | None = None
@@ -112,7 +115,8 @@ class CheckState:
 
     def copy(self) -> CheckState:
         return replace(self, contact=dict(self.contact), bindings=dict(self.bindings),
-                       procs=dict(self.procs), force_axes=set(self.force_axes))  # fmt: skip
+                       procs=dict(self.procs), force_axes=set(self.force_axes),
+                       press_N=dict(self.press_N))  # fmt: skip
 
 
 @dataclass(frozen=True)

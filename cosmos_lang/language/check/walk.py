@@ -377,6 +377,11 @@ class Walk:
                         ends_otherwise=True)
         if i in s.contact and (d == 0 or math.copysign(1.0, d) != s.contact[i]):
             del s.contact[i]  # moving away from the surface (or holding): no longer pressing
+        if not rot and d != 0:
+            pressed_N = max((s.press_N.get(a, 0.0) for a in s.force_axes if a < 3),
+                            default=0.0)
+            if pressed_N > 0.0:
+                self.advice.slide(abs(d), pressed_N, st.span)
         self.advice.uses_motion(st.span)
         self.lines.relative(i, d, st.span)
         if end is not None:
@@ -454,6 +459,7 @@ class Walk:
         self.lines.lost()
         self.p.state.contact[i] = math.copysign(1.0, v)
         self.p.state.force_axes = {i}  # the approach holds every axis, then presses on i
+        self.p.state.press_N = {i: PRELOAD_N}
         self.nodes.append(C.MakeContact(ctx, i, v, travel, t_damp, PRELOAD_N))
 
     def _force(self, st: S.ForceStmt, env: Env) -> None:
@@ -480,6 +486,7 @@ class Walk:
                 ))  # fmt: skip
         end = self._ending(st.ending, env, directed=not rot and v != 0)
         self.p.state.force_axes.add(i)
+        self.p.state.press_N[i] = abs(v)
         if isinstance(st.ending, S.Until):
             self._moved(st.ending, self.p.state.force_axes, ends_otherwise=False)
         self.advice.uses_force(st.span)
@@ -506,6 +513,8 @@ class Walk:
             raise fail("an axis is named twice", st.span)
         end = self._ending(st.ending, env, directed=False)
         self.p.state.force_axes |= {AXIS_INDEX[a] for a in st.axes}
+        for a in st.axes:
+            self.p.state.press_N[AXIS_INDEX[a]] = 0.0  # a free axis holds no force
         if isinstance(st.ending, S.Until):
             self._moved(st.ending, self.p.state.force_axes, ends_otherwise=False)
         self.advice.uses_force(st.span)

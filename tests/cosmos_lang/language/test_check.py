@@ -413,6 +413,20 @@ def test_soft_explicit_motion_gains_are_a_warning_at_the_gains_line() -> None:
     assert _warnings("gains motion kp 900 kv 60\nmove x 1in\n") == []  # the docs' example now
 
 
+def test_a_slide_under_a_firm_press_with_soft_user_gains_is_a_warning_at_the_move() -> None:
+    """The docs campaign's C8: with the docs' `gains motion kp 400 kv 43` a 25 mm slide
+    under an 82 N press stops 10.3 mm short (not_reached) and the check said nothing: the
+    motion advice counted the joints' friction only, not the table's µ · the press. The
+    same slide at the 1 N contact preload, or with stiffer gains, gets none."""
+    press = ("sensor wrist\ngains motion kp 400 kv 43\ncontact z at -1.5cm/s\n"
+             "force z -18.5lb for 0.25s\nmove y -2.5cm at 1.5cm/s\n")
+    (w,) = _warnings(press)
+    assert not w.is_error and w.span.line == 5
+    assert "82.3 N press" in w.message and "not reached" in w.message
+    assert _warnings(press.replace("force z -18.5lb for 0.25s\n", "")) == []
+    assert _warnings(press.replace("kp 400 kv 43", "kp 2400 kv 98")) == []
+
+
 def test_undamped_force_gains_are_a_warning_at_the_gains_line() -> None:
     """Campaign seed 2, script 323: `gains force kf 2 kv 30` (the docs' old example) rang
     ±35 N on a press and the check said nothing. Only a script that controls a force."""
