@@ -127,10 +127,31 @@ class ForceSchedule:
                 F0 += (float(u @ cut.F_d) - float(u @ F0)) * u
             self._begin_ramp(f, instr, F0, max(s.force_ramp_s, cut.left_s),
                              unloading=cut.unloading)
+        elif (instr.phase is Phase.FORCE and prev.phase is Phase.FORCE
+              and prev.spec == instr.spec):
+            # A force step on an arm whose torque may change only so fast: ramped over
+            # the time the law's step needs at that rate (cut by the rate limit, the step
+            # makes the loop ring: the limit's lag inside a high-gain loop).
+            F0 = np.array(host.servo.F_d, dtype=float)
+            ramp_s = self.rate_ramp_s(host, np.asarray(instr.F_d, dtype=float) - F0, gains)
+            if ramp_s > 0.0:
+                self._begin_ramp(f, instr, F0, ramp_s, unloading=False)
         self.cut_ramp = None
         if instr.phase is Phase.IMPACT:
             self._start_hold(f, instr, gains, n_duration)
         return f
+
+    def rate_ramp_s(self, host: DecoderHost, dF: np.ndarray, gains: ResolvedGains) -> float:
+        """How long a step dF (6,) of the desired force must ramp on an arm with a torque
+        rate limit (0: no limit, or no step): the law's step (1 + k_f) dF at the joints,
+        Jᵀ (1 + k_f) dF, over ``rate_ramp_factor`` × the time the limit needs for it at a
+        smoothstep's peak slope (1.5 × the mean)."""
+        m = float(host.servo.dtau_max_Nm)
+        if m <= 0.0 or self.settings.rate_ramp_factor <= 0.0 or not np.any(dF):
+            return 0.0
+        dtau = np.abs(host.servo.coef.J.T @ dF) * (1.0 + float(gains.kf))
+        ticks = 1.5 * float(np.max(dtau)) / m
+        return self.settings.rate_ramp_factor * ticks * self.period_s
 
     def take_over(self, host: DecoderHost, instr: Instruction, f: ForceState,
                   gains: ResolvedGains, prev: Previous) -> None:

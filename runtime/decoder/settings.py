@@ -70,6 +70,10 @@ class DecoderSettings:
     measured best: 128 contacts at the 1 N preload (200/250 Hz, both sensors, 0.5–4
     in/s) lost 70 at 0, 2 at 0.5, 5 at 1.0; Figure 5 at 200 Hz keeps its 20 ms."""
     unload_ramp_max_s: float = 0.25
+    rate_ramp_factor: float = 0.25
+    """On an arm with a torque rate limit (``RobotDescription.torque_rate_limit_Nm_s``)
+    a force step ramps over this × the time the force law's step needs at that rate
+    (``ForceSchedule.rate_ramp_s``); 0: steps stay steps."""
     unload_after_contact: bool = True
     """The unloading ramp also right after an undamped contact (not only after IMPACT)."""
     unload_reset_integral: bool = True

@@ -129,7 +129,8 @@ class ServoLoop:
                                         else boundary.contact)
         """The contact model the gains, the force laws and the watchdogs design for."""
         self.model = RobotModel(self.robot, tool=boundary.sensor.tool)
-        self.servo = Servo(self.model, boundary.torque_limits_Nm, cfg.servo, servo_period_s=T)
+        self.servo = Servo(self.model, boundary.torque_limits_Nm, cfg.servo, servo_period_s=T,
+                           torque_rate_Nm_s=self.robot.torque_rate_limit_Nm_s)
         self.trace = Trace(n_joints=self.model.nv, robot=self.robot.name)
         self.setpoint = Setpoint()
         self.F_s = np.zeros(6)
@@ -227,6 +228,7 @@ class ServoLoop:
             self._injector.reset()
         self._restart_watch()
         self.servo.update_dynamics(np.asarray(self.boundary.q))
+        self.servo.restart_rate_limit()  # at rest: the command beyond gravity is 0
         self.hold_here()
 
     @property
@@ -386,6 +388,7 @@ class ServoLoop:
         self.warnings.clear()
         if self.boundary.begin():  # a driver's arm moved on since its latest reading
             self.servo.update_dynamics(np.asarray(self.boundary.q))
+            self.servo.restart_rate_limit()  # its torque control starts from gravity alone
         if self._spread:  # no instruction boundary designs gains inside a tick
             self.gain_design.prepare((i.gains, i.spec)
                                      for i in getattr(driver, "instructions", ()))
