@@ -114,7 +114,9 @@ class ForceSchedule:
         if s.smooth_takeover and self._takeover(instr, prev):
             F0 = self.takeover_force(host, instr, gains, prev)
             ramp_s = self.takeover_ramp_s(host, frc, f.axis_F_d, F0, prev)
-            self._begin_ramp(f, instr, F0, ramp_s, unloading=ramp_s > s.force_ramp_s)
+            unloading = ramp_s > s.force_ramp_s
+            ramp_s = max(ramp_s, self.rate_ramp_s(host, instr.F_d - F0, gains))
+            self._begin_ramp(f, instr, F0, ramp_s, unloading=unloading)
         elif (s.smooth_takeover and cut is not None and instr.phase is Phase.FORCE
               and (carried := self._carried_axes(frc, instr, cut))):
             # The previous instruction ended inside its takeover ramp (a `wait until force`
