@@ -83,6 +83,8 @@ class ForceState:
     hold_end_k: int | None = None
     """IMPACT: the tick the transition ends on (its duration; None: none given)."""
     hold_scale: float = 0.0
+    xdot_prev: np.ndarray | None = None
+    """IMPACT on a rate-limited arm: ẋ of the latest tick (the damping's lead)."""
 
 
 class ForceSchedule:
@@ -324,10 +326,35 @@ class ForceSchedule:
                 host.servo.reset_force_integral()
         elif f.hold_F is not None and k > 0:
             scale = self._hold_scale(f, k)
-            if scale != f.hold_scale:
+            lead = self._damping_lead(host, instr, f, gains)
+            if scale != f.hold_scale or lead is not None:
                 f.hold_scale = scale
                 np.multiply(f.hold_F, scale, out=f.F_d)
+                if lead is not None:
+                    f.F_d -= lead
                 host.servo.set_task(instr.spec, instr.phase, f.F_d.copy(), gains)
+
+    def _damping_lead(self, host: DecoderHost, instr: Instruction, f: ForceState,
+                      gains: ResolvedGains) -> np.ndarray | None:
+        """IMPACT on an arm with a torque rate limit, while the servo's output is cut by
+        it: eq. 24's damping on the velocity ``impact_lead_s`` ahead, k_v Λ_D ẍ τ (ẍ from
+        the latest two ticks), returned to take off F_d; None otherwise. The limited
+        braking torque lags the law: unwound too late after the turnaround, it threw the
+        tool off the surface. No lead shorter than a tick (ẍ is a tick old)."""
+        tau = self.settings.impact_lead_s
+        servo = host.servo
+        if tau <= self.period_s or servo.dtau_max_Nm <= 0.0:
+            return None
+        xd = xdot_now(host)
+        prev, f.xdot_prev = f.xdot_prev, xd.copy()
+        if prev is None or not servo.rate_limited:
+            return None
+        Omt = instr.spec.Omega_tilde
+        acc = (xd - prev) / self.period_s
+        Lam = servo.coef.Lambda
+        LD = (Omt @ Lam @ Omt @ acc if servo.settings.damping == "projected"
+              else Omt @ Lam @ acc)
+        return float(gains.kv_impact) * tau * LD
 
     # --- the instruction ends ----------------------------------------------------------
 

@@ -146,6 +146,11 @@ class ServoPort(Protocol):
         ...
 
     @property
+    def rate_limited(self) -> bool:
+        """The latest tick's output was cut to the torque rate limit."""
+        ...
+
+    @property
     def dtau_max_Nm(self) -> float:
         """The largest change of its output per tick (N·m; 0: the arm states no torque
         rate limit)."""

@@ -91,6 +91,13 @@ class DecoderSettings:
     impact_hold_ramp_s: float = 0.030
     """The holding force ramps in from 0 over this time (nothing added at the impact)."""
     impact_hold_end: float = 0.25
+    impact_lead_s: float = 0.004
+    """On an arm with a torque rate limit, while the servo's output is cut by it, the
+    impact's damping acts on the velocity this far ahead (``ForceSchedule``): the
+    limited braking torque lags the law and, unwound too late after the turnaround,
+    threw the tool off the surface (Figure 5 on the FR3 at 1 kHz and 500 Hz: the force
+    down to 0.02 N and 0 N, a bounce; with 4 ms the least force 1.2 N and 1.0 N). Not
+    below a tick (at 200 Hz, 5 ms, a 4 ms lead made the bounce that 0 does not). 0: off."""
     """... and down to this fraction of itself over the transition's last ramp (0.5 N):
     with friction a tool held at 2 N sticks there and the first force step creeps (the
     PUMA's wrist, Figure 6 at 200 Hz: 0.95 oz off at the end of its first step with a
