@@ -190,6 +190,15 @@ class ToolSpec:
         return (ps.mass_kg * ps.com_z_m + e.mass_kg * e.com_z_m) / (ps.mass_kg + e.mass_kg)
 
 
+def full_range_reading(range_N: float, resolution_N: float) -> float:
+    """The largest reading within ``range_N`` in whole counts of ``resolution_N`` (N)."""
+    return math.floor(range_N / resolution_N) * resolution_N
+
+
+GRAVITY_M_S2 = 9.81
+"""The plant's gravity (MuJoCo's default), for the sensor's static stretch (``sag_m``)."""
+
+
 @dataclass(frozen=True)
 class SensorSpec:
     """One force sensor: its resolution, range, stiffness and the tool it carries."""
@@ -202,12 +211,26 @@ class SensorSpec:
     tool: ToolSpec
 
     @property
+    def full_range_reading_N(self) -> float:
+        """The reading of a force channel at its full range: the largest whole count of
+        the resolution within the range (where the plant clips; the finger's 5.5 lb,
+        24.465 N, reads 24.458 N)."""
+        return full_range_reading(self.range_N, self.resolution_N)
+
+    @property
     def torque_resolution_Nm(self) -> float:
         return self.resolution_N * TORQUE_ARM_M
 
     @property
     def torque_range_Nm(self) -> float:
         return self.range_N * TORQUE_ARM_M
+
+    @property
+    def sag_m(self) -> float:
+        """How far the payload's weight stretches the sensor along a vertical tool axis (m):
+        m_past g / k_s, which the tared reading does not show (the wrist's 1.36 kg on
+        200 kN/m: 0.067 mm; the finger's 10 g: 2 µm)."""
+        return self.mass_past_kg * GRAVITY_M_S2 / self.k_sensor_N_m
 
 
 FINGER_TOOL = ToolSpec(

@@ -49,7 +49,7 @@ from runtime.instructions import Instruction, Kind, Phase, Program, Sensor, Setu
 
 if TYPE_CHECKING:  # the heavy imports (pinocchio, mujoco) stay lazy: fast start-up
     from cosmos_lang.language.compiler import Compiler
-    from runtime.decoder import Outcome
+    from runtime.decoder import Decoder, Outcome
     from runtime.simulation import Simulation
     from runtime.trace import Trace
 
@@ -212,6 +212,9 @@ class Session:
         self.history: list[ExecResult] = []
         self._sim: Any = None  # a Simulation, or runtime.hardware.Hardware (connect)
         self._setup: EffectiveSetup | None = None
+        self._decoder: Decoder | None = None
+        """The decoder of the last ``execute``, while the next may continue it: that run
+        finished every instruction on this Simulation and nothing has run since."""
         self._robot_address: Any = None
         if self.options.connect is not None:  # a bad address: a ConnectError now
             from runtime.drivers.connect import robot_address, sensor_address
@@ -337,6 +340,7 @@ class Session:
 
         self._sim = Simulation(self.sim_config(setup))
         self._setup = setup
+        self._decoder = None
 
     def _build_hardware(self, setup: EffectiveSetup) -> None:
         from runtime.drivers.connect import sensor_address
@@ -365,6 +369,7 @@ class Session:
         and procedures (the compiler's state) are kept."""
         if self._sim is not None:
             self._sim.reset()
+        self._decoder = None
         self.history.clear()
         self._interrupt.clear()
 
@@ -435,7 +440,16 @@ class Session:
             if on_statement is not None:
                 on_statement(rec)
 
-        decoder = Decoder(instructions, on_instruction=finished)
+        # One simulation, however the program comes: the decoder of the previous execute
+        # (the REPL's previous statement) goes on with these instructions, as one run of
+        # all of them would (the takeover after a contact, a ramp cut short, the contact
+        # held); after a fault, a reset or a new arm, a fresh decoder starts from the servo.
+        decoder, self._decoder = self._decoder, None
+        continues = decoder is not None
+        if decoder is not None:
+            decoder.continue_with(instructions, on_instruction=finished)
+        else:
+            decoder = Decoder(instructions, on_instruction=finished)
         tick_cb = self._tick_callback(on_tick)
         trace_start = len(sim.trace)
         t0 = float(sim.t_s)
@@ -445,12 +459,15 @@ class Session:
         wall0 = time.perf_counter()
         try:
             # The decoder drives the loop directly; the loop checks the interrupt.
-            run_kw: dict[str, Any] = {"on_tick": tick_cb, "interrupt": self._interrupt}
+            run_kw: dict[str, Any] = {"on_tick": tick_cb, "interrupt": self._interrupt,
+                                      "continues": continues}
             if self.options.max_time_s is not None:
                 run_kw["max_time_s"] = self.options.max_time_s
             result = sim.run(decoder, **run_kw)
             fault = _fault_of(result)
             notes.extend(getattr(sim, "warnings_always", ()))
+            if getattr(result, "status", "") == "done":
+                self._decoder = decoder
             notes.extend(getattr(result, "warnings", ()))
             if getattr(result, "status", "") == "time_limit":
                 notes.append(f"stopped after {self.options.max_time_s:g} s of simulated time "

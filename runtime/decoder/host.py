@@ -70,10 +70,11 @@ class Kinematics(Protocol):
         ...
 
     def follow_line(self, q0: np.ndarray, p0: np.ndarray, R0: np.ndarray, dp: np.ndarray,
-                    w: np.ndarray, *, samples: int = ..., sigma_min_m: float = ...
-                    ) -> str | None:
+                    w: np.ndarray, *, samples: int = ..., sigma_min_m: float = ...,
+                    q_end: np.ndarray | None = None) -> str | None:
         """Why the straight line p0 + f dp, exp(f [w]×) R0 cannot be followed from q0 (out
-        of reach, a joint limit, σ_min under ``sigma_min_m``), or None."""
+        of reach, a joint limit, σ_min under ``sigma_min_m``), or None (the joints at its
+        end then in ``q_end``, if given): ``runtime.rules.LineRule``."""
         ...
 
 
@@ -159,11 +160,31 @@ class ServoPort(Protocol):
     def set_task(self, spec: Spec, phase: Phase, F_d: np.ndarray,
                  gains: ResolvedGains) -> None: ...
 
+    @property
+    def slow_updates(self) -> int:
+        """Slow-level updates so far (a following frame is updated at each)."""
+        ...
+
+    def set_frames(self, spec: Spec, F_d: np.ndarray, gains: ResolvedGains) -> None:
+        """The running task with its frames turned (same modes; F_d (6,) re-expressed,
+        base frame; the gains for them): nothing restarts (``Servo.set_frames``)."""
+        ...
+
     def set_posture(self, q_rad: np.ndarray | tuple[float, ...] | None) -> None:
         """The null-space posture (None: the arm's home); ValueError for a wrong size."""
         ...
 
     def reset_motion_integral(self) -> None: ...
+
+    @property
+    def settling_key(self) -> object:
+        """The record of the settling move the servo holds (``set_settling``; None: none)."""
+        ...
+
+    def set_settling(self, on: bool, key: object = None) -> None:
+        """A settling move (or a hold going on settling one) starts, with its record: the
+        servo feeds the joints' friction forward; False: it is over."""
+        ...
 
     def reset_force_integral(self) -> None: ...
 
@@ -213,8 +234,10 @@ class DecoderHost(Protocol):
         designs from (the compensator's; the simulator's own on a ``Simulation``)."""
         ...
 
-    def resolve_gains(self, gains: Gains, spec: Spec) -> ResolvedGains:
-        """The default gains for this loop and ``spec``, under the instruction's overrides."""
+    def resolve_gains(self, gains: Gains, spec: Spec, *, settling: bool = False
+                      ) -> ResolvedGains:
+        """The default gains for this loop and ``spec``, under the instruction's overrides;
+        ``settling``: a settling move's (``runtime.gains.move_gains``)."""
         ...
 
 

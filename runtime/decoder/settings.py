@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING
 
 from runtime.rules import (
+    FRAME_SLIDE_SPEED_M_S,
     MAX_TIMED_ANGULAR_SPEED_RAD_S,
     MAX_TIMED_SPEED_M_S,
+    NORMAL_MIN_FORCE_N,
     PAYLOAD_INERTIA_MARGIN,
+    LineRule,
     ReachRule,
     contact_threshold_N,
 )
@@ -17,6 +21,39 @@ from runtime.trajectory import DEFAULT_ACCEL_M_S2, DEFAULT_ANGULAR_ACCEL_RAD_S2
 
 if TYPE_CHECKING:
     from runtime.compensator import ContactModel
+
+
+@dataclass(frozen=True)
+class FrameSettings:
+    """The thresholds of the frames that follow the task (``runtime.decoder.frames``;
+    ``runtime.rules``' values by default)."""
+
+    min_force_N: float = NORMAL_MIN_FORCE_N
+    """No contact normal is estimated from a smaller mean force (out of contact)."""
+    slide_speed_m_s: float = FRAME_SLIDE_SPEED_M_S
+    """Below this tangential speed the tool sticks: the normal (and the motion frame's x)
+    holds."""
+    max_lean_rad: float = math.radians(10.0)
+    """Sliding means a velocity within this of the estimated tangent plane: a faster
+    normal speed is a transient (pressing in, a bounce), and the normal holds. The
+    estimate lags the surface by one update (10 ms at 100 Hz: 0.1° around a 100 mm
+    cylinder at 2 cm/s)."""
+    normal_smoothing_s: float = 0.050
+    """The estimates made while sliding are smoothed with this time constant (0: none).
+    Unsmoothed, the estimate, the frame, the force's direction and the tool's normal
+    speed closed a loop: on the 20° slope at 10 mm/s the normal swung ±1.6° at about
+    8 Hz. The lag it adds: τ × the normal's rate of turn (0.6° along a 100 mm cylinder at
+    2 cm/s)."""
+    redesign_rad: float = math.radians(2.0)
+    """The gains are designed again for the turned frames once they have turned this far
+    since the last design (at most one design per update): the sampled damper's bound
+    k_v T d ≤ 1 depends on the force axes' direction (the PUMA's d is 1.6 along z, 7.3
+    along x at home), and with the start's gains a force axis turned 14° around a
+    cylinder rang at half the servo rate into saturation."""
+    max_friction: float = 1.0
+    """A reading whose component along the sliding velocity is over this × the rest (a
+    friction coefficient over 1) or against the motion is no Coulomb friction (a
+    transient): the normal holds."""
 
 
 @dataclass(frozen=True)
@@ -39,12 +76,18 @@ class DecoderSettings:
     reach_tol_rad: float = ReachRule.tol_rad
     reach_speed_m_s: float = ReachRule.speed_m_s
     reach_angular_speed_rad_s: float = ReachRule.angular_speed_rad_s
+    reach_move_tol_m: float = ReachRule.move_tol_m
+    reach_move_tol_rad: float = ReachRule.move_tol_rad
+    reach_move_speed_m_s: float = ReachRule.move_speed_m_s
+    reach_move_angular_speed_rad_s: float = ReachRule.move_angular_speed_rad_s
     reach_settle_s: float = ReachRule.settle_s
+    reach_move_settle_min_ticks: int = ReachRule.move_settle_min_ticks
     reach_settle_max_s: float = ReachRule.settle_max_s
     reach_settle_time_constants: float = ReachRule.settle_time_constants
-    reach_check_samples: int = 24
-    """Points along a straight-line move checked for reach before it starts ..."""
-    reach_check_sigma_min_m: float = 0.03
+    reach_move_settle_time_constants: float = ReachRule.move_settle_time_constants
+    reach_check_samples: int = LineRule.samples
+    """Points along a straight-line move checked before it starts (``LineRule``) ..."""
+    reach_check_sigma_min_m: float = LineRule.sigma_min_m
     """... each must keep σ_min at least this (1.5 × the loop's 0.02 m fault threshold)."""
     reach_fault_m: float = ReachRule.fault_m
     reach_fault_rad: float = ReachRule.fault_rad
@@ -74,6 +117,10 @@ class DecoderSettings:
     """On an arm with a torque rate limit (``RobotDescription.torque_rate_limit_Nm_s``)
     a force step ramps over this × the time the force law's step needs at that rate
     (``ForceSchedule.rate_ramp_s``); 0: steps stay steps."""
+    unload_step_min_s: float = 0.020
+    """A force step between two force statements that unloads the contact ramps like an
+    unloading takeover when its bound (``ForceSchedule.unloading_step``) is over this: the
+    loop takes a shorter one as a step (the examples' 2:1 steps need 5–9 ms)."""
     unload_after_contact: bool = True
     """The unloading ramp also right after an undamped contact (not only after IMPACT)."""
     unload_reset_integral: bool = True
@@ -110,6 +157,8 @@ class DecoderSettings:
     contact_lost_rel: float = 0.10
     contact_lost_min_N: float = 0.25
     contact_lost_window_s: float = 0.100
+    # frames that follow the task
+    frames: FrameSettings = FrameSettings()
 
     @cached_property
     def reach(self) -> ReachRule:
@@ -118,14 +167,27 @@ class DecoderSettings:
             tol_m=self.reach_tol_m, tol_rad=self.reach_tol_rad,
             speed_m_s=self.reach_speed_m_s,
             angular_speed_rad_s=self.reach_angular_speed_rad_s,
-            settle_s=self.reach_settle_s, settle_max_s=self.reach_settle_max_s,
+            move_tol_m=self.reach_move_tol_m, move_tol_rad=self.reach_move_tol_rad,
+            move_speed_m_s=self.reach_move_speed_m_s,
+            move_angular_speed_rad_s=self.reach_move_angular_speed_rad_s,
+            settle_s=self.reach_settle_s,
+            move_settle_min_ticks=self.reach_move_settle_min_ticks,
+            settle_max_s=self.reach_settle_max_s,
             settle_time_constants=self.reach_settle_time_constants,
+            move_settle_time_constants=self.reach_move_settle_time_constants,
             fault_m=self.reach_fault_m, fault_rad=self.reach_fault_rad)
 
-    def reach_allowance_s(self, kp_pos: float, kp_ori: float | None = None) -> float:
+    def line(self) -> LineRule:
+        """Whether a straight-line move may start, with these settings' samples and margin
+        (``runtime.rules.LineRule``: `cosmos check` asks it with the defaults)."""
+        return LineRule(samples=self.reach_check_samples,
+                        sigma_min_m=self.reach_check_sigma_min_m)
+
+    def reach_allowance_s(self, kp_pos: float, kp_ori: float | None = None, *,
+                          settling: bool = False) -> float:
         """How long after its trajectory a move may take to settle before it is judged
         (s): ``runtime.rules.ReachRule.allowance_s``."""
-        return self.reach.allowance_s(kp_pos, kp_ori)
+        return self.reach.allowance_s(kp_pos, kp_ori, settling=settling)
 
     def contact_threshold_N(self, threshold_N: float, mass_past_kg: float) -> float:
         """A contact threshold raised, if need be, above the reading of the sensor's own

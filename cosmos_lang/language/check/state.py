@@ -79,6 +79,9 @@ class CheckState:
     """Line of the first motion: sensor and rates must come before it."""
     contact: dict[int, float] = field(default_factory=dict)
     """Task axes where contact was made → sign of the approach (−1: toward −axis)."""
+    force_axes: set[int] = field(default_factory=set)
+    """Task axes that are force-controlled or free (not position-controlled): what a
+    statement can move besides its own motion (``until moved``, ``search``)."""
     bindings: dict[str, U.Quantity] = field(default_factory=dict)
     procs: dict[str, S.ProcStmt] = field(default_factory=dict)
     force_unit: str | None = None
@@ -92,6 +95,14 @@ class CheckState:
     force_gains_span: Span | None = None
     """The last ``gains force`` statement that set kf, kv or ki (advised on once)."""
     force_gains_advised: Span | None = None
+    pose_known: bool = True
+    """The checker knows where the arm is (``check.reach``): from the start, and again
+    after a joint move; not after a contact, a force, a free axis, a conditional ending."""
+    joints_rad: tuple[float, ...] | None = None
+    """Where it is known, the joints the next move starts at (None: the arm's home)."""
+    pose_cmd: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    """... and the tool pose commanded last: (x (3,) m, R (9,) row-major), base frame
+    (None: the pose of those joints)."""
     scene_span: Span | None = None
     """The ``scene`` statement in effect (where a refusal of the scene is reported)."""
     tool_span: Span | None = None
@@ -101,7 +112,7 @@ class CheckState:
 
     def copy(self) -> CheckState:
         return replace(self, contact=dict(self.contact), bindings=dict(self.bindings),
-                       procs=dict(self.procs))  # fmt: skip
+                       procs=dict(self.procs), force_axes=set(self.force_axes))  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -34,10 +34,11 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_the_checker_s_parts_import_only_the_parts_before_them() -> None:
-    """docs/architecture.md: state → evaluate → ranges → advice → setup → scene →
+    """docs/architecture.md: state → evaluate → ranges → reach → advice → setup → scene →
     procedures → walk (and ``__init__`` re-exports): a part never reaches a later one, so
     each can be read, and tested, with only what comes before it."""
-    order = ("state", "evaluate", "ranges", "advice", "setup", "scene", "procedures", "walk")
+    order = ("state", "evaluate", "ranges", "reach", "advice", "setup", "scene", "procedures",
+             "walk")
     folder = ROOT / "cosmos_lang" / "language" / "check"
     assert {p.stem for p in folder.glob("*.py")} == {*order, "__init__"}
     for k, part in enumerate(order):
@@ -403,9 +404,12 @@ def test_an_impact_over_the_force_limit_is_a_warning_at_the_contact() -> None:
 
 
 def test_soft_explicit_motion_gains_are_a_warning_at_the_gains_line() -> None:
-    """D6: the docs' old example, kp 400, leaves the arm ~1 cm short against friction."""
-    (w,) = _warnings("gains motion kp 400 kv 40\nmove joints (5, 45, -180, 0, -45, 0) deg\n")
-    assert not w.is_error and w.span.line == 1 and "not reached" in w.message
+    """D6: soft user gains make a slow position loop: a move may take seconds to settle.
+    (The docs' old kp 400, which left the arm ~1 cm short, now reaches within 0.3 mm: a
+    settling move's integral is designed on the user's gains, and the outcome says it.)"""
+    (w,) = _warnings("gains motion kp 100 kv 20\nmove joints (5, 45, -180, 0, -45, 0) deg\n")
+    assert not w.is_error and w.span.line == 1 and "slow position loop" in w.message
+    assert _warnings("gains motion kp 400 kv 40\nmove x 1in\n") == []
     assert _warnings("gains motion kp 900 kv 60\nmove x 1in\n") == []  # the docs' example now
 
 
@@ -439,7 +443,9 @@ def test_a_servo_rate_whose_motion_gains_cannot_reach_is_a_warning_at_the_rates_
         warned = motion_advice(rate, Sensor.FINGER, robots.get("puma560")).problem
         got = _warnings(f"rates servo {rate}Hz\nmove y 0.5in\n")
         assert len(got) == (warned is not None), rate
-    assert _warnings("rates servo 40Hz\nmove y 0.5in\n") == []  # the motion integral reaches
+    # a settling move reaches its 0.05 mm from 80 Hz up; at 50 Hz the PUMA's may not
+    assert _warnings("rates servo 80Hz\nmove y 0.5in\n") == []
+    assert len(_warnings("rates servo 50Hz\nmove y 0.5in\n")) == 1
 
 
 def test_a_guarded_move_s_impact_is_checked_against_the_force_limit_too() -> None:
@@ -459,3 +465,70 @@ def test_a_force_step_that_may_overshoot_the_limit_or_range_is_a_warning() -> No
     (r,) = _warnings(head + "contact z\nforce z -30lb for 0.5s\n")  # 40 lb range
     assert "sensor's range" in r.message
     assert _warnings(head + "limit force 177N\ncontact z\nforce z -20lb for 0.5s\n") == []
+
+
+# --- straight-line moves the run refuses before moving (check/reach.py) -----------------
+
+
+def test_a_move_through_a_singularity_is_refused_by_check_in_the_runs_words() -> None:
+    """``move x 12in`` from the PUMA's home passes near the stretched-elbow singularity:
+    the decoder refuses it before the arm moves (``LineRule``), and the checker, asking the
+    same rule object from the same joints, refuses it first, in the same words."""
+    import numpy as np
+
+    from cosmos_lang.language.check.reach import LINE_RULE
+    from runtime import robots
+    from runtime.decoder.settings import DecoderSettings
+    from runtime.model import RobotModel
+    from runtime.sensors import FINGER_TOOL
+
+    assert DecoderSettings().line() == LINE_RULE  # one rule: the decoder's defaults
+    (e,) = _errors("move x 12in\n")
+    assert (e.span.line, e.span.column) == (1, 1)
+    arm = RobotModel(robots.get("puma560"), tool=FINGER_TOOL)  # as the loop builds it
+    q0 = np.array(arm.q_home_rad)
+    p0, R0 = arm.pose(q0)
+    why = LINE_RULE.refusal(arm, q0, p0, R0, p0 + np.array([12 * 0.0254, 0, 0]), R0)
+    assert why is not None and why.startswith("the move passes near a singularity")
+    assert e.message.startswith(why + ", from home")
+    assert _errors("move x 3in\n") == []
+
+
+def test_the_checker_follows_the_arm_through_moves_and_loses_it_at_a_contact() -> None:
+    """Two moves that are each fine from home, but not one after the other; a joint move
+    puts the arm back where the checker knows it; a contact leaves it where the world
+    stops it (the run alone can tell), so the checker says nothing after one."""
+    (e,) = _errors("move x 6in\nmove x 6in\n")
+    assert e.span.line == 2 and "from where the moves before it end" in e.message
+    assert _errors("move x 6in\nhome\nmove x 6in\n") == []
+    (e,) = _errors("move x 6in\nhome\nmove x 12in\n")
+    assert e.span.line == 3 and "from home" in e.message
+    assert _errors("contact z\nmove x 12in\n") == []
+    (e,) = _errors("move to (0.9, 0, 0.4) m\n")
+    assert "leaves the arm's reach" in e.message
+
+
+def test_a_script_without_a_line_to_check_does_not_load_the_kinematics() -> None:
+    """The checker's process never loads the arm's model (a process of its own judges the
+    lines: runtime.line_check), and Figure 5 (its only move follows a contact) starts none."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from cosmos_lang.language.compiler import compile_file; "
+            "from cosmos_lang.language.check import reach; "
+            "compile_file('examples/figure5.cos'); "
+            "print('pinocchio' in sys.modules, reach.KINEMATICS._proc is not None)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == "False False"
+
+
+def test_user_force_gains_whose_damper_overcorrects_are_warned_at_the_gains_line() -> None:
+    """Issue 18 item 4.3: this script saturated the actuators at line 5 (FR3, wrist, 500 Hz)
+    with no warning from `check`; the warning is at the `gains` line."""
+    script = ("robot fr3\nsensor wrist\ngains force kv 600 ki 1096\n"
+              "contact z at -13mm/s with damping within 65mm\nforce z -54.5N for 300ms\n")
+    diags = check(parse(script, "t.cos"))
+    assert [d.span.line for d in diags if "sampled bound" in d.message] == [3]
+    ok = check(parse(script.replace("kv 600", "kv 470"), "t.cos"))
+    assert not [d for d in ok if "sampled bound" in d.message]

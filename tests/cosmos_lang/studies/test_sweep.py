@@ -332,6 +332,13 @@ def test_parquet_beside_results_csv(tmp_path: Path) -> None:
     assert table == {"run": [0, 1], "press": ["-10oz", "-30oz"], "rise_s": [0.012, None]}
 
 
+def test_the_run_counts_read_as_english() -> None:
+    from cosmos_lang.studies.sweep.cli import run_counts
+
+    assert run_counts(6, 0) == "6 runs made now, 0 skipped as done"
+    assert run_counts(1, 2) == "1 run made now, 2 skipped as done"
+
+
 HOLE = "scene hole\ntool peg\nsensor wrist\ncontact z\nforce z -5N for 0.1s\n"
 
 
