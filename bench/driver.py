@@ -67,7 +67,8 @@ def press(seconds: float) -> dict[str, Any]:
         with realtime_priority():
             s = _session(h, rate_limit=True)
             try:
-                r = s.execute(f"contact z at -4in/s\nforce z -20oz for {seconds:g}s\n",
+                r = s.execute(f"contact z at -4in/s with damping for 0.1s\n"
+                              f"force z -20oz for {seconds:g}s\n",
                               handle_sigint=False)
                 summarize(s, r)
                 rep = s.simulation.report()

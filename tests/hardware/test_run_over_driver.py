@@ -106,7 +106,10 @@ def test_ctrl_c_mid_press_stops_held_with_the_trace_kept(server: Harness) -> Non
         s.simulation  # noqa: B018 - connect before the timer starts
         timer = threading.Timer(0.6, s.interrupt)
         timer.start()
-        r, _ = step_figures(s, "contact z at -4in/s\nforce z -20oz for 3s\n")
+        # damped: an undamped contact at 4 in/s saturates a rate-limited FR3 (a known gap,
+        # docs/hardware.md)
+        r, _ = step_figures(s, "contact z at -4in/s with damping for 0.1s\n"
+                               "force z -20oz for 3s\n")
         timer.join()
         assert r.fault is not None and r.fault.kind == "interrupted"  # type: ignore[attr-defined]
         assert r.trace_end - r.trace_start > 400  # type: ignore[attr-defined]
