@@ -136,6 +136,11 @@ class DecoderSettings:
     contact_lost_rel: float = 0.10
     contact_lost_min_N: float = 0.25
     contact_lost_window_s: float = 0.100
+    contact_drop_speed_m_s: float = 1e-3
+    contact_drop_deg: float = 30.0
+    """A force falling away is no lost contact while the tool moves the way the force
+    pushes (faster than ``contact_drop_speed_m_s``) within ``contact_drop_deg`` of an
+    ``until moved`` condition's direction: the drop the instruction waits for."""
     # frames that follow the task
     frames: FrameSettings = FrameSettings()
 

@@ -249,6 +249,11 @@ class Termination:
                 continue
             fs = f_axes[i]
             if abs(fs) < lost_below[i]:
+                if self._dropping(host, instr, f.axes[i], fd):
+                    # The drop the instruction waits for (``until moved`` the way the
+                    # force pushes): the tool falls into a hole, it has not lost it.
+                    t.lost_ticks[i] = 0
+                    continue
                 t.lost_ticks[i] += 1
                 if t.lost_ticks[i] * self.period_s >= s.contact_lost_window_s:
                     raise Fault(
@@ -260,6 +265,25 @@ class Termination:
                     )
             else:
                 t.lost_ticks[i] = 0
+
+    def _dropping(self, host: DecoderHost, instr: Instruction, u: np.ndarray, F_d: float) -> bool:
+        """Whether the tool moves the way a force axis u (6,) pushes it (sign F_d, over
+        ``contact_drop_speed_m_s``) towards an ``until moved`` condition along it (within
+        ``contact_drop_deg``): a force falling away as the tool drops is what the condition waits
+        for (a peg into its hole), not a lost contact."""
+        push = math.copysign(1.0, F_d) * np.asarray(u[:3], dtype=float)
+        s = self.settings
+        if float(push @ host.servo.xdot[:3]) <= s.contact_drop_speed_m_s:
+            return False
+        for c in instr.termination.until:
+            if c.quantity is not Quantity.MOVED:
+                continue
+            # ``moved d < v`` waits for motion along −d, ``moved d > v`` along +d.
+            d = np.asarray(c.direction[:3], dtype=float)
+            towards = -d if c.op in ("<", "<=") else d
+            if float(push @ towards) >= math.cos(math.radians(s.contact_drop_deg)):
+                return True
+        return False
 
     @staticmethod
     def _condition_value(host: DecoderHost, c: Condition, F_s: np.ndarray,
