@@ -129,8 +129,11 @@ class ServoLoop:
         self.contact: ContactSprings = (cfg.contact if cfg.contact is not None
                                         else boundary.contact)
         """The contact model the gains, the force laws and the watchdogs design for."""
-        self.model = RobotModel(self.robot, tool=boundary.sensor.tool)
+        self.model = RobotModel(self.robot, tool=boundary.sensor.tool,
+                                tool_sag_m=boundary.sensor.sag_m)
         self.servo = Servo(self.model, boundary.torque_limits_Nm, cfg.servo, servo_period_s=T)
+        if not cfg.plant.friction:  # an arm simulated without friction: none fed forward
+            self.servo.set_joint_friction(np.zeros(self.model.nv))
         self.trace = Trace(n_joints=self.model.nv, robot=self.robot.name)
         self.setpoint = Setpoint()
         self.F_s = np.zeros(6)
@@ -153,7 +156,6 @@ class ServoLoop:
         self._traced_phase: Phase | None = None
         self._phase_code = 0
         self._trace_on = bool(cfg.trace)
-        self._trace_frames = False
         self._in_safe_stop = False
         self._driver_source: Source | None = None
         self._declined_tick: int | None = None
@@ -264,16 +266,19 @@ class ServoLoop:
         return ContactModel(c.k_effective_N_m, m_eff, c.resonance_hz,
                             self.friction_at_tool_N, c.damping_N_s_m)
 
-    def resolve_gains(self, gains: Gains | None = None, spec: Spec | None = None) -> ResolvedGains:
+    def resolve_gains(self, gains: Gains | None = None, spec: Spec | None = None, *,
+                      settling: bool = False) -> ResolvedGains:
         """The default gains for this arm's rates, contact, current effective mass and
-        latency, ``gains``' non-None fields taking precedence (``GainDesign.resolve``)."""
-        return self.gain_design.resolve(gains, spec)
+        latency, ``gains``' non-None fields taking precedence (``GainDesign.resolve``;
+        ``settling``: a settling move's)."""
+        return self.gain_design.resolve(gains, spec, settling=settling)
 
     def hold_here(self) -> None:
         """Position control everywhere at the current pose, at rest, default gains."""
         self._declined_tick = None  # a new task: no driver's run to continue
         self.servo.update_dynamics(np.asarray(self.boundary.q))
         self.setpoint.hold(self.servo.x_slow, self.servo.R_slow)
+        self.servo.set_settling(False)
         self.servo.set_task(
             Spec.position_everywhere(), Phase.FREE, np.zeros(6), self.resolve_gains()
         )
@@ -354,8 +359,7 @@ class ServoLoop:
                 sat,
                 q,
             )
-            if self._trace_frames:
-                self.trace.record_frames(servo.spec.task_rotation)
+            self.trace.record_frames(servo.spec.task_rotation)
         if not self._in_safe_stop:
             self._check_fast(driver, qd, sat, k, self._driver_source)
         if self._spread:  # after the write: not between the reading and the torque
@@ -407,7 +411,6 @@ class ServoLoop:
         self.fast_monitors.begin(driver, continues=resume)
         if getattr(driver, "follows_task_frames", False):
             self.trace.enable_frames()
-        self._trace_frames = self.trace.frames
         self.warnings.clear()
         if self._spread:  # no instruction boundary designs gains inside a tick
             self.gain_design.prepare((i.gains, i.spec)

@@ -23,7 +23,7 @@ from runtime.compensator import ContactModel, ForceCompensator
 from runtime.decoder import Decoder, DecoderHost, DecoderSettings, Ending, Outcome
 from runtime.decoder.force import Previous
 from runtime.errors import CosmosError, Fault
-from runtime.gains import ResolvedGains
+from runtime.gains import MOTION_HZ_MAX, ResolvedGains, move_gains
 from runtime.instructions import (
     ZERO6,
     Approach,
@@ -141,6 +141,8 @@ class _Servo:
         self.motion_resets = 0
         self.force_resets: list[int] = []
         """The task count at each reset of the force integral."""
+        self.settlings = []
+        """Each instruction's ``set_settling``."""
         self.slow_updates = 0
         """The stand-in has no slow level (its frames never turn by themselves)."""
         self.frames: list[tuple[Spec, np.ndarray]] = []
@@ -162,6 +164,13 @@ class _Servo:
 
     def reset_motion_integral(self) -> None:
         self.motion_resets += 1
+
+    settling_key: object = None
+    settlings: list[bool]
+
+    def set_settling(self, on: bool, key: object = None) -> None:
+        self.settling_key = key if on else None
+        self.settlings.append(on)
 
     def reset_force_integral(self) -> None:
         self.force_resets.append(len(self.tasks))
@@ -199,8 +208,10 @@ class FakeSim:
         self.stick_m = np.zeros(3)
         self.force_offset = 0.0
 
-    def resolve_gains(self, gains: GainsOverride, spec: Spec) -> ResolvedGains:
-        return GAINS.merged(gains)
+    def resolve_gains(self, gains: GainsOverride, spec: Spec, *, settling: bool = False
+                      ) -> ResolvedGains:
+        g = GAINS.merged(gains)
+        return move_gains(g, T, 0, gains) if settling else g
 
     def contact_model(self, u: np.ndarray) -> ContactModel:
         return ContactModel(self.k_table, self.servo.m_eff(u)[0])
@@ -407,9 +418,12 @@ def test_reached_waits_for_settle_but_is_bounded() -> None:
     dec2 = Decoder([ins(MoveRelative((0.02, 0.0, 0.0, 0.0, 0.0, 0.0)), on_reached=True)])
     run(sim2, dec2)
     o = dec2.outcomes[0]
-    # (the bound: reach_settle_max_s, or 6 time constants of the fake's k_p 400: 0.3 s)
-    bound = s.reach_allowance_s(400.0, 400.0)
-    assert bound == pytest.approx(max(s.reach_settle_max_s, 6.0 / 20.0))
+    # (the bound: a settling move's, 20 time constants of its own loop: the move gains'
+    # k_p = (2π 10 Hz)² over the fake's 400, 0.32 s)
+    kp = sim2.resolve_gains(GainsOverride(), POS, settling=True).kp_pos
+    assert kp == pytest.approx((2 * math.pi * MOTION_HZ_MAX) ** 2)
+    bound = s.reach_allowance_s(kp, kp, settling=True)
+    assert bound == pytest.approx(max(s.reach_settle_max_s, 20.0 / math.sqrt(kp)))
     assert o.duration_s == pytest.approx(move_time + bound, abs=3 * T)
     assert o.pose_error_m == pytest.approx(0.005, rel=1e-6)
 
@@ -1162,3 +1176,58 @@ def test_a_force_ringing_about_its_set_point_is_off_it() -> None:
     assert off.mean_abs_error > OFF_RINGING * off.tolerance
     noise = [-3.0 + (0.1 if k % 2 else -0.1) for k in range(200)]
     assert _run_forces(noise, 0.005, instr).outcomes[0].off_setpoint == ()
+
+
+def test_a_free_axis_holds_no_force_so_it_cannot_lose_a_contact() -> None:
+    """Issue 18 item 4.2: F_d (base frame) projected back on a rotated frame's free axis
+    leaves 1e-16 N of rounding, which counted as a force to hold: the run faulted "contact
+    lost: force along (0.50, 0.87, 0.00 …) 0.00 N (desired 0.00 N)" at the `free` line. A free
+    axis has no set-point, and a force axis' rounding is none."""
+    from cosmos_lang.running.session import Session, SessionOptions
+    from runtime.decoder.force import axis_set_points, force_axes
+
+    script = ("contact z at -1in/s with damping\nforce z -10oz for 0.3s\n"
+              "frame force rotate z 60deg rotate x 10deg\nfree x for 0.5s\n")
+    s = Session(SessionOptions(servo_rate_hz=500))
+    free = s.compile(script)[-1]
+    axes = force_axes(free.spec)
+    assert any(float(u @ free.F_d) != 0.0 for u, m in zip(
+        axes, [m for m in free.spec.modes if m is not AxisMode.POSITION], strict=True)
+        if m is AxisMode.FREE)  # the rounding is there
+    assert [fd for fd, m in zip(axis_set_points(free.spec, axes, free.F_d),
+                                [m for m in free.spec.modes if m is not AxisMode.POSITION],
+                                strict=True) if m is AxisMode.FREE] == [0.0]
+    r = s.execute(script, handle_sigint=False)
+    assert r.ok, r.fault
+    # a force axis' rounding is no set-point either
+    tilt = rotvec_to_matrix(np.array([0.3, 0.2, 0.1]))
+    tilted = replace(FORCE_Z, S_f=tuple(map(tuple, tilt.T)))  # type: ignore[arg-type]
+    F_d = tilted.task_rotation.T @ np.array([0.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+    spec = tilted.with_mode(0, AxisMode.FORCE)
+    fds = axis_set_points(spec, force_axes(spec), F_d)
+    assert fds[0] == 0.0 and fds[1] == pytest.approx(-2.0)
+
+
+@pytest.mark.parametrize("damping", [" with damping", ""])
+def test_a_large_unloading_step_between_force_statements_ramps_and_keeps_the_contact(
+        damping: str) -> None:
+    """Issue 18 item 4.1: `force z -45oz` then `force z -4oz` at 200 Hz (finger) stepped
+    the set-point: the law's first command threw the tool off the surface and the run
+    faulted "contact lost" at the second line. The step ramps as an unloading takeover
+    does, from the force the previous statement held; a 2:1 step (Figure 5's −40 → −20 oz)
+    stays a step."""
+    from cosmos_lang.running.session import Session, SessionOptions
+
+    s = Session(SessionOptions(servo_rate_hz=200, sensor=Sensor.FINGER))
+    r = s.execute(f"contact z at -1in/s{damping}\nforce z -45oz for 0.5s\n"
+                  "force z -4oz for 0.5s\n", handle_sigint=False)
+    assert r.ok, r.fault
+    small = r.statements[-1].outcome
+    assert small is not None and small.ramp_from_N is not None
+    assert small.ramp_from_N[2] == pytest.approx(-45 * 0.278013851, rel=1e-6)
+    r = Session(SessionOptions(servo_rate_hz=200, sensor=Sensor.FINGER)).execute(
+        "contact z at -1in/s with damping\nforce z -40oz for 0.5s\nforce z -20oz for 0.5s\n",
+        handle_sigint=False)
+    assert r.ok, r.fault
+    half = r.statements[-1].outcome
+    assert half is not None and half.ramp_from_N is None
