@@ -696,6 +696,39 @@ def test_contact_lost_is_a_fault() -> None:
     )
 
 
+def _lift_under(until: Condition) -> Decoder:
+    """Press, then take the surface away while the force holds (a peg over its hole)."""
+    sim = FakeSim(table_z=X_HOME[2] - 0.01)
+    prog = [
+        *approach_program()[:2],
+        ins(spec=FORCE_Z, phase=Phase.FORCE, F_d=(0, 0, -5.56, 0, 0, 0), until=(until,),
+            timeout_s=2.0, line=3),
+    ]
+    dec = Decoder(prog)
+    dec.begin(sim)
+    for _ in range(5000):
+        sim.sense()
+        if not dec.tick(sim):
+            break
+        sim.advance()
+        if len(dec.outcomes) == 2 and sim.t_s > dec.outcomes[1].end_s + 0.3:
+            sim.table_z = -1.0
+    return dec
+
+
+def test_a_drop_the_instruction_waits_for_is_not_a_lost_contact() -> None:
+    down = Condition(Quantity.MOVED, (0, 0, 1, 0, 0, 0), "<", -0.01)
+    dec = _lift_under(down)
+    assert dec.outcomes[-1].ended is Ending.UNTIL
+
+
+def test_a_drop_away_from_the_condition_is_a_lost_contact() -> None:
+    up = Condition(Quantity.MOVED, (0, 0, 1, 0, 0, 0), ">", 0.01)
+    with pytest.raises(Fault) as e:
+        _lift_under(up)
+    assert e.value.kind == "contact_lost"
+
+
 def test_callback_and_current_source() -> None:
     sim = FakeSim()
     seen: list[tuple[int, Ending]] = []
