@@ -536,11 +536,14 @@ FINDINGS = """## What the examples do, and what they ran into
   7 N sideways), then holds x, y by position where the bore put the peg and presses
   along the hole. With x, y `free` in the bore (the issue's wording) the peg drifts onto
   the walls and the wrist sensor saturates (178 N) in every run; under position control
-  the walls' hits stay at 2-8× the search force. The faults left: `contact lost` when the
-  peg falls free down the bore for over 100 ms (the panda: the decoder's contact watchdog
-  takes the task's success for a lost contact), `saturation` while centring on the
-  chamfer (x, y at zero force against 5-8 mouth pieces, each 1e6 N/m), `timeout` when the
-  peg is caught on the bore's edge.
+  the walls' hits stay at 2-8× the search force. A peg falling free down the bore is
+  the drop its `until moved z` waits for, which the decoder's contact watchdog does not
+  count as a lost contact. The faults left: `saturation` while centring on the chamfer
+  (x, y at zero force against 5-8 mouth pieces, each 1e6 N/m: the peg enters the bore
+  still moving sideways and the zero-force loop rings against the walls), `timeout` when
+  the peg is caught on the bore's edge. Centring shallower (`until moved z < -0.65mm`)
+  clears the ur5's saturation but leaves the puma560's peg on the far edge (timeouts);
+  a slower search (6-8 mm/s) helps the puma560, not the ur5.
 - **contour.cos** and **slope.cos** need the contact normal's friction removed from a
   start without an estimate; `runtime/decoder/frames.py` takes a first sliding estimate
   against the raw reading's friction lean (up to atan of the largest friction), from a
