@@ -79,11 +79,6 @@ is approached at about POSTURE_STEP_RAD·ω/(2ζ) = 0.25 rad/s, so the null-spac
 stays slow next to the dynamics rate (N̄ᵀ is exact at q_slow only)."""
 
 
-TORQUE_RATE_MARGIN = 0.99
-"""The servo's output changes at most this fraction of the arm's stated torque rate: a
-driver's own check of the same limit (libfranka's) then never binds."""
-
-
 def column_blocks(n: int) -> tuple[int, int, int, int, int, int, int, int, int]:
     """Starts of W's and z's column blocks for n joints, and the width:
     (a_d, e, q̇, F_cmd, [q̇q̇], [q̇²], q − q_slow, 1, width); the q − q_slow block is
@@ -167,7 +162,6 @@ class Servo:
         *,
         servo_period_s: float = 1e-3,
         coefficients: Coefficients | None = None,
-        torque_rate_Nm_s: float | None = None,
     ) -> None:
         self.model = model
         self.settings = settings or ServoSettings()
@@ -291,18 +285,6 @@ class Servo:
         self.rot_err = np.zeros(3)
         self.tau = np.zeros(n)
         self.saturated = False
-        # The output's rate limit (the arm's ``torque_rate_limit_Nm_s``): Γ − g changes by
-        # at most this per tick, whatever the law asks; the integrals hold meanwhile.
-        self.torque_rate_Nm_s = torque_rate_Nm_s
-        self.dtau_max_Nm = (0.0 if torque_rate_Nm_s is None
-                            else TORQUE_RATE_MARGIN * float(torque_rate_Nm_s) * self.period_s)
-        """The largest change of Γ − g per tick (N·m; 0: no limit)."""
-        self.rate_limited = False
-        """True if the latest tick's Γ was cut to the rate limit."""
-        self.rate_limited_ticks = 0
-        self._u_prev = np.zeros(n)  # Γ − g of the latest tick
-        self._u = np.zeros(n)
-        self._u_lo = np.zeros(n)
         self.compensator: AxisCommand | None = None
         """A command along one force axis that replaces eq. 22/23's there (the force law
         ``compensator``'s ``ForceCompensator``), installed by the law's takeover before
@@ -606,7 +588,7 @@ class Servo:
         z_ad += sp.a_d
         if self._mi_on:  # the motion integral: −k_i ∫e, held while saturated (anti-windup)
             mi = self.motion_integral
-            if not (self.saturated or self.rate_limited):
+            if not self.saturated:
                 _multiply(self._ki_m6, self._z_e, out=self._tmp6m)
                 mi += self._tmp6m
                 _maximum(mi, self._mi_lo, out=mi)
@@ -625,8 +607,7 @@ class Servo:
         _subtract(self._Fd_term, z_fa, out=z_fa)
         if self._integrate:
             integral = self.integral_N
-            # anti-windup: hold the integral while saturated or rate-limited
-            if not (self.saturated or self.rate_limited):
+            if not self.saturated:  # anti-windup: hold the integral while saturated
                 _subtract(self._Fd_f, F_s, out=self._tmp6)
                 _dot(self._Omt_ki_T, self._tmp6, out=self._ferr)
                 integral += self._ferr
@@ -658,37 +639,7 @@ class Servo:
             lim6 = self.torque_limits_Nm
             _maximum(tau, np.negative(lim6, out=tmp), out=tau)
             _minimum(tau, lim6, out=tau)
-        if self.dtau_max_Nm:
-            self._limit_rate(tau)
         return tau
-
-    def restart_rate_limit(self, tau_beyond_gravity_Nm: np.ndarray | None = None) -> None:
-        """The rate limit counts from this command beyond gravity (n,) N·m (None: 0, the
-        robot's own gravity compensation alone: what a driver's torque control starts
-        from)."""
-        if tau_beyond_gravity_Nm is None:
-            self._u_prev[:] = 0.0
-        else:
-            self._u_prev[:] = tau_beyond_gravity_Nm
-
-    def _limit_rate(self, tau: np.ndarray) -> None:
-        """Γ − g (g the servo's own, what a driver takes off) moves from the latest tick's
-        by at most ``dtau_max_Nm`` per joint; Γ stays within the torque limits."""
-        u, prev, lo, m = self._u, self._u_prev, self._u_lo, self.dtau_max_Nm
-        g = self.coef.g
-        _subtract(tau, g, out=u)
-        _subtract(prev, m, out=lo)
-        _maximum(u, lo, out=lo)
-        _add(prev, m, out=prev)
-        _minimum(lo, prev, out=prev)  # prev = clip(u, prev − m, prev + m)
-        self.rate_limited = limited = prev.tobytes() != u.tobytes()
-        if limited:
-            self.rate_limited_ticks += 1
-            _add(prev, g, out=tau)
-            lim = self.torque_limits_Nm
-            _minimum(tau, lim, out=tau)
-            _maximum(tau, np.negative(lim, out=lo), out=tau)
-            _subtract(tau, g, out=prev)
 
     def _friction_feedforward(self, qd: np.ndarray, F_s: np.ndarray, tau: np.ndarray) -> None:
         """The Coulomb feed-forward (``ForceLaw.feeds_friction_forward``): τ += c F_c ∘ s,

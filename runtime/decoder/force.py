@@ -101,8 +101,6 @@ class ForceState:
     hold_end_k: int | None = None
     """IMPACT: the tick the transition ends on (its duration; None: none given)."""
     hold_scale: float = 0.0
-    xdot_prev: np.ndarray | None = None
-    """IMPACT on a rate-limited arm: ẋ of the latest tick (the damping's lead)."""
 
 
 class ForceSchedule:
@@ -137,9 +135,7 @@ class ForceSchedule:
         if s.smooth_takeover and self._takeover(instr, prev):
             F0 = self.takeover_force(host, instr, gains, prev)
             ramp_s = self.takeover_ramp_s(host, frc, f.axis_F_d, F0, prev)
-            unloading = ramp_s > s.force_ramp_s
-            ramp_s = max(ramp_s, self.rate_ramp_s(host, instr.F_d - F0, gains))
-            self._begin_ramp(f, instr, F0, ramp_s, unloading=unloading)
+            self._begin_ramp(f, instr, F0, ramp_s, unloading=ramp_s > s.force_ramp_s)
         elif (s.smooth_takeover and cut is not None and instr.phase is Phase.FORCE
               and (carried := self._carried_axes(frc, instr, cut))):
             # The previous instruction ended inside its takeover ramp (a `wait until force`
@@ -159,33 +155,11 @@ class ForceSchedule:
             # the surface, where the joints' friction holds it (contact lost). It ramps as
             # an unloading takeover does, from the force the previous statement held.
             dF0, ramp_s = step
-            ramp_s = max(ramp_s, self.rate_ramp_s(host, -dF0, gains))
             self._begin_ramp(f, instr, instr.F_d + dF0, ramp_s, unloading=True)
-        elif (instr.phase is Phase.FORCE and prev.phase is Phase.FORCE
-              and prev.spec == instr.spec):
-            # A force step on an arm whose torque may change only so fast: ramped over
-            # the time the law's step needs at that rate (cut by the rate limit, the step
-            # makes the loop ring: the limit's lag inside a high-gain loop).
-            F0 = np.array(host.servo.F_d, dtype=float)
-            ramp_s = self.rate_ramp_s(host, np.asarray(instr.F_d, dtype=float) - F0, gains)
-            if ramp_s > 0.0:
-                self._begin_ramp(f, instr, F0, ramp_s, unloading=False)
         self.cut_ramp = None
         if instr.phase is Phase.IMPACT:
             self._start_hold(f, instr, gains, n_duration)
         return f
-
-    def rate_ramp_s(self, host: DecoderHost, dF: np.ndarray, gains: ResolvedGains) -> float:
-        """How long a step dF (6,) of the desired force must ramp on an arm with a torque
-        rate limit (0: no limit, or no step): the law's step (1 + k_f) dF at the joints,
-        Jᵀ (1 + k_f) dF, over ``rate_ramp_factor`` × the time the limit needs for it at a
-        smoothstep's peak slope (1.5 × the mean)."""
-        m = float(host.servo.dtau_max_Nm)
-        if m <= 0.0 or self.settings.rate_ramp_factor <= 0.0 or not np.any(dF):
-            return 0.0
-        dtau = np.abs(host.servo.coef.J.T @ dF) * (1.0 + float(gains.kf))
-        ticks = 1.5 * float(np.max(dtau)) / m
-        return self.settings.rate_ramp_factor * ticks * self.period_s
 
     def take_over(self, host: DecoderHost, instr: Instruction, f: ForceState,
                   gains: ResolvedGains, prev: Previous) -> None:
@@ -386,35 +360,10 @@ class ForceSchedule:
                 host.servo.reset_force_integral()
         elif f.hold_F is not None and k > 0:
             scale = self._hold_scale(f, k)
-            lead = self._damping_lead(host, instr, f, gains)
-            if scale != f.hold_scale or lead is not None:
+            if scale != f.hold_scale:
                 f.hold_scale = scale
                 np.multiply(f.hold_F, scale, out=f.F_d)
-                if lead is not None:
-                    f.F_d -= lead
                 host.servo.set_task(instr.spec, instr.phase, f.F_d.copy(), gains)
-
-    def _damping_lead(self, host: DecoderHost, instr: Instruction, f: ForceState,
-                      gains: ResolvedGains) -> np.ndarray | None:
-        """IMPACT on an arm with a torque rate limit, while the servo's output is cut by
-        it: eq. 24's damping on the velocity ``impact_lead_s`` ahead, k_v Λ_D ẍ τ (ẍ from
-        the latest two ticks), returned to take off F_d; None otherwise. The limited
-        braking torque lags the law: unwound too late after the turnaround, it threw the
-        tool off the surface. No lead shorter than a tick (ẍ is a tick old)."""
-        tau = self.settings.impact_lead_s
-        servo = host.servo
-        if tau <= self.period_s or servo.dtau_max_Nm <= 0.0:
-            return None
-        xd = xdot_now(host)
-        prev, f.xdot_prev = f.xdot_prev, xd.copy()
-        if prev is None or not servo.rate_limited:
-            return None
-        Omt = instr.spec.Omega_tilde
-        acc = (xd - prev) / self.period_s
-        Lam = servo.coef.Lambda
-        LD = (Omt @ Lam @ Omt @ acc if servo.settings.damping == "projected"
-              else Omt @ Lam @ acc)
-        return float(gains.kv_impact) * tau * LD
 
     # --- a frame that follows the task turns ------------------------------------------
 

@@ -146,17 +146,6 @@ class ServoPort(Protocol):
         """The desired force acting (6,), base frame (its Ω̃ part)."""
         ...
 
-    @property
-    def rate_limited(self) -> bool:
-        """The latest tick's output was cut to the torque rate limit."""
-        ...
-
-    @property
-    def dtau_max_Nm(self) -> float:
-        """The largest change of its output per tick (N·m; 0: the arm states no torque
-        rate limit)."""
-        ...
-
     def set_task(self, spec: Spec, phase: Phase, F_d: np.ndarray,
                  gains: ResolvedGains) -> None: ...
 

@@ -113,10 +113,6 @@ class DecoderSettings:
     measured best: 128 contacts at the 1 N preload (200/250 Hz, both sensors, 0.5–4
     in/s) lost 70 at 0, 2 at 0.5, 5 at 1.0; Figure 5 at 200 Hz keeps its 20 ms."""
     unload_ramp_max_s: float = 0.25
-    rate_ramp_factor: float = 0.25
-    """On an arm with a torque rate limit (``RobotDescription.torque_rate_limit_Nm_s``)
-    a force step ramps over this × the time the force law's step needs at that rate
-    (``ForceSchedule.rate_ramp_s``); 0: steps stay steps."""
     unload_step_min_s: float = 0.020
     """A force step between two force statements that unloads the contact ramps like an
     unloading takeover when its bound (``ForceSchedule.unloading_step``) is over this: the
@@ -138,13 +134,6 @@ class DecoderSettings:
     impact_hold_ramp_s: float = 0.030
     """The holding force ramps in from 0 over this time (nothing added at the impact)."""
     impact_hold_end: float = 0.25
-    impact_lead_s: float = 0.004
-    """On an arm with a torque rate limit, while the servo's output is cut by it, the
-    impact's damping acts on the velocity this far ahead (``ForceSchedule``): the
-    limited braking torque lags the law and, unwound too late after the turnaround,
-    threw the tool off the surface (Figure 5 on the FR3 at 1 kHz and 500 Hz: the force
-    down to 0.02 N and 0 N, a bounce; with 4 ms the least force 1.2 N and 1.0 N). Not
-    below a tick (at 200 Hz, 5 ms, a 4 ms lead made the bounce that 0 does not). 0: off."""
     """... and down to this fraction of itself over the transition's last ramp (0.5 N):
     with friction a tool held at 2 N sticks there and the first force step creeps (the
     PUMA's wrist, Figure 6 at 200 Hz: 0.95 oz off at the end of its first step with a

@@ -131,8 +131,7 @@ class ServoLoop:
         """The contact model the gains, the force laws and the watchdogs design for."""
         self.model = RobotModel(self.robot, tool=boundary.sensor.tool,
                                 tool_sag_m=boundary.sensor.sag_m)
-        self.servo = Servo(self.model, boundary.torque_limits_Nm, cfg.servo, servo_period_s=T,
-                           torque_rate_Nm_s=self.robot.torque_rate_limit_Nm_s)
+        self.servo = Servo(self.model, boundary.torque_limits_Nm, cfg.servo, servo_period_s=T)
         if not cfg.plant.friction:  # an arm simulated without friction: none fed forward
             self.servo.set_joint_friction(np.zeros(self.model.nv))
         self.trace = Trace(n_joints=self.model.nv, robot=self.robot.name)
@@ -235,7 +234,6 @@ class ServoLoop:
             self._injector.reset()
         self._restart_watch()
         self.servo.update_dynamics(np.asarray(self.boundary.q))
-        self.servo.restart_rate_limit()  # at rest: the command beyond gravity is 0
         self.hold_here()
 
     @property
@@ -409,7 +407,6 @@ class ServoLoop:
         trace_start = len(self.trace)
         if self.boundary.begin():  # a driver's arm moved on since its latest reading
             self.servo.update_dynamics(np.asarray(self.boundary.q))
-            self.servo.restart_rate_limit()  # its torque control starts from gravity alone
             resume = False
         self.fast_monitors.begin(driver, continues=resume)
         if getattr(driver, "follows_task_frames", False):

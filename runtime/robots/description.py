@@ -120,10 +120,6 @@ class RobotDescription:
     """What a URDF arm's plant draws: one of ``SHAPES``."""
     capsule_radius_m: float = CAPSULE_RADIUS_M
     """The capsules' radius with ``shapes = "capsules"``."""
-    torque_rate_limit_Nm_s: float | None = None
-    """How fast the commanded joint torque beyond gravity may change, N·m/s per joint
-    (the robot faults a faster command); None: the arm states no limit. The servo's
-    output respects it (``runtime.servo``), in simulation and over a driver alike."""
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
@@ -137,9 +133,6 @@ class RobotDescription:
                 raise RobotError(f"robot {self.name}: {name} needs {n} values (or none)")
         if self.shapes not in SHAPES:
             raise RobotError(f"robot {self.name}: shapes must be one of {', '.join(SHAPES)}")
-        r = self.torque_rate_limit_Nm_s
-        if r is not None and not (math.isfinite(r) and r > 0):
-            raise RobotError(f"robot {self.name}: torque_rate_limit_Nm_s must be > 0")
         if self.tool_mount is not None and self.tool_mount.name != self.flange_frame:
             raise RobotError(f"robot {self.name}: the tool mount's link is the flange frame")
 

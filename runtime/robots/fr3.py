@@ -45,9 +45,6 @@ FR3 = RobotDescription(
     effective_mass_home_kg={"finger": 4.2703, "wrist": 6.2037},
     damper_mass_home_kg={"finger": 6.9808, "wrist": 8.5308},
     friction_at_tool_N=5.24,
-    # libfranka's kMaxTorqueRate (rate_limiting.h): a faster change of the commanded
-    # torque trips the robot's controller_torque_discontinuity reflex.
-    torque_rate_limit_Nm_s=1000.0,
     notes=(
         "the bare arm of franka_description (hand:=false): the tool and sensor mount at "
         "the flange, fr3_link8, 0.107 m past joint 7; on the real arm set the end "

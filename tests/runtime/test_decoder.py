@@ -135,8 +135,6 @@ class _Servo:
         self.settings = ServoSettings()
         self.tasks: list[tuple[Spec, Phase, np.ndarray]] = []
         self.spec, self.phase, self.F_d = POS, Phase.FREE, np.zeros(6)
-        self.dtau_max_Nm = 0.0  # no torque rate limit stated
-        self.rate_limited = False
         self.gains: ResolvedGains | None = GAINS
         self.compensator: AxisCommand | None = None
         self.postures: list[tuple[float, ...] | None] = []

@@ -239,13 +239,7 @@ def test_loading_a_descriptor_seen_before_loads_no_simulator(
 OZ_N = 0.27801385
 
 
-UNLIMITED_ARMS = tuple(n for n in ARMS if robots.get(n).torque_rate_limit_Nm_s is None)
-"""Arms that state no torque rate limit: raw force steps (no decoder, so no rate ramp)
-are theirs to take; the FR3's Figure 5 goes through the decoder
-(tests/runtime/test_simulation.py)."""
-
-
-@pytest.mark.parametrize("name", UNLIMITED_ARMS)
+@pytest.mark.parametrize("name", ARMS)
 def test_every_arm_presses_figure5_with_its_own_default_gains(name: str) -> None:
     """The default gains (from each arm's Λ along the force axis, its contact and the
     rates) hold on every arm: 4 in/s into the table, impact, −20/−40/−20 oz at 500/100 Hz,

@@ -647,38 +647,3 @@ def test_the_laws_axis_command_replaces_the_command_along_its_axis(model: RobotM
     assert not np.any(s.integral_N) and cmd.integral_N == 0.0
     s.set_task(force_z, Phase.IMPACT, F_d, g)
     assert s.compensator is None
-
-
-def test_the_output_respects_a_torque_rate_limit_and_holds_the_integral(
-        model: RobotModel) -> None:
-    q = Q_HOME_RAD.copy()
-    s = Servo(model, BIG, servo_period_s=1e-3, torque_rate_Nm_s=1000.0)
-    s.update_dynamics(q)
-    spec = Spec.position_everywhere().with_mode(2, AxisMode.FORCE)
-    s.set_task(spec, Phase.FORCE, np.array([0, 0, -20.0, 0, 0, 0]), gains(ki_force=100.0))
-    x, R = model.pose(q)
-    sp = Setpoint(x, R)
-    m = s.dtau_max_Nm
-    assert 0.0 < m < 1.0  # under 1 N·m per 1 ms tick: the limit less the margin
-    prev = np.zeros(6)  # at rest: the command beyond gravity starts at 0
-    limited = 0
-    for _ in range(200):
-        tau = s.tick(q, np.zeros(6), np.zeros(6), sp) - s.coef.g
-        assert np.max(np.abs(tau - prev)) <= m + 1e-12
-        limited += s.rate_limited
-        prev = tau
-    assert limited > 0 and s.rate_limited_ticks == limited
-    assert not s.rate_limited  # reached what the law asks
-    free = Servo(model, BIG, servo_period_s=1e-3)
-    free.update_dynamics(q)
-    free.set_task(spec, Phase.FORCE, np.array([0, 0, -20.0, 0, 0, 0]), gains(ki_force=100.0))
-    free.tick(q, np.zeros(6), np.zeros(6), sp)
-    assert not free.dtau_max_Nm and not free.rate_limited
-    s2 = Servo(model, BIG, servo_period_s=1e-3, torque_rate_Nm_s=1000.0)
-    s2.update_dynamics(q)
-    s2.set_task(spec, Phase.FORCE, np.array([0, 0, -20.0, 0, 0, 0]), gains(ki_force=100.0))
-    s2.tick(q, np.zeros(6), np.zeros(6), sp)  # integrates; its output is cut
-    first = s2.integral_N.copy()
-    assert s2.rate_limited and first.any()
-    s2.tick(q, np.zeros(6), np.zeros(6), sp)
-    np.testing.assert_array_equal(s2.integral_N, first)  # anti-windup: held while it binds

@@ -452,36 +452,3 @@ def test_force_and_free_axes_together_keep_the_sampled_damper_bound(arm: str) ->
     S = np.diag([r, r, 1.0, 1.0, 1.0, 1.0])
     d = sim.servo.damper_factor(spec.Omega_tilde, S)
     assert g.kv_force * sim.servo_period_s * d <= 1.0 + 1e-6
-
-
-def test_figure5_on_the_fr3_respects_its_torque_rate_limit(
-        monkeypatch: pytest.MonkeyPatch) -> None:
-    """The FR3 states 1000 N·m/s (libfranka's): Figure 5 at its 1 kHz keeps every tick's
-    change of Γ − g under it, and the presses still end on their set-points."""
-    from pathlib import Path
-
-    from cosmos_lang.running.session import Session, SessionOptions
-    from cosmos_lang.running.summary import summarize
-    from runtime.plant import Plant
-
-    sent: list[np.ndarray] = []
-    apply = Plant.apply_torque
-
-    def spy(self: Plant, tau: np.ndarray) -> bool:
-        sent.append(np.array(tau))
-        return apply(self, tau)
-
-    monkeypatch.setattr(Plant, "apply_torque", spy)
-    text = (Path(__file__).resolve().parents[2] / "examples" / "figure5.cos").read_text()
-    s = Session(SessionOptions(robot="fr3", servo_rate_hz=1000.0))
-    r = s.execute(text, handle_sigint=False)
-    assert r.ok, r.fault
-    servo = s.simulation.servo
-    rate = s.simulation.robot.torque_rate_limit_Nm_s
-    assert rate is not None
-    # Γ's change is the limit's plus g's between slow updates (millinewton-metres)
-    steps = np.abs(np.diff(np.array(sent), axis=0))
-    assert steps.max() <= rate * 1e-3 + 0.02
-    assert servo.rate_limited_ticks > 0
-    for st in summarize(s, r).steps:
-        assert abs(st.final_N - st.setpoint_N) <= 0.5 * 0.27801385, st.line
