@@ -107,10 +107,14 @@ class ServoSettings:
     integral_limit_N: float = 30.0
     integral_limit_Nm: float = 1.0
     motion_integral_limit_m_s2: float = MOTION_INTEGRAL_LIMIT_M_S2
-    """The clamp on the motion integral k_i,pos ∫e (``runtime.rules``: the law along one
-    axis, ``motion_integral_step``, is the advisor's too)."""
+    """The floor of the clamp on the motion integral k_i,pos ∫e (``runtime.rules``: the law
+    along one axis, ``motion_integral_step``, is the advisor's too); the clamp itself is
+    ``Servo.motion_integral_limit``: at least the joints' friction at the tool."""
     motion_integral_limit_rad_s2: float = MOTION_INTEGRAL_LIMIT_RAD_S2
-    """The clamp on the orientation axes' motion integral (rad/s²)."""
+    """The floor of the clamp on the orientation axes' motion integral (rad/s²)."""
+    motion_integral_friction_margin: float = 1.0
+    """κ of the motion integral's clamp (``Servo.motion_integral_limit``): the clamp is κ
+    times the joints' friction the feed-forward leaves, seen at the tool."""
     friction_fraction: float = FRICTION_FRACTION
     """The Coulomb feed-forward (the force law ``pi_fc``'s, ``runtime.laws.pi_fc``): the
     fraction of the model's Coulomb friction fed forward at the joints, in [0, 1). Below
@@ -247,9 +251,13 @@ class Servo:
         """k_i ∫e on the position-controlled axes (m/s², rad/s²; base frame; the slow-rate
         extension, docs/servo.md): reset at every instruction (``reset_motion_integral``)."""
         self._ki_m6 = np.zeros(6)  # T · (k_i,pos, k_i,ori)
-        self._mi_hi = np.array([st.motion_integral_limit_m_s2] * 3
-                               + [st.motion_integral_limit_rad_s2] * 3)
+        self._mi_floor = np.array([st.motion_integral_limit_m_s2] * 3
+                                  + [st.motion_integral_limit_rad_s2] * 3)
+        self._mi_hi = self._mi_floor.copy()
         self._mi_lo = -self._mi_hi
+        self._fc_own_Nm = np.zeros(n)  # the arm's own joint Coulomb friction (N·m)
+        self._fc_left_Nm = np.zeros(n)  # what of it the feed-forward leaves
+        self._abs_JAinv_T = np.zeros((n, 6))  # |A⁻¹ Jᵀ| at the slow pose
         self._mi_on = False
         self._tmp6m = np.zeros(6)
         self._int_lo = -self._int_hi
@@ -347,7 +355,41 @@ class Servo:
         self._tick_no += 1
         self.slow_updates += 1
         self.have_dynamics = True
+        np.abs(np.linalg.solve(c.A, c.J_T), out=self._abs_JAinv_T)
+        self._size_motion_integral()
         self._rebuild()
+
+    def _size_motion_integral(self) -> None:
+        """The motion integral's clamp (``motion_integral_limit``) at the slow pose: per
+        task axis, κ Σ_j |(J A⁻¹)_ij| F_j, the acceleration the joints' Coulomb friction
+        that the feed-forward leaves (F = F_c − c F_c while it feeds forward, else F_c)
+        can give the tool with its signs at their worst, κ =
+        ``ServoSettings.motion_integral_friction_margin``; at least the settings' floor.
+        A clamp fixed in m/s² and rad/s² is a force through Λ: on a light wrist (the
+        Unitree Z1's last joint: 1 N·m against 2e-4 kg m² about the tool axis) 20 rad/s²
+        made 0.004 N·m, and the move stopped where friction held it. Sized by the
+        friction, the integral can take out what the feed-forward leaves, and not much
+        more (a larger clamp lets it wind up further while a joint sticks, and overshoot)."""
+        if not self.have_dynamics:
+            return
+        left = self._fc_left_Nm
+        np.subtract(self._fc_own_Nm, self._fc_Nm if self._compensate else 0.0, out=left)
+        np.maximum(left, 0.0, out=left)
+        if not left.any():
+            self._mi_hi[:] = self._mi_floor
+        else:
+            np.dot(left, self._abs_JAinv_T, out=self._mi_hi)
+            self._mi_hi *= self.settings.motion_integral_friction_margin
+            np.maximum(self._mi_hi, self._mi_floor, out=self._mi_hi)
+        np.negative(self._mi_hi, out=self._mi_lo)
+
+    @property
+    def motion_integral_limit(self) -> np.ndarray:
+        """The clamp on the motion integral (6,), m/s² then rad/s², base frame axes: the
+        joints' Coulomb friction seen at the tool as an acceleration, at least
+        ``ServoSettings.motion_integral_limit_*`` (``_size_motion_integral``). Do not
+        modify."""
+        return self._mi_hi
 
     def _rebuild(self) -> None:
         """W from the latest coefficients and the current task (slow rate, boundaries)."""
@@ -471,6 +513,8 @@ class Servo:
         self._ki_m6[:3] = gains.ki_pos * self.period_s
         self._ki_m6[3:] = gains.ki_ori * self.period_s
         self._mi_on = gains.ki_pos > 0.0 or gains.ki_ori > 0.0
+        if self._mi_on:
+            self._size_motion_integral()
         if not self._mi_on or spec != self.spec_mi:
             self.motion_integral[:] = 0.0
         self.spec_mi = spec
@@ -529,14 +573,17 @@ class Servo:
         self.motion_integral[:] = 0.0
 
     def set_joint_friction(self, coulomb_Nm: np.ndarray) -> None:
-        """The joints' Coulomb friction (n,) N·m a settling move feeds forward (the arm's
-        own by default; the loop passes zeros for an arm simulated without friction)."""
+        """The joints' Coulomb friction (n,) N·m a settling move feeds forward and the
+        motion integral's clamp is sized by (``motion_integral_limit``; the arm's own by
+        default; the loop passes zeros for an arm simulated without friction)."""
         st = self.settings
         F_c = np.asarray(coulomb_Nm, dtype=float)
+        self._fc_own_Nm[:] = F_c
         self._fc_move_Nm[:] = st.friction_fraction * F_c
         band = st.friction_torque_band * F_c
         self._inv_fc_move[:] = 0.0
         np.divide(1.0, band, out=self._inv_fc_move, where=band > 0)
+        self._size_motion_integral()
 
     def set_settling(self, on: bool, key: object = None) -> None:
         """A settling move (a free-space move to a target, and the holds that go on

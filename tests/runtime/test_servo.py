@@ -126,7 +126,7 @@ def test_the_motion_law_is_the_rules_law(model: RobotModel) -> None:
     sp.v_d[:] = rng.normal(scale=0.1, size=6)
     e = np.r_[x - sp.x_d, rotation_log(R @ sp.R_d.T)]
     ki_T = np.r_[[g.ki_pos] * 3, [g.ki_ori] * 3] * 2e-3
-    limit = [st.motion_integral_limit_m_s2] * 3 + [st.motion_integral_limit_rad_s2] * 3
+    limit = servo.motion_integral_limit.copy()
     integral = np.zeros(6)
     for _ in range(60):  # long enough for the position axes' clamp
         tau = servo.tick(q, qd, np.zeros(6), sp)
@@ -136,7 +136,7 @@ def test_the_motion_law_is_the_rules_law(model: RobotModel) -> None:
         expected = direct_eq18(model, q, qd, np.zeros(6), sp, spec, Phase.FREE, np.zeros(6),
                                g, "projected", integral)
         np.testing.assert_allclose(tau, expected, rtol=1e-9, atol=1e-8)
-    assert np.any(np.abs(integral[:3]) == st.motion_integral_limit_m_s2)  # clamped
+    assert np.any(np.abs(integral[:3]) == limit[:3])  # clamped
 
 
 def test_projected_damping_ignores_position_axis_velocity(model: RobotModel) -> None:
@@ -596,7 +596,7 @@ def test_motion_integral_only_at_slow_rates_clamped_and_reset(model: RobotModel)
     sp.hold(servo.x_slow + np.array([0.0, 0.5, 0.0]), servo.R_slow)  # far: winds up
     for _ in range(2000):
         servo.tick(Q_HOME_RAD, np.zeros(6), np.zeros(6), sp)
-    lim = servo.settings.motion_integral_limit_m_s2
+    lim = servo.motion_integral_limit[1]
     assert abs(servo.motion_integral[1]) == pytest.approx(lim)
     servo.reset_motion_integral()
     assert not servo.motion_integral.any()
@@ -647,3 +647,23 @@ def test_the_laws_axis_command_replaces_the_command_along_its_axis(model: RobotM
     assert not np.any(s.integral_N) and cmd.integral_N == 0.0
     s.set_task(force_z, Phase.IMPACT, F_d, g)
     assert s.compensator is None
+
+
+def test_the_motion_integral_clamp_is_the_friction_at_the_tool(model: RobotModel) -> None:
+    """The motion integral's clamp per task axis is Σ_j |(J A⁻¹)_ij| F_j, the acceleration
+    the joints' Coulomb friction left by the feed-forward can give the tool, at least the
+    settings' floor; with no friction, the floor."""
+    st = ServoSettings()
+    servo = Servo(model, BIG, st, servo_period_s=1 / 100)
+    servo.update_dynamics(Q_HOME_RAD)
+    servo.set_task(Spec.position_everywhere(), Phase.FREE, np.zeros(6),
+                   default_gains(1 / 100, K_E, M_EFF))
+    F_c = np.array([20.0, 10.0, 10.0, 5.0, 5.0, 30.0])
+    servo.set_joint_friction(F_c)
+    c = servo.coef
+    a_fric = np.abs(np.linalg.solve(c.A, c.J_T)).T @ F_c
+    floor = np.array([st.motion_integral_limit_m_s2] * 3 + [st.motion_integral_limit_rad_s2] * 3)
+    np.testing.assert_allclose(servo.motion_integral_limit, np.maximum(a_fric, floor))
+    assert np.any(a_fric > floor)  # the friction sizes it somewhere
+    servo.set_joint_friction(np.zeros(6))
+    np.testing.assert_array_equal(servo.motion_integral_limit, floor)
