@@ -38,7 +38,6 @@ from __future__ import annotations
 import difflib
 import math
 from pathlib import Path
-from typing import Any
 
 from runtime.robots.built import Bad
 from runtime.robots.description import (
@@ -58,6 +57,7 @@ from runtime.robots.urdf import (
     remove_subtrees,
     urdf_joints,
 )
+from runtime.toml_file import read_toml
 
 MIN_JOINTS = 6
 """The operational point has 6 coordinates: fewer joints cannot hold a 6-D task."""
@@ -71,18 +71,6 @@ _PER_JOINT = ("lower_deg", "upper_deg", "torque_Nm", "velocity_rad_s", "viscous"
 _OPTIONAL = (*_PER_JOINT, "title", "table_gap", "characteristic_length", "remove_links",
              "tool_xyz_m", "tool_rpy_deg", "shapes", "capsule_radius", "notes")
 KEYS = (*_REQUIRED, *_OPTIONAL)
-
-
-def _toml(path: Path) -> dict[str, Any]:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise RobotError(f"{path}: not valid TOML ({e})") from None
 
 
 def _hint(word: str, choices: list[str] | tuple[str, ...]) -> str:
@@ -105,7 +93,7 @@ def read(path_text: str) -> tuple[RobotDescription, Path, list[Path], Bad]:
     path = Path(path_text).expanduser()
     if not path.is_file():
         raise RobotError(f"{path_text}: no such robot descriptor file")
-    data = _toml(path)
+    data = read_toml(path, RobotError)
     where = str(path_text)
 
     def bad(key: str, why: str) -> RobotError:

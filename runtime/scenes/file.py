@@ -48,6 +48,7 @@ from runtime.scenes.description import (
     did_you_mean,
     quat_from_rpy,
 )
+from runtime.toml_file import read_toml
 
 SHAPES = ("box", "cylinder", "plane", "hole_block")
 TOP_KEYS = ("title", "purpose", "notes", "body")
@@ -55,20 +56,6 @@ BODY_KEYS = ("name", "shape", "size_mm", "pos_mm", "rpy_deg", "stiffness_N_m", "
              "friction", "hole_diameter_mm", "hole_depth_mm", "chamfer_mm", "hole_xy_mm")
 HOLE_KEYS = ("hole_diameter_mm", "hole_depth_mm", "chamfer_mm", "hole_xy_mm")
 MM = 1.0e-3
-
-
-def _toml(path: Path) -> dict[str, Any]:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(f"{path}: not valid TOML ({e})") from None
-    except OSError as e:
-        raise SceneError(f"{path}: cannot be read ({e.strerror})") from None
 
 
 def _number(v: object) -> bool:
@@ -80,7 +67,7 @@ def load(path_text: str) -> Scene:
     path = Path(path_text).expanduser()
     if not path.is_file():
         raise SceneError(f"{path_text}: no such scene file")
-    data = _toml(path)
+    data = read_toml(path, SceneError)
     where = str(path_text)
     for key in data:
         if key not in TOP_KEYS:

@@ -122,6 +122,27 @@ def stop_server(h: Harness, timeout_s: float = 10.0) -> tuple[int | None, str]:
     return h.proc.returncode, out
 
 
+@contextmanager
+def serving(*, require_realtime: bool = True) -> Iterator[Harness]:
+    """A server for the duration of the block: the harness's packages or a skip naming
+    them; with ``require_realtime``, a skip with the measured reason where this machine
+    cannot hold 1 kHz (``COSMOS_HARDWARE=run`` runs anyway); stopped after the block."""
+    import pytest
+
+    for name in ("franky_sim", "pylibfranka"):
+        pytest.importorskip(name, reason=f"the hardware harness needs {name} "
+                                         "(pip install -e '.[test]')")
+    h = start_server()
+    try:
+        if require_realtime:
+            why = probe_realtime(h.robot_host)
+            if why is not None and os.environ.get("COSMOS_HARDWARE") != "run":
+                pytest.skip(why)
+        yield h
+    finally:
+        stop_server(h)
+
+
 def probe_realtime(host: str) -> str | None:
     """Hold still over the protocol for ``PROBE_TICKS`` cycles (at the client's real-time
     priority when permitted); None if this machine kept the robot's 1 kHz, else the

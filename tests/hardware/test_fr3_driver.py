@@ -7,7 +7,6 @@ killed server, a bad host, a clean stop of the server."""
 from __future__ import annotations
 
 import math
-import os
 import signal
 import socket
 import time
@@ -25,9 +24,8 @@ from runtime.robots import FR3
 from runtime.sensors import FINGER_TOOL
 from tests.hardware.harness import (
     Harness,
-    probe_realtime,
     realtime_priority,
-    start_server,
+    serving,
     stop_server,
 )
 
@@ -36,35 +34,18 @@ LENIENT = DriverLimits(missed_allowed=10**9)
 """For the tests that are not about deadlines: a loaded machine may miss a cycle."""
 
 
-def _require_packages() -> None:
-    for name in ("franky_sim", "pylibfranka"):
-        pytest.importorskip(name, reason=f"the hardware harness needs {name} "
-                                         "(pip install -e '.[test]')")
-
-
 @pytest.fixture(scope="module")
 def harness() -> Iterator[Harness]:
     """One server for the module's tests (they leave the arm held at rest)."""
-    _require_packages()
-    h = start_server()
-    try:
-        why = probe_realtime(h.robot_host)
-        if why is not None and os.environ.get("COSMOS_HARDWARE") != "run":
-            pytest.skip(why)
+    with serving() as h:
         yield h
-    finally:
-        stop_server(h)
 
 
 @pytest.fixture
 def own_harness() -> Iterator[Harness]:
     """A server of the test's own (for tests that kill or stop it)."""
-    _require_packages()
-    h = start_server()
-    try:
+    with serving(require_realtime=False) as h:
         yield h
-    finally:
-        stop_server(h)
 
 
 @pytest.fixture(scope="module")

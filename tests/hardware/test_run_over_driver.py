@@ -24,7 +24,7 @@ import pytest
 from cosmos_lang.running.session import Session, SessionOptions
 from cosmos_lang.running.summary import summarize
 from runtime.drivers.franka import DriverLimits
-from tests.hardware.harness import Harness, probe_realtime, start_server, stop_server
+from tests.hardware.harness import Harness, serving
 
 ROOT = Path(__file__).resolve().parents[2]
 FIGURE5 = (ROOT / "examples" / "figure5.cos").read_text()
@@ -36,17 +36,8 @@ LENIENT = DriverLimits(missed_allowed=10**9)
 
 @pytest.fixture
 def server() -> Iterator[Harness]:
-    for name in ("franky_sim", "pylibfranka"):
-        pytest.importorskip(name, reason=f"the hardware harness needs {name} "
-                                         "(pip install -e '.[test]')")
-    h = start_server()
-    try:
-        why = probe_realtime(h.robot_host)
-        if why is not None and os.environ.get("COSMOS_HARDWARE") != "run":
-            pytest.skip(why)
+    with serving() as h:
         yield h
-    finally:
-        stop_server(h)
 
 
 def connected(h: Harness, limits: DriverLimits = LENIENT, ft: bool = True) -> Session:
