@@ -194,9 +194,9 @@ class DriverStats:
 
     ticks: int = 0
     missed_cycles: int = 0
+    """Robot cycles that passed without a command of ours (period over 1 ms)."""
     missed_at_start: int = 0
     """Of ``missed_cycles``, those in the grace of a control's first cycles."""
-    """Robot cycles that passed without a command of ours (period over 1 ms)."""
     max_period_s: float = 0.0
     clipped_ticks: int = 0
     """Ticks whose Γ was clipped to the torque limits."""

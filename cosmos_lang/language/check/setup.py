@@ -85,6 +85,14 @@ class Settings:
             self._first("sensor", st.span)
             self.p.state.setup = replace(self.p.state.setup, sensor=Sensor(st.sensor))
 
+    def _beside_script(self, name: str) -> str:
+        """A file a statement names: relative to the script's folder (a script read from
+        standard input or the REPL, ``<…>``: to the working folder)."""
+        path = Path(name).expanduser()
+        if not path.is_absolute() and not self.p.file.startswith("<"):
+            path = Path(self.p.file).parent / path
+        return str(path)
+
     def robot(self, st: S.RobotStmt) -> None:
         """A built-in arm by name, or a descriptor file (relative to the script); the arm
         is read at once, so that a bad descriptor is an error at this line."""
@@ -92,10 +100,7 @@ class Settings:
             p = self.p
             name = st.robot
             if st.is_path:
-                path = Path(name).expanduser()
-                if not path.is_absolute() and not p.file.startswith("<"):
-                    path = Path(p.file).parent / path  # relative to the script
-                name = str(path)
+                name = self._beside_script(name)
             elif name not in robots.names():
                 raise fail(f"unknown robot '{name}' (choose {', '.join(robots.names())}, or a "
                            f".toml descriptor)", st.name_span,
@@ -118,10 +123,7 @@ class Settings:
             p = self.p
             name = st.scene
             if st.is_path:
-                path = Path(name).expanduser()
-                if not path.is_absolute() and not p.file.startswith("<"):
-                    path = Path(p.file).parent / path  # relative to the script
-                name = str(path)
+                name = self._beside_script(name)
                 if st.params:
                     raise fail("a scene file takes no parameters (its bodies are the file's)",
                                st.params[0].name_span)  # fmt: skip
